@@ -8,8 +8,10 @@ With ``--n`` it renders N target EXRs from held-out test rooms (ground truth in 
 ``OUT/targets``; with ``--targets`` it reads any folder of target EXRs. Every target is refined
 by every variant (rows of the table):
 
-* ``ours``: prior start given only the scene graph, projective (silhouette-correct) gradients,
-  latent codes + decoder copy optimized -- what ``run_refine.py`` does.
+* ``ours``: prior start given only the scene graph, 3D point warm-up + point term, projective
+  (silhouette-correct) gradients, latent codes + decoder copy optimized -- what
+  ``run_refine.py`` does.
+* ``paperloss``: ours with the paper's loss only (no 3D point term, no warm-up).
 * ``aov``: the same loop, depth and semantics from Mitsuba's ``aov`` integrator (derivatives in
   object interiors only, no silhouette terms): the baseline.
 * ``latent``: ours, latent codes only (decoder frozen).
@@ -42,14 +44,19 @@ import time
 from pathlib import Path
 
 VARIANTS = {
-    "ours": ({}, "ours: prior start, projective gradients, latent + decoder"),
+    "ours": ({}, "ours: prior start, 3D point warm-up + term, projective gradients, "
+                 "latent + decoder"),
     "aov": ({"integrator": "aov"}, "baseline: same loop, aov integrator (no silhouette gradients)"),
+    "paperloss": ({"point_weight": 0.0, "point_warmup_steps": 0},
+                  "ours with the paper's loss only (no 3D point term or warm-up)"),
     "latent": ({"optimize": "latent"}, "ours, latent codes only"),
+    "sil1": ({"silhouette_spp": 1}, "ours, 1 edge sample per pixel in the silhouette pass"),
     "paper": ({"init": "posterior"}, "paper protocol: start from the GT layout's posterior"),
     "plain": ({"delta": 1.0}, "ours + plain per-pixel depth MSE (weight 1)"),
 }
 METRICS = (("iou_3d", "3D IoU", True), ("depth_mse", "Depth MSE", False),
-           ("semantic_ce", "Semantic CE", False))
+           ("semantic_ce", "Semantic CE", False),
+           ("semantic_ce_optim", "Semantic CE at the optimization's temperature", False))
 
 _WORKER: dict = {}
 
@@ -82,7 +89,8 @@ def _run_job(job: dict) -> dict:
            "objects": inputs.graph.num_objects, "seconds": time.perf_counter() - t0,
            "seconds_per_step": m["seconds_per_step"], "best_attempt": m["best_attempt"],
            "loss_initial": m["loss"]["initial"], "loss_final": m["loss"]["final"]}
-    for key in ("iou_3d", "depth_mse", "depth_mse_plain", "semantic_ce", "pixel_accuracy",
+    for key in ("iou_3d", "depth_mse", "depth_mse_plain", "semantic_ce", "semantic_ce_optim",
+                "pixel_accuracy",
                 "scene_graph_accuracy", "scene_graph_accuracy_with_room"):
         row[f"{key}_pre"] = m["before"][key]
         row[f"{key}_post"] = m["after"][key]
@@ -123,12 +131,13 @@ def _f(v, nd=4):
 
 def results_markdown(summary: dict, meta: dict) -> str:
     head = ("| variant | scenes | 3D IoU pre | post | impr. % | depth MSE pre | post | impr. % "
-            "| sem. CE pre | post | impr. % | SG acc. post | s/scene (median) | s/step (median) |")
+            "| sem. CE pre | post | impr. % | sem. CE (T=3) pre | post | impr. % "
+            "| SG acc. post | s/scene (median) | s/step (median) |")
     lines = [f"# Refinement benchmark ({meta['scenes']} targets, {meta['steps']} steps x "
              f"{meta['attempts']} attempts, {meta['resolution']}^2, spp {meta['spp']}, "
              f"{meta['workers']} workers x {meta['threads']} threads)", "",
              f"Command: `{meta['command']}`  ", f"Wall time: {meta['wall_seconds']:.1f} s", "",
-             head, "|" + "---|" * 14]
+             head, "|" + "---|" * 17]
     for v, e in summary.items():
         cells = [v, str(e["scenes"])]
         for key, _, _ in METRICS:
@@ -137,7 +146,10 @@ def results_markdown(summary: dict, meta: dict) -> str:
                   _f(e["median_seconds_per_step"], 3)]
         lines.append("| " + " | ".join(cells) + " |")
     lines += ["", "Paper (Table 2, 150 scenes, GPU, ~3 min/scene): 3D IoU 0.2353 -> 0.3035 (+28.9%), "
-              "depth MSE 0.0525 -> 0.0480 (-8.64%), semantic CE 2.9471 -> 2.8504 (-3.28%).", ""]
+              "depth MSE 0.0525 -> 0.0480 (-8.64%), semantic CE 2.9471 -> 2.8504 (-3.28%).", "",
+              "Semantic CE is computed from soft semantics at temperature 0.1 (sharp: about 0.1-0.2 "
+              "at the ground truth, from anti-aliased edges); *sem. CE (T=3)* at the temperature "
+              "the loss uses, where the ground truth itself scores about 1.2.", ""]
     lines += [f"- `{v}`: {e['label']}" for v, e in summary.items()]
     return "\n".join(lines) + "\n"
 
@@ -184,7 +196,7 @@ def run_benchmark(*, targets: str | Path | None = None, n: int | None = None, st
                   workers: int = 1,
                   threads: int = 1, steps: int = 60, attempts: int = 6, resolution: int = 128,
                   spp: int | None = None, seed: int = 0, out: str | Path = "out/bench_refine",
-                  variants=("ours", "aov", "paper"), checkpoint=None, scaling: bool = False,
+                  variants=("ours", "aov", "paperloss", "paper"), checkpoint=None, scaling: bool = False,
                   variant: str = "llvm_ad_rgb", progress: bool = True,
                   command: str = "") -> dict:
     """Run the benchmark; returns the summary (also written to ``out``)."""
@@ -297,7 +309,7 @@ def main(argv=None) -> int:
     p.add_argument("--spp", type=int, default=None)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="out/bench_refine")
-    p.add_argument("--variants", default="ours,aov,paper",
+    p.add_argument("--variants", default="ours,aov,paperloss,paper",
                    help=f"comma-separated rows, of {','.join(VARIANTS)}")
     p.add_argument("--checkpoint", default=None)
     p.add_argument("--scaling", action="store_true", help="also sweep seconds per step")

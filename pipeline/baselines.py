@@ -46,7 +46,8 @@ class Proposals:
         delivered_boxes: (S, O, 6) what a user receives: for the baselines the raw boxes
             translated into the room (:func:`pipeline.layout.clip_boxes_to_room`); for a
             generator the boxes of the layouts its ``sample`` returns (its post-processing:
-            shrink to fit, settle objects onto their supports, clip). Kept as arrays, not
+            shrink to fit, repair near-miss relations, settle objects onto their supports,
+            clip). Kept as arrays, not
             :class:`Layout` objects, because a baseline's box whose rotated footprint is larger
             than the room cannot be made valid and must still be scored.
 

@@ -13,7 +13,8 @@ the training split's cut-offs), and every method proposes ``samples`` layouts fo
 **Raw and delivered proposals.** A method's *raw* proposal is its boxes as it made them; the
 *delivered* layout is what a user receives: for the baselines the raw boxes translated back into
 the room (:func:`pipeline.layout.clip_boxes_to_room`), for a generator the layouts of its own
-``sample`` (shrink to fit, objects settled onto the supports the graph puts them ``on``
+``sample`` (shrink to fit, near-miss relations repaired by small plan translations
+(:mod:`pipeline.repair`), objects settled onto the supports the graph puts them ``on``
 (:mod:`pipeline.settle`), clip). The Table 1 columns (accuracy, L1, STD) and the out-of-room
 rate are measured on the raw proposals, as the paper measures its networks' outputs: after the
 post-processing every room edge and every ``on`` edge holds by construction (REFERENCE weak
@@ -230,8 +231,8 @@ class EvaluationResult:
             lines += [
                 "",
                 "Delivered layouts (what a user gets: baselines clipped into the room; generators "
-                "after their own post-processing: shrink to fit, settle objects onto what the "
-                "graph puts them on, clip):",
+                "after their own post-processing: shrink to fit, repair near-miss relations, "
+                "settle objects onto what the graph puts them on, clip):",
                 "",
                 "| Method | SG acc. (%) | SG acc. incl. room (%) | 'on' acc. (%) | L1 box | "
                 "STD position |",

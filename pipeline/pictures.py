@@ -121,7 +121,9 @@ def center_heatmaps(graph: SceneGraph, gen, *, n: int = 20000, seed: int = 0,
     only (on a shallow copy; the caller's generator is not changed). bfloat16 is the default:
     on the shipped checkpoint it moved centres by 5 mm (median; 95th percentile 1.7 cm) against
     float32, far below a heatmap bin; 20,000 samples took 20 s of CPU instead of 28 s
-    (``python -m bench.heatmap``, settling included).
+    (``python -m bench.heatmap``, settling included). Boxes get ``sample``'s post-processing
+    except its relation repair (:mod:`pipeline.repair`, a per-layout loop of about 1.5 ms):
+    a heatmap shows where the decoder puts objects.
     """
     import copy
 

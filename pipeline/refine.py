@@ -61,6 +61,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from . import vocab
 from .errors import InputError
 from .layout import Layout, footprint_bounds, yaw_to_bin
 from .scene_graph import SceneGraph
@@ -82,6 +83,9 @@ class RefineSettings:
         spp: samples per pixel of each render. spp 8 was no better overall (quick settings,
             3D IoU change: +28.6% vs +13.9% at spp 4 on test rooms 40-47, but +8.5% vs +16.8%
             on rooms 20-39), so the cheaper 4 stays.
+        silhouette_spp: edge samples per pixel of the projective gradient pass
+            (``RenderSettings.silhouette_spp``); None = ``spp``. The edge pass is most of a
+            step's cost (bench/render.py).
         integrator: ``"projective"`` (silhouette-correct gradients) or ``"aov"`` (interior-only
             gradients; the benchmark's baseline).
         lr_latent: Adam learning rate of the latent codes.
@@ -117,6 +121,29 @@ class RefineSettings:
             (4 rooms, 40 steps, 64^2): mean 3D IoU 0.444 -> 0.505 hard, -> 0.394
             straight-through, -> 0.403 soft (soft weights also move the minimum away from the
             true layout: loss 15.6 at the ground truth of a 16-object room, temperature 3).
+        metric_semantic_temperature: temperature of the soft semantics that the reported
+            semantic CE (``image_metrics``) is computed from: the renderer's default 0.1, sharp,
+            so a render that matches the target scores near 0 (0.10-0.23 at the ground truth of
+            64^2 test rooms, from anti-aliased edges). At the optimization's temperature (3.0)
+            the ground truth itself scores about 1.2, which caps any method's CE improvement
+            near 40 %; that CE is reported too (``semantic_ce_optim``).
+        point_weight: weight of the 3D point term (:func:`point_box_terms`: the target's
+            object pixels lifted to 3D by its depth must lie in boxes of their class, and every
+            box of a class the target shows must reach one of its points); 0 = the paper's loss.
+            It needs the ``points`` argument of :func:`refine`.
+        point_warmup_steps: Adam steps on the latent codes alone, before the rendering steps,
+            against the size term and the 3D point term only (:func:`point_warmup`: no render;
+            all attempts in one batched decoder pass, a few ms a step). They move objects metres
+            towards where the target shows their class, which image gradients alone cannot do
+            from a far start. The decoder weights stay fixed here: letting them move too (lr
+            1e-3) pulled boxes to the points at the cost of the scene graph (8 test rooms,
+            64^2, 30 x 3: scene-graph accuracy 0.79 -> 0.48, 3D IoU 0.18 -> 0.14).
+        point_warmup_lr: Adam learning rate of those steps.
+
+            Measured on those 8 rooms (test 20-27; final mean 3D IoU / depth-MSE improvement /
+            scene-graph accuracy): paper's loss alone 0.180 / 88 % / 0.79; + point term
+            (weight 5) 0.231 / 93 % / 0.81; + 50 latent warm-up steps 0.244 / 88 % / 0.85 (weight
+            0); both, 100 warm-up steps (the defaults) 0.282 / 87 % / 0.80.
         seed: seeds prior samples and render noise; same seed, same result.
         progress: show a tqdm bar (step, attempt, loss).
     """
@@ -125,6 +152,7 @@ class RefineSettings:
     attempts: int = 6
     resolution: int = 128
     spp: int = 4
+    silhouette_spp: int | None = None
     integrator: str = "projective"
     lr_latent: float = 0.02
     lr_decoder: float = 3e-5
@@ -143,6 +171,10 @@ class RefineSettings:
     delta: float = 0.0
     keep_best_step: bool = True
     candidate_mask: str = "hard"
+    metric_semantic_temperature: float = 0.1
+    point_weight: float = 5.0
+    point_warmup_steps: int = 100
+    point_warmup_lr: float = 0.05
     seed: int = 0
     progress: bool = True
 
@@ -151,9 +183,13 @@ class RefineSettings:
         self.validate()
 
     def validate(self) -> None:
-        for name in ("steps", "attempts", "resolution", "spp"):
+        if self.silhouette_spp is not None and (not isinstance(self.silhouette_spp, (int, np.integer))
+                                                or self.silhouette_spp < 1):
+            raise InputError(f"refine settings: silhouette_spp must be None or an integer >= 1, "
+                             f"got {self.silhouette_spp!r}")
+        for name in ("steps", "attempts", "resolution", "spp", "point_warmup_steps"):
             value = getattr(self, name)
-            low = 0 if name == "steps" else 1
+            low = 0 if name in ("steps", "point_warmup_steps") else 1
             if not isinstance(value, (int, np.integer)) or value < low:
                 raise InputError(f"refine settings: {name} must be an integer >= {low}, got {value!r}")
         if self.optimize not in OPTIMIZE_CHOICES:
@@ -175,10 +211,13 @@ class RefineSettings:
                 f"{self.resolution}; use smaller scales"
             )
         for name in ("lr_latent", "lr_decoder", "alpha", "beta", "gamma", "yaw_temperature",
-                     "min_size_m", "semantic_temperature", "lr_final_fraction", "delta"):
+                     "min_size_m", "semantic_temperature", "lr_final_fraction", "delta",
+                     "point_weight", "point_warmup_lr",
+                     "metric_semantic_temperature"):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0 or (
-                    name in ("yaw_temperature", "semantic_temperature") and value == 0):
+                    name in ("yaw_temperature", "semantic_temperature",
+                             "metric_semantic_temperature") and value == 0):
                 raise InputError(f"refine settings: {name} must be a finite number >= 0, got {value!r}")
 
 
@@ -252,10 +291,9 @@ def depth_loss(cand_depth: torch.Tensor, cand_weights: torch.Tensor, target_dept
         cand_depth: (H, W); cand_weights: (C, H, W) soft semantics; target_depth: (H, W);
         target_labels: (H, W) int class indices < C.
     """
-    num_classes = cand_weights.shape[0]
     present = torch.unique(target_labels)  # classes with a defined target map
     tdepth = target_depth.to(cand_depth.dtype)
-    target_w = one_hot_labels(target_labels, num_classes, cand_depth.dtype)[present]
+    target_w = (target_labels[None] == present[:, None, None]).to(cand_depth.dtype)  # (P, H, W)
     target = class_conditioned_depth(tdepth, target_w)  # (P, H, W)
     cand = class_conditioned_depth(cand_depth, cand_weights[present],
                                    prior_mean=class_means(tdepth, target_labels, present))
@@ -276,7 +314,11 @@ def semantic_ce(cand_probs: torch.Tensor, target_labels: torch.Tensor, scales: S
         (at scale s both maps are average-pooled first, so the target is a class histogram).
     """
     num_classes = cand_probs.shape[0]
-    target = one_hot_labels(target_labels, num_classes, cand_probs.dtype)
+    # Only the classes the target shows have target mass (pooled or not); the sum over the
+    # others is exactly 0, so they are left out (a 26-channel map costs 3x the time).
+    present = torch.unique(target_labels)
+    target = (target_labels[None] == present[:, None, None]).to(cand_probs.dtype)  # (P, H, W)
+    cand_probs = cand_probs[present]
     terms = []
     for c, t in zip(multiscale_pool(cand_probs, scales), multiscale_pool(target, scales)):
         logp = torch.log((1 - eps) * c.clamp(min=0) + eps / num_classes)
@@ -289,6 +331,90 @@ def size_l1(sizes: torch.Tensor, initial_sizes: torch.Tensor) -> torch.Tensor:
     return (sizes - initial_sizes.to(sizes.dtype)).abs().mean()
 
 
+# ------------------------------------------------------------------------------- 3D points
+REACH_WEIGHT = 0.1  # weight of the "every box reaches its class's points" part of the 3D term
+
+
+@dataclass(frozen=True)
+class TargetPoints:
+    """Target object pixels lifted to 3D (room frame).
+
+    Members:
+        points: (N, 3) float32 metres. classes: (N,) int64 class index of each (never 0).
+    """
+
+    points: torch.Tensor
+    classes: torch.Tensor
+
+
+def target_points(depth, labels, camera, *, max_points: int = 2048, seed: int = 0) -> TargetPoints:
+    """The target's object pixels as 3D points: depth (H, W) metres and labels (H, W) of the
+    target, ``camera`` its camera (at this resolution).
+
+    Outline pixels (a label differing from one of the 4 neighbours) are left out: their depth
+    is anti-aliased, a mix of the object and what lies behind it. At most ``max_points`` points
+    are kept, a seeded uniform subset.
+    """
+    from .exemplar import backproject
+
+    labels = np.asarray(labels, np.int64)
+    world = backproject(np.asarray(depth, np.float64), camera)  # (H, W, 3)
+    pad = np.pad(labels, 1, mode="edge")
+    interior = ((pad[1:-1, :-2] == labels) & (pad[1:-1, 2:] == labels)
+                & (pad[:-2, 1:-1] == labels) & (pad[2:, 1:-1] == labels))
+    keep = np.nonzero(interior.ravel() & (labels.ravel() > 0))[0]
+    if len(keep) > max_points:
+        keep = np.sort(np.random.default_rng(seed).choice(keep, max_points, replace=False))
+    return TargetPoints(torch.tensor(world.reshape(-1, 3)[keep], dtype=torch.float32),
+                        torch.tensor(labels.ravel()[keep], dtype=torch.int64))
+
+
+def point_box_distance2(points: torch.Tensor, centers: torch.Tensor, sizes: torch.Tensor,
+                        yaw: torch.Tensor) -> torch.Tensor:
+    """(N, O) squared distance from each point to each (yawed) box; 0 inside.
+
+    Shapes: points (N, 3); centers, sizes (O, 3) metres; yaw (O,) radians.
+    """
+    d = points[:, None, :] - centers[None]  # (N, O, 3)
+    c, s = torch.cos(yaw), torch.sin(yaw)  # into each box's frame: rotate by -yaw
+    x = c * d[..., 0] + s * d[..., 1]
+    y = -s * d[..., 0] + c * d[..., 1]
+    q = torch.stack([x, y, d[..., 2]], -1).abs() - sizes[None] / 2
+    return (q.clamp(min=0) ** 2).sum(-1)
+
+
+def point_box_terms(points: TargetPoints, centers, sizes, yaw, object_classes: torch.Tensor
+                    ) -> torch.Tensor:
+    """The 3D point term: ``cover + REACH_WEIGHT * reach`` (m^2), a scalar tensor.
+
+    * cover: for each class the target shows, the mean over its points of the squared distance
+      to the nearest box of that class; averaged over those classes (small objects count as
+      much as the bed).
+    * reach: for each box whose class the target shows, the squared distance to the nearest
+      point of its class; averaged over those boxes (a second night stand must not hide in a
+      corner because the first covers all the points).
+
+    object_classes: (O,) class index of each box. Classes the target does not show add nothing
+    (the object may be hidden or out of view: the image terms judge that).
+    """
+    if points.points.shape[0] == 0:
+        return centers.sum() * 0.0
+    dist = point_box_distance2(points.points.to(centers), centers, sizes, yaw)  # (N, O)
+    same = points.classes.to(centers.device)[:, None] == object_classes.to(centers.device)[None]
+    inf = torch.tensor(float("inf"), dtype=dist.dtype, device=dist.device)
+    masked = torch.where(same, dist, inf)
+    has_box = same.any(1)  # (N,) points whose class has a box (all, for a matching graph)
+    nearest = masked.min(1).values[has_box]  # (N',)
+    cls = points.classes.to(centers.device)[has_box]
+    shown, inverse = torch.unique(cls, return_inverse=True)
+    per_class = torch.zeros(len(shown), dtype=dist.dtype, device=dist.device).index_add(
+        0, inverse, nearest) / torch.bincount(inverse, minlength=len(shown)).to(dist.dtype)
+    cover = per_class.mean() if len(shown) else centers.sum() * 0.0
+    reached = same.any(0)  # (O,) boxes whose class has points
+    reach = masked.min(0).values[reached].mean() if bool(reached.any()) else centers.sum() * 0.0
+    return cover + REACH_WEIGHT * reach
+
+
 @dataclass(frozen=True)
 class LossTerms:
     """The refinement loss and its (unweighted) parts, all scalar tensors."""
@@ -297,9 +423,12 @@ class LossTerms:
     size: torch.Tensor
     depth: torch.Tensor
     semantic: torch.Tensor
+    points: torch.Tensor | None = None  # the 3D point term, when used
 
     def as_floats(self) -> dict[str, float]:
-        return {k: float(getattr(self, k).detach()) for k in ("total", "size", "depth", "semantic")}
+        out = {k: float(getattr(self, k).detach()) for k in ("total", "size", "depth", "semantic")}
+        out["points"] = float(self.points.detach()) if self.points is not None else 0.0
+        return out
 
 
 def candidate_class_weights(cand_semantics: torch.Tensor, cand_labels: torch.Tensor | None,
@@ -320,12 +449,13 @@ def candidate_class_weights(cand_semantics: torch.Tensor, cand_labels: torch.Ten
 
 
 def refinement_loss(cand_depth, cand_semantics, sizes, initial_sizes, target_depth, target_labels,
-                    settings: RefineSettings, cand_labels=None) -> LossTerms:
-    """``alpha * size L1 + beta * class-conditioned depth L2 + gamma * semantic CE``.
+                    settings: RefineSettings, cand_labels=None, point_term=None) -> LossTerms:
+    """``alpha * size L1 + beta * class-conditioned depth L2 + gamma * semantic CE``
+    (``+ point_weight * point_term`` when a 3D point term is given).
 
     Shapes: cand_depth (H, W); cand_semantics (C, H, W); sizes, initial_sizes (O, 3);
     target_depth (H, W); target_labels (H, W); cand_labels (H, W) (needed unless
-    ``settings.candidate_mask == "soft"``).
+    ``settings.candidate_mask == "soft"``); point_term: scalar (:func:`point_box_terms`).
     """
     size = size_l1(sizes, initial_sizes)
     weights = candidate_class_weights(cand_semantics, cand_labels, settings.candidate_mask)
@@ -337,7 +467,9 @@ def refinement_loss(cand_depth, cand_semantics, sizes, initial_sizes, target_dep
             multiscale_pool(cand_depth[None], settings.pool_scales),
             multiscale_pool(target_depth.to(cand_depth.dtype)[None], settings.pool_scales))]
         total = total + settings.delta * torch.stack(plain).mean()
-    return LossTerms(total, size, depth, sem)
+    if point_term is not None:
+        total = total + settings.point_weight * point_term
+    return LossTerms(total, size, depth, sem, point_term)
 
 
 # --------------------------------------------------------------------------- image metrics
@@ -346,9 +478,11 @@ def image_metrics(views, target_depth, target_labels) -> dict[str, float]:
 
     Returns ``depth_mse`` (the paper's class-conditioned depth MSE with hard labels on both
     sides, averaged over the target's classes; the render's class means are shrunk towards the
-    target's by one pseudo-pixel, so a class it does not show has the target's mean as its map), ``depth_mse_plain`` (plain per-pixel MSE),
-    ``semantic_ce`` (soft semantics vs target labels, see :func:`semantic_ce`) and
-    ``pixel_accuracy`` (hard labels).
+    target's by one pseudo-pixel, so a class it does not show has the target's mean as its
+    map), ``depth_mse_plain`` (plain per-pixel MSE), ``semantic_ce`` (soft semantics vs target
+    labels, see :func:`semantic_ce`, from ``views.semantics_metric`` when the views carry it:
+    the metric temperature), ``semantic_ce_optim`` (from ``views.semantics``: the temperature
+    the render was made at) and ``pixel_accuracy`` (hard labels).
     """
     with torch.no_grad():
         depth = views.depth.detach().to(torch.float64)
@@ -356,6 +490,9 @@ def image_metrics(views, target_depth, target_labels) -> dict[str, float]:
         tlabels = torch.tensor(np.asarray(target_labels), dtype=torch.int64)
         labels = torch.as_tensor(np.asarray(views.labels), dtype=torch.int64)
         c = views.semantics.shape[0]
+        metric_semantics = getattr(views, "semantics_metric", None)
+        if metric_semantics is None:
+            metric_semantics = views.semantics
         present = torch.unique(tlabels)
         hard_c = class_conditioned_depth(depth, one_hot_labels(labels, c, depth.dtype)[present],
                                          prior_mean=class_means(tdepth, tlabels, present))
@@ -363,7 +500,9 @@ def image_metrics(views, target_depth, target_labels) -> dict[str, float]:
         return {
             "depth_mse": float(((hard_c - hard_t) ** 2).mean()),
             "depth_mse_plain": float(((depth - tdepth) ** 2).mean()),
-            "semantic_ce": float(semantic_ce(views.semantics.detach().to(torch.float64), tlabels)),
+            "semantic_ce": float(semantic_ce(metric_semantics.detach().to(torch.float64), tlabels)),
+            "semantic_ce_optim": float(semantic_ce(views.semantics.detach().to(torch.float64),
+                                                   tlabels)),
             "pixel_accuracy": float((labels == tlabels).to(torch.float64).mean()),
         }
 
@@ -449,11 +588,17 @@ class RefineResult:
     settings: RefineSettings
 
 
-def _detached(views):
+def _detached(views, renderer=None, metric_temperature: float | None = None):
+    """A detached copy of a render; with a renderer that has ``soft_semantics``, its
+    ``semantics_metric`` is added at ``metric_temperature``."""
     fields = {f.name: getattr(views, f.name) for f in dataclasses.fields(views)}
     for k, v in fields.items():
         if isinstance(v, torch.Tensor):
             fields[k] = v.detach().clone()
+    if renderer is not None and hasattr(renderer, "soft_semantics") and "semantics_metric" in fields:
+        with torch.no_grad():
+            fields["semantics_metric"] = renderer.soft_semantics(fields["radiance"],
+                                                                 metric_temperature)
     return type(views)(**fields)
 
 
@@ -486,6 +631,47 @@ def _decoder_copy(generator):
     return clone
 
 
+def point_warmup(generator, graph: SceneGraph, z: torch.Tensor, points: TargetPoints,
+                 settings: RefineSettings, room_size: Sequence[float]) -> torch.Tensor:
+    """Latent codes ``z`` (A, O, 64) moved by ``settings.point_warmup_steps`` Adam steps on
+    ``alpha * size L1 + point term`` (no render), a new (A, O, 64) tensor.
+
+    The decoder is a frozen copy of ``generator``'s (no weight gradients: half the backward
+    cost), and all A attempts decode in one batched pass; their losses are summed, and Adam is
+    elementwise, so each attempt moves exactly as it would alone.
+    """
+    frozen = _decoder_copy(generator)
+    for p in _decoder_parameters(frozen):
+        p.requires_grad_(False)
+    object_classes = torch.tensor([vocab.CLASS_INDEX[o.cls] for o in graph.objects])
+
+    def boxes(latents):
+        boxes_norm, logits = frozen.decode(graph, latents, room_size)  # (A, O, 6), (A, O, 24)
+        centers, sizes = zip(*(boxes_to_metric(b.to(torch.float32), room_size, settings.min_size_m)
+                               for b in boxes_norm))
+        yaw = circular_soft_argmax(logits.to(torch.float32), settings.yaw_temperature)
+        return centers, sizes, yaw
+
+    with torch.no_grad():
+        _, start_sizes, _ = boxes(z)
+    latents = torch.nn.Parameter(z.detach().clone())
+    optimizer = _adam([{"params": [latents], "lr": settings.point_warmup_lr}])
+    for _ in range(settings.point_warmup_steps):
+        centers, sizes, yaw = boxes(latents)
+        loss = sum(settings.alpha * size_l1(s, s0) + point_box_terms(points, c, s, y, object_classes)
+                   for c, s, y, s0 in zip(centers, sizes, yaw, start_sizes))
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+    return latents.detach()
+
+
+def _adam(groups) -> torch.optim.Optimizer:
+    """Adam with the fused kernel (one pass over all 1.4 M decoder weights: 1.5 ms a step on a
+    CPU core instead of 6.5 ms for the per-tensor loop)."""
+    return torch.optim.Adam(groups, fused=True)
+
+
 def _decoder_parameters(generator) -> list[torch.nn.Parameter]:
     if hasattr(generator, "decoder_parameters"):
         return list(generator.decoder_parameters())
@@ -498,7 +684,8 @@ def _decoder_parameters(generator) -> list[torch.nn.Parameter]:
 
 def refine(generator, graph: SceneGraph, target_depth, target_labels, make_renderer: Callable,
            params_type: Callable, settings: RefineSettings = RefineSettings(), *,
-           room_size: Sequence[float], ground_truth: Layout | None = None) -> RefineResult:
+           room_size: Sequence[float], ground_truth: Layout | None = None,
+           points: TargetPoints | None = None) -> RefineResult:
     """Refine layouts of ``graph`` until their renders match the target.
 
     Args:
@@ -513,6 +700,8 @@ def refine(generator, graph: SceneGraph, target_depth, target_labels, make_rende
         params_type: builds renderer input: ``params_type(centers=, sizes=, yaw=)`` (LayoutParams).
         room_size: (3,) metres.
         ground_truth: the target's layout; used only by ``init="posterior"``.
+        points: the target's object pixels in 3D (:func:`target_points`); needed when
+            ``settings.point_weight`` or ``settings.point_warmup_steps`` is non-zero.
     """
     from tqdm.auto import tqdm
 
@@ -522,7 +711,15 @@ def refine(generator, graph: SceneGraph, target_depth, target_labels, make_rende
     if tdepth.shape != tlabels.shape or tdepth.ndim != 2:
         raise InputError(f"refine: target depth {tuple(tdepth.shape)} and labels "
                          f"{tuple(tlabels.shape)} must be the same (H, W)")
+    use_points = settings.point_weight > 0 or settings.point_warmup_steps > 0
+    if use_points and points is None:
+        raise InputError("refine: point_weight / point_warmup_steps need the target's 3D points "
+                         "(points=target_points(depth, labels, camera)); or set both to 0")
+    object_classes = torch.tensor([vocab.CLASS_INDEX[o.cls] for o in graph.objects])  # (O,)
     z_all = initial_latents(generator, graph, settings, ground_truth)  # (A, O, 64)
+    z_start = z_all
+    if settings.point_warmup_steps:
+        z_start = point_warmup(generator, graph, z_all, points, settings, room_size)
     records, step_seconds, final_views, start_views = [], [], [], []
     bar = tqdm(total=settings.attempts * settings.steps, disable=not settings.progress,
                desc="refine", unit="step", dynamic_ncols=True, mininterval=0.5)
@@ -536,26 +733,26 @@ def refine(generator, graph: SceneGraph, target_depth, target_labels, make_rende
     try:
         for a in range(settings.attempts):
             gen = _decoder_copy(generator)  # per attempt: never touch the caller's weights or grads
-            z = torch.nn.Parameter(z_all[a].clone())
+            z = torch.nn.Parameter(z_start[a].clone())
             groups = [{"params": [z], "lr": settings.lr_latent}]
             if settings.optimize == "latent+decoder":
                 groups.append({"params": _decoder_parameters(gen), "lr": settings.lr_decoder})
             else:
                 for p in _decoder_parameters(gen):  # gradients only to z
                     p.requires_grad_(False)
-            optimizer = torch.optim.Adam(groups)  # once per attempt, kept across its steps
+            optimizer = _adam(groups)  # once per attempt, kept across its steps
             # Linear warm-up (Adam's first steps move every weight by the full learning rate,
             # which can throw a good start far off), then cosine decay to lr_final_fraction.
             schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda t: min(
                 1.0, (t + 1) / (settings.warmup_steps + 1)) * (
                 settings.lr_final_fraction + (1 - settings.lr_final_fraction) * 0.5 *
                 (1 + math.cos(math.pi * min(t, settings.steps) / max(settings.steps, 1)))))
-            with torch.no_grad():
-                c0, s0, y0 = forward(gen, z)
+            with torch.no_grad():  # the attempt's start: the prior sample (before any warm-up)
+                c0, s0, y0 = forward(gen, z_all[a])
             initial_sizes = s0.detach().clone()
             renderer = make_renderer(initial_sizes.cpu().numpy().astype(np.float64))
             initial_layout = layout_from_tensors(c0, s0, y0, graph, room_size)
-            losses, terms = [], {k: [] for k in ("size", "depth", "semantic")}
+            losses, terms = [], {k: [] for k in ("size", "depth", "semantic", "points")}
             best_state = None  # (loss, step, layout, views) of the best iterate
             for step in range(settings.steps + 1):
                 final = step == settings.steps
@@ -564,17 +761,21 @@ def refine(generator, graph: SceneGraph, target_depth, target_labels, make_rende
                 with torch.set_grad_enabled(not final):
                     centers, sizes, yaw = forward(gen, z)
                     views = renderer(params_type(centers=centers, sizes=sizes, yaw=yaw), seed=seed)
+                    point_term = point_box_terms(points, centers, sizes, yaw, object_classes) \
+                        if settings.point_weight > 0 else None
                     lt = refinement_loss(views.depth, views.semantics, sizes, initial_sizes,
                                          tdepth, tlabels, settings,
-                                         cand_labels=torch.as_tensor(views.labels))
+                                         cand_labels=torch.as_tensor(views.labels),
+                                         point_term=point_term)
                 values = lt.as_floats()
                 if step == 0:
-                    start_views.append(_detached(views))
+                    start_views.append(
+                        _detached(views, renderer, settings.metric_semantic_temperature))
                 if (final and not settings.keep_best_step) or (settings.keep_best_step and (
                         best_state is None or values["total"] < best_state[0])):
                     best_state = (values["total"], step,
                                   layout_from_tensors(centers, sizes, yaw, graph, room_size),
-                                  _detached(views))
+                                  _detached(views, renderer, settings.metric_semantic_temperature))
                 if not final:
                     optimizer.zero_grad(set_to_none=True)
                     lt.total.backward()  # one render per backward (see module docstring)

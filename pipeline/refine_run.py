@@ -28,7 +28,7 @@ import torch.nn.functional as F
 from . import vocab
 from .errors import InputError
 from .layout import Layout
-from .refine import RefineResult, RefineSettings, image_metrics, refine
+from .refine import RefineResult, RefineSettings, image_metrics, refine, target_points
 from .scene_graph import SceneGraph, load_scene_graph
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -298,7 +298,8 @@ def refine_inputs(inputs: RefineInputs, generator, settings: RefineSettings
         raise InputError(f"{inputs.target_path}: init='posterior' (the paper's protocol) needs "
                          "the ground-truth layout in the target's header")
     classes = [o.cls for o in inputs.graph.objects]
-    render_settings = RenderSettings(spp=settings.spp, integrator=settings.integrator,
+    render_settings = RenderSettings(spp=settings.spp, silhouette_spp=settings.silhouette_spp,
+                                     integrator=settings.integrator,
                                      seed=settings.seed,
                                      semantic_temperature=settings.semantic_temperature)
 
@@ -306,9 +307,12 @@ def refine_inputs(inputs: RefineInputs, generator, settings: RefineSettings
         return LayoutRenderer(inputs.room_size, classes, inputs.camera, render_settings,
                               sizes=sizes)
 
+    points = None
+    if settings.point_weight > 0 or settings.point_warmup_steps > 0:
+        points = target_points(inputs.depth, inputs.labels, inputs.camera, seed=settings.seed)
     result = refine(generator, inputs.graph, inputs.depth, inputs.labels, make_renderer,
                     LayoutParams, settings, room_size=inputs.room_size,
-                    ground_truth=inputs.ground_truth)
+                    ground_truth=inputs.ground_truth, points=points)
     return result, run_metrics(result, inputs.graph, inputs.depth, inputs.labels,
                                inputs.ground_truth)
 

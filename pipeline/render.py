@@ -207,6 +207,9 @@ class RenderedViews:
             None when rendered with ``labels=False``.
         camera: the camera rendered from.
         radiance: (H, W, 3) float32 raw render (camera z, code u, code v), for diagnostics.
+        semantics_metric: optional (C, H, W) soft semantics of the same render at another
+            temperature (:meth:`LayoutRenderer.soft_semantics`), for metrics that must not
+            depend on the temperature an optimization used; None unless a caller adds it.
     """
 
     depth: torch.Tensor
@@ -215,6 +218,7 @@ class RenderedViews:
     instances: torch.Tensor | None
     camera: Camera
     radiance: torch.Tensor
+    semantics_metric: torch.Tensor | None = None
 
 
 # =========================================================================== the renderer
@@ -461,20 +465,29 @@ class LayoutRenderer:
             lab, inst = (t.to(out_device) for t in self._labels(seed))
         return self._views(image.to(out_device), lab, inst)
 
+    def soft_semantics(self, radiance: torch.Tensor, temperature: float | None = None
+                       ) -> torch.Tensor:
+        """(C, H, W) soft class probabilities of a render's radiance (H, W, 3) at a softmax
+        temperature (a fraction of the smallest squared code distance, as
+        ``RenderSettings.semantic_temperature``; None = this renderer's)."""
+        tau = self._tau if temperature is None else float(temperature) * self._tau / \
+            self.settings.semantic_temperature
+        h, w = radiance.shape[:2]
+        uv = radiance[..., 1:3].reshape(h * w, 2)  # (H W, 2)
+        # softmax_k(-|uv - c_k|^2 / tau): |uv|^2 is common to all k and cancels, leaving a
+        # (K, 2) x (2, H W) product. Classes first: torch's softmax over a leading dimension is
+        # about 20x faster than over a short last one (0.16 vs 3.1 ms at 128^2, K = 10).
+        codes = self._codes.to(radiance)  # (K, 2)
+        logits = (2 / tau) * (codes @ uv.T) - (codes ** 2).sum(-1, keepdim=True) / tau  # (K, HW)
+        probs = torch.softmax(logits, dim=0).reshape(-1, h, w)  # (K, H, W)
+        present = torch.as_tensor(self.present_classes, device=radiance.device)
+        semantics = torch.zeros(NUM_CLASSES, h, w, dtype=radiance.dtype, device=radiance.device)
+        return semantics.index_copy(0, present, probs)
+
     def _views(self, image, labels, instances) -> RenderedViews:
         depth = image[..., 0] * self._ray_scale.to(image)  # z -> distance from the camera
-        uv = image[..., 1:3]  # (H, W, 2)
-        # softmax_k(-|uv - c_k|^2 / tau): |uv|^2 is common to all k and cancels, leaving a
-        # (H W, 2) x (2, K) product.
-        codes = self._codes.to(image)  # (K, 2)
-        logits = uv @ (2 * codes.T / self._tau) - (codes ** 2).sum(-1) / self._tau  # (H, W, K)
-        probs = torch.softmax(logits, dim=-1).permute(2, 0, 1)  # (K, H, W)
-        h, w = depth.shape
-        present = torch.as_tensor(self.present_classes, device=image.device)
-        semantics = torch.zeros(NUM_CLASSES, h, w, dtype=image.dtype, device=image.device)
-        semantics = semantics.index_copy(0, present, probs)
-        return RenderedViews(depth=depth, semantics=semantics, labels=labels, instances=instances,
-                             camera=self.camera, radiance=image[..., :3])
+        return RenderedViews(depth=depth, semantics=self.soft_semantics(image), labels=labels,
+                             instances=instances, camera=self.camera, radiance=image[..., :3])
 
     def _apply_state(self, pos_dr, attr_dr) -> None:
         """Put vertex positions and emitter attributes (flat Dr.Jit arrays) into the scene."""
@@ -562,13 +575,55 @@ class _RenderFunction(torch.autograd.Function):
             seed=seed_grad, spp=r.settings.spp)
         # Silhouettes and occlusion boundaries (edge sampling of the emitters' radiance).
         if r._silhouette_integrator is not None:
-            r._silhouette_integrator.render_backward(
-                r._scene, r._params, mi.TensorXf(grad_image), r._sensor,
-                seed=seed_grad ^ 0x5BD1E995,
-                spp=r.settings.silhouette_spp or r.settings.spp)
+            primary_silhouette_backward(
+                r._silhouette_integrator, r._scene, r._sensor, mi.TensorXf(grad_image),
+                seed=seed_grad ^ 0x5BD1E995, spp=r.settings.silhouette_spp or r.settings.spp)
         g_pos = dr.grad(pos_dr).torch().clone()
         g_attr = dr.grad(attr_dr).torch().clone()
         return g_pos, g_attr, None, None
+
+
+def primary_silhouette_backward(integrator, scene, sensor, grad_image, seed: int, spp: int) -> None:
+    """Back-propagate ``grad_image`` (a (H, W, 3) ``mi.TensorXf``) through the primarily
+    visible silhouette term of a projective integrator, into the scene's parameters.
+
+    The same estimator, with the same samples, as ``integrator.render_backward`` with
+    ``sppc = sppi = 0`` (tests/test_render.py compares them to float precision), in one pass
+    instead of two: Mitsuba splats the edge samples into a film to build an image whose primal
+    value nobody uses, which launches the whole edge-sampling kernel once for that image and
+    again for the AD traversal (two kernels of about 14 ms each at 128^2 spp 4). Here each edge
+    sample looks up the incoming gradient of the pixel it lands in (box filter: one pixel) and
+    the per-sample scalar ``<grad, Delta L> J / (pdf spp)`` weights the attached boundary motion,
+    so one kernel does it.
+    """
+    import drjit as dr
+    import mitsuba as mi
+
+    proj = integrator.proj_detail
+    with dr.suspend_grad():
+        proj.init_primarily_visible_silhouette(scene, sensor)
+    sampler, spp = integrator.prepare(sensor, 0xFFFFFFFF ^ seed, spp, integrator.aov_names())
+    width, height = sensor.film().crop_size()
+    with dr.suspend_grad():
+        centre = sensor.world_transform() @ mi.Point3f(0)
+        ss = proj.sample_primarily_visible_silhouette(scene, centre, sampler.next_2d(), True)
+        active = ss.is_valid() & (ss.pdf > 0)
+        jacobian = proj.sensor_jacobian(sensor, ss)
+        delta, _ = proj.eval_primary_silhouette_radiance_difference(
+            scene, sampler, ss, sensor, active=active)
+        active &= dr.any(delta != 0)
+        it = dr.zeros(mi.Interaction3f)
+        it.p = ss.p
+        ds, _ = sensor.sample_direction(it, mi.Point2f(0))
+        pixel = mi.Point2i(dr.floor(ds.uv))
+        active &= (pixel.x >= 0) & (pixel.y >= 0) & (pixel.x < width) & (pixel.y < height)
+        grad = dr.gather(mi.Color3f, grad_image.array, mi.UInt32(pixel.y * width + pixel.x), active)
+        weight = dr.select(active, dr.dot(grad, mi.Color3f(delta)) * jacobian
+                           * dr.rcp(ss.pdf) / spp, 0.0)
+    si = dr.zeros(mi.SurfaceInteraction3f)
+    si.p, si.prim_index, si.uv = ss.p, ss.prim_index, ss.uv
+    motion = dr.dot(ss.shape.differential_motion(dr.detach(si), active), ss.n)  # attached
+    dr.backward_from(motion * weight)
 
 
 def objects_around_camera(layout: Layout, camera: Camera) -> list[int]:

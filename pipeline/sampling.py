@@ -37,6 +37,7 @@ from .errors import InputError
 from .layout import Layout, clip_boxes_to_room, denormalize_boxes
 from .model import GraphBatch, LayoutModel, collate, fit_boxes_to_room, sanitize_boxes
 from .scene_graph import SceneGraph
+from .repair import repair_relations
 from .settle import settle_supported_objects
 from .train import (autocast, covariance_factor, load_checkpoint_file, model_from_checkpoint,
                     sample_prior)
@@ -77,11 +78,13 @@ class LayoutGenerator:
         settle_supports: set objects that the graph puts ``on`` another onto it in the Layouts
             that ``sample``/``sample_batch``/``to_layout`` return (:mod:`pipeline.settle`);
             ``decode`` is never affected.
+        repair_relations: before settling, nudge boxes in plan until near-miss relations of
+            the graph hold (:mod:`pipeline.repair`); ``decode`` is never affected.
     """
 
     def __init__(self, model: LayoutModel, *, prior_mean: torch.Tensor, prior_cov: torch.Tensor,
                  room_sizes: torch.Tensor, meta: dict | None = None, precision: str = "float32",
-                 settle_supports: bool = True):
+                 settle_supports: bool = True, repair_relations: bool = True):
         if precision not in ("float32", "bfloat16"):
             raise InputError(f"precision: use 'float32' or 'bfloat16', got {precision!r}")
         self.model = model.eval()
@@ -93,11 +96,13 @@ class LayoutGenerator:
         self.meta = dict(meta or {})
         self.precision = precision
         self.settle_supports = bool(settle_supports)
+        self.repair_relations = bool(repair_relations)
 
     # -------------------------------------------------------------------------- loading
     @classmethod
     def load(cls, path=DEFAULT_CHECKPOINT, device: str | torch.device = "cpu",
-             precision: str = "float32", settle_supports: bool = True) -> "LayoutGenerator":
+             precision: str = "float32", settle_supports: bool = True,
+             repair_relations: bool = True) -> "LayoutGenerator":
         """Load a checkpoint; InputError when it is missing, foreign or of another vocabulary."""
         ckpt = load_checkpoint_file(path)
         model = model_from_checkpoint(ckpt, source=str(path)).to(device)
@@ -106,7 +111,7 @@ class LayoutGenerator:
         meta["path"] = str(path)
         return cls(model, prior_mean=prior["mean"], prior_cov=prior["cov"],
                    room_sizes=ckpt["room_sizes"], meta=meta, precision=precision,
-                   settle_supports=settle_supports)
+                   settle_supports=settle_supports, repair_relations=repair_relations)
 
     @property
     def kind(self) -> str:
@@ -145,6 +150,8 @@ class LayoutGenerator:
                            self.model.cfg.min_box_side)
         bins = torch.as_tensor(angle_logits).detach().argmax(-1).cpu().numpy()
         b = fit_boxes_to_room(denormalize_boxes(b, room_size), bins, room_size)
+        if self.repair_relations:
+            b = repair_relations(clip_boxes_to_room(b, bins, room_size), bins, graph, room_size)
         if self.settle_supports:
             # Clip first so that supports are in their final place before objects settle on
             # them (clipping after would move a support without what stands on it).

@@ -31,8 +31,13 @@ def test_heatmap_centres_batched_and_seeded(tmp_path, gen):
     b = pictures.center_heatmaps(graph, gen, n=700, seed=3, batch_size=700,
                                  room_size=(4.0, 3.6, 2.7), precision="float32")
     assert np.allclose(a.centers, b.centers, atol=1e-5)  # batching does not change samples
-    # the batched path equals the per-sample layouts of gen.sample
-    layouts = gen.sample(graph, 5, 3, room_size=(4.0, 3.6, 2.7))
+    # the batched path equals the per-sample layouts of gen.sample without its relation repair
+    # (heatmaps show the decoder's distribution; the repair is a per-layout loop)
+    import copy
+
+    plain = copy.copy(gen)
+    plain.repair_relations = False
+    layouts = plain.sample(graph, 5, 3, room_size=(4.0, 3.6, 2.7))
     first = np.array([(lay.boxes[:, :2] + lay.boxes[:, 3:5]) / 2 for lay in layouts])
     assert np.allclose(a.centers[:5], first, atol=2e-3)  # float32 sums differ by batch size
     fast = pictures.center_heatmaps(graph, gen, n=700, seed=3, room_size=(4.0, 3.6, 2.7))

@@ -147,6 +147,76 @@ def test_refinement_loss_gradient_matches_finite_differences():
         assert torch.autograd.gradcheck(f, (depth, logits, sizes), eps=1e-6, atol=1e-5, rtol=1e-4)
 
 
+def test_point_box_distance_hand_cases():
+    from pipeline.refine import point_box_distance2
+
+    centers = torch.tensor([[0.0, 0.0, 0.0]])
+    sizes = torch.tensor([[2.0, 1.0, 1.0]])
+    pts = torch.tensor([[0.5, 0.2, 0.1],    # inside
+                        [2.0, 0.0, 0.0],    # 1 m beyond the +x face
+                        [1.0, 1.5, 0.5],    # 1 m beyond +y (on the x face, the top)
+                        [0.0, 2.0, 0.0]])
+    d = point_box_distance2(pts, centers, sizes, torch.zeros(1))
+    assert torch.allclose(d[:, 0], torch.tensor([0.0, 1.0, 1.0, 2.25]))
+    # Yawed by 90 degrees the box is 1 x 2 in plan: (0, 2, 0) is 1 m from its +y face and
+    # (1, 1.5, 0.5) 0.5 m beyond both its +x and +y faces.
+    d = point_box_distance2(pts, centers, sizes, torch.tensor([math.pi / 2]))
+    assert torch.allclose(d[:, 0], torch.tensor([0.0, 2.25, 0.5, 1.0]), atol=1e-6)
+
+
+def test_point_box_terms_zero_at_cover_and_gradient_matches_finite_differences():
+    from pipeline.refine import TargetPoints, point_box_terms
+
+    pts = TargetPoints(torch.tensor([[0.0, 0.0, 0.2], [0.3, 0.1, 0.1], [2.0, 2.0, 0.3]]),
+                       torch.tensor([5, 5, 7]))
+    classes = torch.tensor([5, 7, 9])  # class 9 is not shown: adds nothing
+    centers = torch.tensor([[0.1, 0.0, 0.2], [2.0, 2.1, 0.3], [5.0, 5.0, 0.0]], dtype=torch.float64)
+    sizes = torch.tensor([[1.0, 1.0, 1.0], [0.5, 0.5, 0.8], [0.2, 0.2, 0.2]], dtype=torch.float64)
+    yaw = torch.zeros(3, dtype=torch.float64)
+    assert float(point_box_terms(pts, centers, sizes, yaw, classes)) == 0.0
+    moved = centers + torch.tensor([[1.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
+                                   dtype=torch.float64)
+    # Class 5's points are now 0.6 / 0.3 m outside the box (mean of 0.36 and 0.09 over class 5,
+    # class 7 covered: cover = 0.225 / 2); reach: box 0 to its nearest point 0.3^2, box 1 0.
+    value = point_box_terms(pts, moved, sizes, yaw, classes)
+    assert float(value) == pytest.approx((0.36 + 0.09) / 2 / 2 + 0.1 * (0.09 + 0.0) / 2)
+    params = torch.cat([moved.ravel(), sizes.ravel(), torch.tensor([0.3, -0.2, 0.1],
+                                                                   dtype=torch.float64)])
+
+    def f(x):
+        return point_box_terms(pts, x[:9].reshape(3, 3), x[9:18].reshape(3, 3), x[18:], classes)
+
+    x = params.clone().requires_grad_()
+    f(x).backward()
+    eps = 1e-6
+    fd = torch.stack([(f(params + eps * e) - f(params - eps * e)) / (2 * eps)
+                      for e in torch.eye(len(params), dtype=torch.float64)])
+    assert torch.allclose(x.grad, fd, atol=1e-6, rtol=1e-4)
+
+
+def test_target_points_lie_on_their_objects(mitsuba_variant):
+    """A rendered room's object pixels, lifted back to 3D, lie on (within a few mm of) the boxes
+    of their class; outline pixels are dropped."""
+    from pipeline import vocab
+    from pipeline.camera import Camera
+    from pipeline.layout import Layout
+    from pipeline.refine import point_box_distance2, target_points
+    from pipeline.render import LayoutParams, RenderSettings, render_layout
+
+    layout = Layout.from_arrays((4.0, 4.0, 2.6), ["double_bed", "wardrobe"],
+                                [[1.0, 2.0, 0.0, 2.6, 3.9, 0.6], [2.9, 3.2, 0.0, 3.9, 3.8, 2.0]],
+                                [0, 0])
+    cam = Camera.for_room(layout.room_size, 48)
+    views = render_layout(layout, cam, RenderSettings(spp=16))
+    pts = target_points(views.depth.numpy(), views.labels.numpy(), cam, max_points=500, seed=1)
+    index = {vocab.CLASS_INDEX[c]: i for i, c in enumerate(layout.classes)}
+    assert 50 < len(pts.points) <= 500 and set(pts.classes.tolist()) == set(index)
+    p = LayoutParams.from_layout(layout)
+    d = point_box_distance2(pts.points, p.centers, p.sizes, p.yaw).sqrt()  # (N, 2)
+    own = d[torch.arange(len(d)), torch.tensor([index[int(c)] for c in pts.classes])]
+    assert float(own.max()) < 0.03  # meshes fill their boxes only roughly: a few cm
+
+
 def test_settings_validation():
     with pytest.raises(InputError, match="optimize"):
         RefineSettings(optimize="everything")
@@ -232,10 +302,10 @@ class _TinyGenerator:
         return torch.zeros(graph.num_objects, 8), torch.full((graph.num_objects, 8), -4.0)
 
     def decode(self, graph, z, room_size):
-        out = self.decoder(z)
-        center = 0.2 + 0.6 * torch.sigmoid(out[:, :3])
+        out = self.decoder(z)  # (O, 27) or (S, O, 27), like the real decode
+        center = 0.2 + 0.6 * torch.sigmoid(out[..., :3])
         half = torch.tensor([0.12, 0.15, 0.15])
-        return torch.cat([center - half, center + half], 1), out[:, 3:]
+        return torch.cat([center - half, center + half], -1), out[..., 3:]
 
 
 def _target_of(layout):
@@ -264,7 +334,8 @@ def test_refine_loop_mechanics(monkeypatch):
     real_adam = torch.optim.Adam
     monkeypatch.setattr(torch.optim, "Adam", lambda *a, **k: made.append(1) or real_adam(*a, **k))
     settings = RefineSettings(steps=20, attempts=3, resolution=16, pool_scales=(1, 2),
-                              lr_latent=0.1, lr_decoder=1e-2, progress=False)
+                              lr_latent=0.1, lr_decoder=1e-2, progress=False, point_weight=0.0,
+                              point_warmup_steps=0)
     gen = _TinyGenerator()
     before = [p.detach().clone() for p in gen.decoder.parameters()]
     res, _, truth = _fake_refine(settings, gen)
@@ -285,11 +356,45 @@ def test_refine_loop_mechanics(monkeypatch):
 
 def test_refine_latent_only_and_posterior_protocol():
     settings = RefineSettings(steps=3, attempts=2, resolution=16, pool_scales=(1,),
-                              optimize="latent", init="posterior", progress=False)
+                              optimize="latent", init="posterior", progress=False,
+                              point_weight=0.0, point_warmup_steps=0)
     res, gen, _ = _fake_refine(settings)
     assert gen.encode_calls == 1 and res.losses.shape == (2, 4)
     with pytest.raises(InputError, match="posterior"):
         refine_mod.initial_latents(gen, GRAPH, settings, ground_truth=None)
+
+
+def _points_of(layout, per_object=40, seed=0):
+    """Points spread through each box of a layout, with its class: a stand-in for a target's
+    lifted pixels."""
+    from pipeline.refine import TargetPoints
+
+    rng = np.random.default_rng(seed)
+    pts, cls = [], []
+    for box, c in zip(layout.boxes, layout.classes):
+        pts.append(box[:3] + rng.random((per_object, 3)) * (box[3:] - box[:3]))
+        cls += [vocab.CLASS_INDEX[c]] * per_object
+    return TargetPoints(torch.tensor(np.concatenate(pts), dtype=torch.float32), torch.tensor(cls))
+
+
+def test_warm_up_and_point_term_pull_boxes_to_the_target_points():
+    from pipeline.metrics import mean_iou_3d
+
+    base = dict(steps=4, attempts=2, resolution=16, pool_scales=(1,), progress=False,
+                lr_latent=0.05)
+    plain, _, truth = _fake_refine(RefineSettings(**base, point_weight=0.0, point_warmup_steps=0))
+    with pytest.raises(InputError, match="3D points"):
+        _fake_refine(RefineSettings(**base))  # the defaults use points: they must be given
+    points = _points_of(truth)
+    gen = _TinyGenerator()
+    before = [p.detach().clone() for p in gen.decoder.parameters()]
+    warm, _, _ = _fake_refine(RefineSettings(**base, point_warmup_steps=60, point_weight=5.0), gen,
+                              points=points)
+    for p, q in zip(gen.decoder.parameters(), before):  # the caller's model is untouched
+        assert torch.equal(p.detach(), q) and p.grad is None
+    assert warm.attempts[0].initial.boxes.tolist() == plain.attempts[0].initial.boxes.tolist()
+    assert warm.attempts[0].terms["points"][0] > 0  # the point term is logged per step
+    assert mean_iou_3d(warm.refined, truth) > mean_iou_3d(plain.refined, truth)
 
 
 # ------------------------------------------------------------------ the real pipeline, CLI core

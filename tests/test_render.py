@@ -166,6 +166,34 @@ def test_several_renders_in_one_graph(mitsuba_variant):
     assert not torch.allclose(separate[0], separate[1])
 
 
+def test_one_pass_silhouette_backward_equals_mitsubas(mitsuba_variant, monkeypatch):
+    """``primary_silhouette_backward`` is Mitsuba's own primary-silhouette estimator (same samples)
+    in one pass: the gradients agree to float precision with ``render_backward``'s."""
+    from pipeline import render
+    from pipeline.render import LayoutParams, LayoutRenderer, RenderSettings
+
+    classes, c, s, y = SCENES["stack"]
+    r = LayoutRenderer(ROOM, classes, Camera.for_room(ROOM, 40), RenderSettings(spp=4))
+    wd, ws = _weights(40)
+    loss = lambda v: (wd * v.depth).mean() + (ws * v.semantics).sum(0).mean()  # noqa: E731
+
+    def grads():
+        p = LayoutParams(torch.tensor(c).requires_grad_(), torch.tensor(s).requires_grad_(),
+                         torch.tensor(y).requires_grad_())
+        loss(r(p, seed=3, labels=False)).backward()
+        return torch.cat([p.centers.grad.ravel(), p.sizes.grad.ravel(), p.yaw.grad])
+
+    ours = grads()
+
+    def mitsubas(integrator, scene, sensor, grad_image, seed, spp):
+        integrator.render_backward(scene, r._params, grad_image, sensor, seed=seed, spp=spp)
+
+    monkeypatch.setattr(render, "primary_silhouette_backward", mitsubas)
+    reference = grads()
+    assert float(reference.abs().max()) > 0
+    torch.testing.assert_close(ours, reference, rtol=1e-4, atol=1e-6 * float(reference.abs().max()))
+
+
 # ------------------------------------------------------------------------- forward images
 def test_depth_matches_analytic_walls_and_floor(mitsuba_variant):
     """Depth = pixel-mean camera z times the ray length per unit z at the pixel centre. On the

@@ -1,0 +1,107 @@
+import numpy as np
+import pytest
+
+from pipeline.layout import Layout, footprint_bounds
+from pipeline.relations import relation_satisfied
+from pipeline.repair import RepairSettings, repair_relations
+from pipeline.scene_graph import GraphObject, SceneGraph
+
+ROOM = (4.0, 4.0, 2.6)
+
+
+def _graph(classes, relations):
+    return SceneGraph(tuple(GraphObject(c) for c in classes), tuple(relations))
+
+
+def _holds(boxes, bins, graph):
+    layout = Layout.from_arrays(ROOM, [o.cls for o in graph.objects], boxes, bins)
+    return relation_satisfied(layout, graph)
+
+
+def test_centre_across_the_diagonal_is_moved_into_the_sector():
+    # Chair 0.6 m right of and 0.65 m in front of the desk: "in front of", not "right of".
+    graph = _graph(["desk", "chair"], [(1, "right of", 0)])
+    boxes = np.array([[1.0, 2.0, 0.0, 1.6, 2.6, 0.75],
+                      [1.7, 1.4, 0.0, 2.1, 1.9, 0.9]])
+    bins = np.zeros(2, int)
+    assert not _holds(boxes, bins, graph).all()
+    original = boxes.copy()
+    out = repair_relations(boxes, bins, graph, ROOM)
+    np.testing.assert_array_equal(boxes, original)  # caller's data untouched
+    assert _holds(out, bins, graph).all()
+    np.testing.assert_allclose(out[:, 3:] - out[:, :3], boxes[:, 3:] - boxes[:, :3])  # sizes kept
+    np.testing.assert_allclose(out[:, [2, 5]], boxes[:, [2, 5]])  # heights kept
+    # The smallest fix: each object moves a few centimetres, not metres.
+    assert np.abs(out - boxes).max() < 0.06
+
+
+def test_touching_pair_a_few_centimetres_apart_is_closed_and_the_bed_moves_less():
+    # Night stand 4 cm left of the bed: the graph wants its right side touching the bed.
+    graph = _graph(["double_bed", "nightstand"], [(1, "right touching", 0)])
+    boxes = np.array([[1.0, 1.0, 0.0, 2.6, 3.0, 0.6],
+                      [0.46, 2.5, 0.0, 0.96, 2.9, 0.5]])
+    bins = np.zeros(2, int)
+    assert not _holds(boxes, bins, graph).all()
+    out = repair_relations(boxes, bins, graph, ROOM)
+    assert _holds(out, bins, graph).all()
+    moved = np.abs(out[:, 0] - boxes[:, 0])
+    assert moved[0] < moved[1]  # the big bed is less mobile
+    lo, hi = footprint_bounds(out, bins)
+    assert lo[0, 0] - hi[1, 0] == pytest.approx(0.0, abs=0.011)  # flush (within the margin)
+
+
+def test_directional_pair_that_touches_is_pushed_apart():
+    graph = _graph(["wardrobe", "cabinet"], [(1, "left of", 0)])
+    boxes = np.array([[2.0, 3.0, 0.0, 3.0, 3.6, 2.0],
+                      [1.2, 3.1, 0.0, 2.005, 3.5, 0.8]])  # overlapping by 5 mm
+    bins = np.zeros(2, int)
+    assert not _holds(boxes, bins, graph).all()
+    out = repair_relations(boxes, bins, graph, ROOM)
+    assert _holds(out, bins, graph).all()
+
+
+def test_objects_on_a_support_move_with_it_and_groups_stay_in_the_room():
+    # A lamp on a stand; the stand must be left of the bed but sits inside the left wall's
+    # reach: the group moves as one and never leaves the room.
+    graph = _graph(["double_bed", "nightstand", "table_lamp"],
+                   [(1, "right touching", 0), (2, "on", 1)])
+    boxes = np.array([[0.6, 1.0, 0.0, 2.2, 3.0, 0.6],
+                      [0.0, 2.4, 0.0, 0.5, 2.9, 0.5],
+                      [0.1, 2.5, 0.5, 0.4, 2.8, 0.9]])
+    bins = np.zeros(3, int)
+    out = repair_relations(boxes, bins, graph, ROOM)
+    assert _holds(out, bins, graph).all()
+    np.testing.assert_allclose(out[2, :2] - out[1, :2], boxes[2, :2] - boxes[1, :2])  # rigid
+    lo, hi = footprint_bounds(out, bins)
+    assert (lo >= -1e-9).all() and (hi <= np.array(ROOM[:2]) + 1e-9).all()
+
+
+def test_satisfied_layout_and_unrepairable_predicates_are_left_alone():
+    graph = _graph(["double_bed", "nightstand", "rug"],
+                   [(1, "left of", 0), (2, "inside", 0)])
+    boxes = np.array([[1.0, 1.0, 0.0, 2.6, 3.0, 0.6],
+                      [0.3, 2.5, 0.0, 0.8, 2.9, 0.5],
+                      [3.0, 0.2, 0.0, 3.9, 0.9, 0.01]])  # rug not inside the bed: not repaired
+    out = repair_relations(boxes, np.zeros(3, int), graph, ROOM)
+    np.testing.assert_array_equal(out, boxes)
+
+
+def test_never_worse_than_the_input_on_sampled_rooms():
+    from pipeline.procedural import generate_room
+    from pipeline.relations import sample_training_graph
+
+    rng = np.random.default_rng(3)
+    for k in range(20):
+        layout = generate_room(np.random.default_rng(k))
+        graph = sample_training_graph(layout, np.random.default_rng(k))
+        noisy = layout.boxes.copy()
+        shift = rng.normal(0, 0.08, size=(layout.num_objects, 2))
+        noisy[:, 0:2] += shift
+        noisy[:, 3:5] += shift
+        before = relation_satisfied(Layout.from_arrays(layout.room_size, layout.classes, noisy,
+                                                       layout.angle_bins, clip_to_room=True), graph)
+        out = repair_relations(noisy, layout.angle_bins, graph, layout.room_size,
+                               RepairSettings(max_sweeps=8))
+        after = relation_satisfied(Layout.from_arrays(layout.room_size, layout.classes, out,
+                                                      layout.angle_bins, clip_to_room=True), graph)
+        assert after.sum() >= before.sum() - 1  # the final clip may cost one at most
