@@ -51,6 +51,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="Mitsuba variant (llvm_ad_rgb; cuda_ad_rgb on a GPU)")
     p.add_argument("--device", default="cpu", help="torch device of the generator (cpu, cuda)")
     p.add_argument("--out", default=None, help="output folder (default: out/refine)")
+    p.add_argument("--repair-relations", action="store_true",
+                   help="post-process the refined layout like sampled ones (relation repair, "
+                        "settling) and render it again; see README")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
 
@@ -92,7 +95,8 @@ def main(argv: list[str] | None = None) -> int:
             steps=chosen["steps"], attempts=chosen["attempts"],
             resolution=chosen["resolution"], spp=args.spp,
             seed=args.seed, variant=args.variant, device=args.device, out=args.out,
-            progress=not args.quiet)
+            progress=not args.quiet,
+            settings=RefineSettings(repair_relations=args.repair_relations))
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -63,7 +63,7 @@ import torch.nn.functional as F
 
 from . import vocab
 from .errors import InputError
-from .layout import Layout, footprint_bounds, yaw_to_bin
+from .layout import Layout, bin_to_yaw, footprint_bounds, yaw_to_bin
 from .scene_graph import SceneGraph
 
 OPTIMIZE_CHOICES = ("latent", "latent+decoder")
@@ -121,6 +121,12 @@ class RefineSettings:
             (4 rooms, 40 steps, 64^2): mean 3D IoU 0.444 -> 0.505 hard, -> 0.394
             straight-through, -> 0.403 soft (soft weights also move the minimum away from the
             true layout: loss 15.6 at the ground truth of a 16-object room, temperature 3).
+        repair_relations: post-process the winning layout like sampled ones (relation repair,
+            settling onto supports, :func:`pipeline.repair.repair_layout`) and render it again
+            for the "after" images. Refinement trades some relations for the image match; on 8
+            test rooms (20-27, 30 x 3 at 64^2) the repair took scene-graph accuracy from 0.784
+            to 0.993 at a 3 % lower mean 3D IoU (0.287 -> 0.278). Off by default (the
+            benchmark's numbers are without it).
         metric_semantic_temperature: temperature of the soft semantics that the reported
             semantic CE (``image_metrics``) is computed from: the renderer's default 0.1, sharp,
             so a render that matches the target scores near 0 (0.10-0.23 at the ground truth of
@@ -171,6 +177,7 @@ class RefineSettings:
     delta: float = 0.0
     keep_best_step: bool = True
     candidate_mask: str = "hard"
+    repair_relations: bool = False
     metric_semantic_temperature: float = 0.1
     point_weight: float = 5.0
     point_warmup_steps: int = 100
@@ -574,6 +581,8 @@ class RefineResult:
         seconds_total: wall time of the whole refinement; seconds_per_step: mean over all
             optimizer steps (render forward + backward + update).
         settings: the settings used.
+        unrepaired: with ``settings.repair_relations``, the refined layout before the repair
+            (``refined`` is the repaired one); else None.
     """
 
     initial: Layout
@@ -586,6 +595,7 @@ class RefineResult:
     seconds_total: float
     seconds_per_step: float
     settings: RefineSettings
+    unrepaired: Layout | None = None
 
 
 def _detached(views, renderer=None, metric_temperature: float | None = None):
@@ -720,7 +730,7 @@ def refine(generator, graph: SceneGraph, target_depth, target_labels, make_rende
     z_start = z_all
     if settings.point_warmup_steps:
         z_start = point_warmup(generator, graph, z_all, points, settings, room_size)
-    records, step_seconds, final_views, start_views = [], [], [], []
+    records, step_seconds, final_views, start_views, renderers = [], [], [], [], []
     bar = tqdm(total=settings.attempts * settings.steps, disable=not settings.progress,
                desc="refine", unit="step", dynamic_ncols=True, mininterval=0.5)
 
@@ -751,6 +761,7 @@ def refine(generator, graph: SceneGraph, target_depth, target_labels, make_rende
                 c0, s0, y0 = forward(gen, z_all[a])
             initial_sizes = s0.detach().clone()
             renderer = make_renderer(initial_sizes.cpu().numpy().astype(np.float64))
+            renderers.append(renderer)
             initial_layout = layout_from_tensors(c0, s0, y0, graph, room_size)
             losses, terms = [], {k: [] for k in ("size", "depth", "semantic", "points")}
             best_state = None  # (loss, step, layout, views) of the best iterate
@@ -795,9 +806,21 @@ def refine(generator, graph: SceneGraph, target_depth, target_labels, make_rende
     finally:
         bar.close()
     best = int(np.argmin([r.best_loss for r in records]))
+    refined, refined_views, unrepaired = records[best].refined, final_views[best], None
+    if settings.repair_relations:
+        from .repair import repair_layout
+
+        unrepaired, refined = refined, repair_layout(refined, graph)
+        c = torch.tensor((refined.boxes[:, :3] + refined.boxes[:, 3:]) / 2, dtype=torch.float32)
+        s = torch.tensor(refined.boxes[:, 3:] - refined.boxes[:, :3], dtype=torch.float32)
+        y = torch.tensor(bin_to_yaw(refined.angle_bins), dtype=torch.float32).reshape(-1)
+        with torch.no_grad():
+            views = renderers[best](params_type(centers=c, sizes=s, yaw=y),
+                                    seed=settings.seed * 1_000_003 + 999_983)
+        refined_views = _detached(views, renderers[best], settings.metric_semantic_temperature)
     return RefineResult(
-        initial=records[best].initial, refined=records[best].refined,
-        initial_views=start_views[best], refined_views=final_views[best],
+        initial=records[best].initial, refined=refined, unrepaired=unrepaired,
+        initial_views=start_views[best], refined_views=refined_views,
         losses=np.stack([r.losses for r in records]), best_attempt=best,
         attempts=tuple(records), seconds_total=time.perf_counter() - t_start,
         seconds_per_step=float(np.mean(step_seconds)) if step_seconds else 0.0,

@@ -151,9 +151,13 @@ def run_metrics(result: RefineResult, graph, tdepth, tlabels, ground_truth) -> d
     after = {**{k: _num(v) for k, v in image_metrics(result.refined_views, tdepth, tlabels).items()},
              **layout_metrics(result.refined, graph, ground_truth)}
     higher = {"iou_3d", "scene_graph_accuracy", "scene_graph_accuracy_with_room", "pixel_accuracy"}
+    extra = {}
+    if result.unrepaired is not None:  # --repair-relations: the layout before the repair too
+        extra["after_unrepaired_layout"] = layout_metrics(result.unrepaired, graph, ground_truth)
     return {
         "before": before,
         "after": after,
+        **extra,
         "improvement_percent": {k: _improvement(before[k], after[k], k in higher) for k in before},
         "loss": {"initial": _num(float(result.losses[result.best_attempt, 0])),
                  "final": _num(float(result.attempts[result.best_attempt].best_loss)),

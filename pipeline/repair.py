@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import vocab
-from .layout import footprint_bounds
+from .layout import Layout, clip_boxes_to_room, footprint_bounds
 from .relations import RelationSettings, relation_matrix
 from .scene_graph import SceneGraph
 from .settle import support_edges
@@ -196,3 +196,18 @@ def _boxes_at(start: np.ndarray, lo: np.ndarray, hi: np.ndarray, centre: np.ndar
     out[:, 0:2] += shift
     out[:, 3:5] += shift
     return out
+
+
+def repair_layout(layout: Layout, graph: SceneGraph, settings: RepairSettings | None = None) -> Layout:
+    """A new Layout: ``layout``'s boxes with near-miss relations of ``graph`` repaired
+    (:func:`repair_relations`), objects settled onto their supports (:mod:`pipeline.settle`)
+    and everything kept in the room: ``LayoutGenerator.sample``'s post-processing, for layouts
+    made another way (e.g. refined ones)."""
+    from .settle import settle_supported_objects
+
+    bins, room = layout.angle_bins, layout.room_size
+    boxes = repair_relations(clip_boxes_to_room(layout.boxes, bins, room), bins, graph, room,
+                             settings)
+    boxes = settle_supported_objects(clip_boxes_to_room(boxes, bins, room), bins, graph)
+    return Layout.from_arrays(room, layout.classes, boxes, bins,
+                              [o.attribute for o in graph.objects], clip_to_room=True)

@@ -536,6 +536,21 @@ def test_refine_target_writes_outputs_loss_falls(tmp_path, mitsuba_variant, chec
     assert run.result.refined.num_objects == again.graph.num_objects
 
 
+def test_repair_relations_option_delivers_a_repaired_layout(tmp_path, mitsuba_variant,
+                                                            checkpoint, small_target):
+    from pipeline.exr import read_target
+
+    run = _core(target_path=small_target, checkpoint=checkpoint, out=tmp_path / "o", steps=3,
+                attempts=1, resolution=32, spp=2, seed=0,
+                settings=RefineSettings(repair_relations=True, point_warmup_steps=10))
+    m = run.metrics
+    assert run.result.unrepaired is not None
+    before_repair = m["after_unrepaired_layout"]["scene_graph_accuracy"]
+    assert m["after"]["scene_graph_accuracy"] >= before_repair
+    saved = read_target(tmp_path / "o" / "refined.exr").layout  # the delivered, repaired one
+    np.testing.assert_allclose(saved.boxes, run.result.refined.boxes, atol=1e-6)
+
+
 @pytest.mark.slow
 def test_refinement_raises_mean_iou_on_held_out_targets(tmp_path, mitsuba_variant, checkpoint):
     """The README's quick settings on 4 held-out test rooms (seeded): every loss falls, the
