@@ -3,7 +3,8 @@
 
     python run_refine.py [TARGET.exr] [--graph GRAPH.json] [--checkpoint PATH] [--steps 60]
                          [--attempts 6] [--resolution 128] [--spp N] [--seed 0]
-                         [--variant llvm_ad_rgb] [--device cpu] [--out DIR]
+                         [--variant llvm_ad_rgb] [--device cpu] [--threads 1] [--out DIR]
+                         [--repair-relations] [--quiet]
 
 With no TARGET it refines the shipped ``scenes/targets/default.exr``, with quick settings
 (30 steps x 6 attempts at 64 x 64, unless given) so that it finishes in under a minute on two
@@ -51,6 +52,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="Mitsuba variant (llvm_ad_rgb; cuda_ad_rgb on a GPU)")
     p.add_argument("--device", default="cpu", help="torch device of the generator (cpu, cuda)")
     p.add_argument("--out", default=None, help="output folder (default: out/refine)")
+    p.add_argument("--threads", type=int, default=1,
+                   help="Dr.Jit render threads (1: reproducible; more: faster, but parallel "
+                        "gradient sums change the last bits, and so the result, run to run)")
     p.add_argument("--repair-relations", action="store_true",
                    help="post-process the refined layout like sampled ones (relation repair, "
                         "settling) and render it again; see README")
@@ -76,7 +80,16 @@ def main(argv: list[str] | None = None) -> int:
         except Exception as exc:
             raise InputError(f"--device {args.device!r} cannot be used here ({exc}); "
                              "use cpu") from None
+        import drjit as dr
+
         from pipeline.refine_run import refine_target
+
+        if args.threads < 1:
+            raise InputError(f"--threads must be >= 1, got {args.threads}")
+        # Gradients reach the boxes through parallel scatter-adds; with several threads their
+        # summation order, hence the last bits of every step, varies between runs, and 60
+        # steps amplify that into different layouts. One thread: same seed, same result.
+        dr.set_thread_count(args.threads)
 
         # The tensors of one refinement are small; torch's intra-op threads then only compete
         # with Dr.Jit's render threads (measured: 1.14 s vs 0.42 s per step at 128^2 on a busy

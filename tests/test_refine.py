@@ -536,6 +536,22 @@ def test_refine_target_writes_outputs_loss_falls(tmp_path, mitsuba_variant, chec
     assert run.result.refined.num_objects == again.graph.num_objects
 
 
+def test_same_seed_same_refinement_with_one_render_thread(tmp_path, mitsuba_variant,
+                                                           checkpoint, small_target):
+    import drjit as dr
+
+    before = dr.thread_count()
+    dr.set_thread_count(1)  # what run_refine.py does by default (--threads 1)
+    try:
+        runs = [_core(target_path=small_target, checkpoint=checkpoint, out=tmp_path / f"o{k}",
+                      steps=6, attempts=2, resolution=32, spp=2, seed=4,
+                      settings=RefineSettings(point_warmup_steps=10)) for k in range(2)]
+    finally:
+        dr.set_thread_count(before)
+    np.testing.assert_array_equal(runs[0].result.losses, runs[1].result.losses)
+    np.testing.assert_array_equal(runs[0].result.refined.boxes, runs[1].result.refined.boxes)
+
+
 def test_repair_relations_option_delivers_a_repaired_layout(tmp_path, mitsuba_variant,
                                                             checkpoint, small_target):
     from pipeline.exr import read_target
