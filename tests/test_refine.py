@@ -514,6 +514,19 @@ def test_cli_error_is_one_line_exit_2(tmp_path):
     assert not out.exists()
 
 
+def test_cli_rejects_a_bad_thread_count(tmp_path, capsys, mitsuba_variant):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("run_refine_cli", REPO / "run_refine.py")
+    cli = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(cli)
+    out = tmp_path / "out"
+    assert cli.main(["--threads", "0", "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: --threads") and err.count("\n") == 1
+    assert not out.exists()
+
+
 def test_refine_target_writes_outputs_loss_falls(tmp_path, mitsuba_variant, checkpoint,
                                                  small_target):
     import json
