@@ -37,9 +37,7 @@ def iou_ceiling(target_dir, *, min_coverage: float = 0.002, checkpoint=None, see
         seen = counts >= min_coverage * inst.size  # (O,)
         z = gen.prior_sample(target.graph, 1, seed)[0]
         with torch.no_grad():
-            boxes, logits = gen.decode(target.graph, z, target.room_size)
-            c, s = R.boxes_to_metric(boxes.float(), target.room_size, R.RefineSettings().min_size_m)
-            y = R.circular_soft_argmax(logits.float())
+            c, s, y = R.decoded_params(gen, target.graph, z, target.room_size, R.RefineSettings())
         start = R.layout_from_tensors(c, s, y, target.graph, target.room_size)
         iou = box_iou_3d(start.boxes, start.angle_bins * BIN_RADIANS,
                          target.layout.boxes, target.layout.angle_bins * BIN_RADIANS)  # (O,)

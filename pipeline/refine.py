@@ -63,7 +63,7 @@ import torch.nn.functional as F
 
 from . import vocab
 from .errors import InputError
-from .layout import Layout, bin_to_yaw, footprint_bounds, yaw_to_bin
+from .layout import Layout, footprint_bounds, yaw_to_bin
 from .scene_graph import SceneGraph
 
 OPTIMIZE_CHOICES = ("latent", "latent+decoder")
@@ -517,7 +517,7 @@ def image_metrics(views, target_depth, target_labels) -> dict[str, float]:
 # ---------------------------------------------------------------------- decoder -> renderer
 def boxes_to_metric(boxes_norm: torch.Tensor, room_size: Sequence[float], min_size_m: float = 0.05
                     ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Room-normalized boxes (O, 6) [min xyz, max xyz] -> centres (O, 3), sizes (O, 3) in metres.
+    """Room-normalized boxes (..., O, 6) [min xyz, max xyz] -> centres, sizes (..., O, 3), metres.
 
     A box whose max lies below its min is read with its sides swapped (as
     ``pipeline.model.sanitize_boxes`` does for sampling); sides are floored at ``min_size_m``
@@ -525,9 +525,24 @@ def boxes_to_metric(boxes_norm: torch.Tensor, room_size: Sequence[float], min_si
     """
     room = torch.as_tensor(np.asarray(room_size, dtype=np.float64), dtype=boxes_norm.dtype,
                            device=boxes_norm.device)
-    lo, hi = boxes_norm[:, :3] * room, boxes_norm[:, 3:] * room
+    lo, hi = boxes_norm[..., :3] * room, boxes_norm[..., 3:] * room
     sizes = torch.minimum((hi - lo).abs().clamp(min=min_size_m), room)  # never beyond the room
     return (lo + hi) / 2, sizes
+
+
+def decoded_params(generator, graph: SceneGraph, z: torch.Tensor, room_size: Sequence[float],
+                   settings: RefineSettings) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Decode latents ``z`` (O, 64) or (A, O, 64) into differentiable renderer inputs: centres
+    and sizes (..., O, 3) in metres (:func:`boxes_to_metric`) and the circular soft-argmax yaw
+    (..., O)."""
+    boxes_norm, logits = generator.decode(graph, z, room_size)
+    centers, sizes = boxes_to_metric(boxes_norm.to(torch.float32), room_size, settings.min_size_m)
+    return centers, sizes, circular_soft_argmax(logits.to(torch.float32), settings.yaw_temperature)
+
+
+def object_class_indices(graph: SceneGraph) -> torch.Tensor:
+    """(O,) int64 class index of each object of the graph."""
+    return torch.tensor([vocab.CLASS_INDEX[o.cls] for o in graph.objects])
 
 
 def layout_from_tensors(centers, sizes, yaw, graph: SceneGraph, room_size) -> Layout:
@@ -653,21 +668,13 @@ def point_warmup(generator, graph: SceneGraph, z: torch.Tensor, points: TargetPo
     frozen = _decoder_copy(generator)
     for p in _decoder_parameters(frozen):
         p.requires_grad_(False)
-    object_classes = torch.tensor([vocab.CLASS_INDEX[o.cls] for o in graph.objects])
-
-    def boxes(latents):
-        boxes_norm, logits = frozen.decode(graph, latents, room_size)  # (A, O, 6), (A, O, 24)
-        centers, sizes = zip(*(boxes_to_metric(b.to(torch.float32), room_size, settings.min_size_m)
-                               for b in boxes_norm))
-        yaw = circular_soft_argmax(logits.to(torch.float32), settings.yaw_temperature)
-        return centers, sizes, yaw
-
+    object_classes = object_class_indices(graph)
     with torch.no_grad():
-        _, start_sizes, _ = boxes(z)
+        _, start_sizes, _ = decoded_params(frozen, graph, z, room_size, settings)  # (A, O, 3)
     latents = torch.nn.Parameter(z.detach().clone())
     optimizer = _adam([{"params": [latents], "lr": settings.point_warmup_lr}])
     for _ in range(settings.point_warmup_steps):
-        centers, sizes, yaw = boxes(latents)
+        centers, sizes, yaw = decoded_params(frozen, graph, latents, room_size, settings)
         loss = sum(settings.alpha * size_l1(s, s0) + point_box_terms(points, c, s, y, object_classes)
                    for c, s, y, s0 in zip(centers, sizes, yaw, start_sizes))
         optimizer.zero_grad(set_to_none=True)
@@ -725,7 +732,7 @@ def refine(generator, graph: SceneGraph, target_depth, target_labels, make_rende
     if use_points and points is None:
         raise InputError("refine: point_weight / point_warmup_steps need the target's 3D points "
                          "(points=target_points(depth, labels, camera)); or set both to 0")
-    object_classes = torch.tensor([vocab.CLASS_INDEX[o.cls] for o in graph.objects])  # (O,)
+    object_classes = object_class_indices(graph)  # (O,)
     z_all = initial_latents(generator, graph, settings, ground_truth)  # (A, O, 64)
     z_start = z_all
     if settings.point_warmup_steps:
@@ -735,10 +742,7 @@ def refine(generator, graph: SceneGraph, target_depth, target_labels, make_rende
                desc="refine", unit="step", dynamic_ncols=True, mininterval=0.5)
 
     def forward(gen, z):
-        boxes_norm, logits = gen.decode(graph, z, room_size)
-        centers, sizes = boxes_to_metric(boxes_norm.to(torch.float32), room_size, settings.min_size_m)
-        yaw = circular_soft_argmax(logits.to(torch.float32), settings.yaw_temperature)
-        return centers, sizes, yaw
+        return decoded_params(gen, graph, z, room_size, settings)
 
     try:
         for a in range(settings.attempts):
@@ -808,14 +812,13 @@ def refine(generator, graph: SceneGraph, target_depth, target_labels, make_rende
     best = int(np.argmin([r.best_loss for r in records]))
     refined, refined_views, unrepaired = records[best].refined, final_views[best], None
     if settings.repair_relations:
+        from .render import LayoutParams
         from .repair import repair_layout
 
         unrepaired, refined = refined, repair_layout(refined, graph)
-        c = torch.tensor((refined.boxes[:, :3] + refined.boxes[:, 3:]) / 2, dtype=torch.float32)
-        s = torch.tensor(refined.boxes[:, 3:] - refined.boxes[:, :3], dtype=torch.float32)
-        y = torch.tensor(bin_to_yaw(refined.angle_bins), dtype=torch.float32).reshape(-1)
+        p = LayoutParams.from_layout(refined)
         with torch.no_grad():
-            views = renderers[best](params_type(centers=c, sizes=s, yaw=y),
+            views = renderers[best](params_type(centers=p.centers, sizes=p.sizes, yaw=p.yaw),
                                     seed=settings.seed * 1_000_003 + 999_983)
         refined_views = _detached(views, renderers[best], settings.metric_semantic_temperature)
     return RefineResult(

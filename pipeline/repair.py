@@ -198,16 +198,26 @@ def _boxes_at(start: np.ndarray, lo: np.ndarray, hi: np.ndarray, centre: np.ndar
     return out
 
 
-def repair_layout(layout: Layout, graph: SceneGraph, settings: RepairSettings | None = None) -> Layout:
-    """A new Layout: ``layout``'s boxes with near-miss relations of ``graph`` repaired
-    (:func:`repair_relations`), objects settled onto their supports (:mod:`pipeline.settle`)
-    and everything kept in the room: ``LayoutGenerator.sample``'s post-processing, for layouts
-    made another way (e.g. refined ones)."""
+def post_process_boxes(boxes: np.ndarray, angle_bins: np.ndarray, graph: SceneGraph, room_size,
+                       *, repair: bool = True, settle: bool = True) -> np.ndarray:
+    """``LayoutGenerator.sample``'s post-processing of metric boxes (O, 6) that fit the room: the
+    relation repair, then objects settled onto their supports (:mod:`pipeline.settle`), each
+    after a clip into the room (supports must be in their final place before objects settle on
+    them: clipping after would move a support without what stands on it). A new array."""
     from .settle import settle_supported_objects
 
-    bins, room = layout.angle_bins, layout.room_size
-    boxes = repair_relations(clip_boxes_to_room(layout.boxes, bins, room), bins, graph, room,
-                             settings)
-    boxes = settle_supported_objects(clip_boxes_to_room(boxes, bins, room), bins, graph)
-    return Layout.from_arrays(room, layout.classes, boxes, bins,
+    if repair:
+        boxes = repair_relations(clip_boxes_to_room(boxes, angle_bins, room_size), angle_bins,
+                                 graph, room_size)
+    if settle:
+        boxes = settle_supported_objects(clip_boxes_to_room(boxes, angle_bins, room_size),
+                                         angle_bins, graph)
+    return np.array(boxes, dtype=np.float64)
+
+
+def repair_layout(layout: Layout, graph: SceneGraph) -> Layout:
+    """A new Layout: ``layout``'s boxes through :func:`post_process_boxes` and kept in the room,
+    for layouts made another way than by sampling (e.g. refined ones)."""
+    boxes = post_process_boxes(layout.boxes, layout.angle_bins, graph, layout.room_size)
+    return Layout.from_arrays(layout.room_size, layout.classes, boxes, layout.angle_bins,
                               [o.attribute for o in graph.objects], clip_to_room=True)

@@ -34,11 +34,10 @@ import torch
 
 from . import vocab
 from .errors import InputError
-from .layout import Layout, clip_boxes_to_room, denormalize_boxes
+from .layout import Layout, denormalize_boxes
 from .model import GraphBatch, LayoutModel, collate, fit_boxes_to_room, sanitize_boxes
 from .scene_graph import SceneGraph
-from .repair import repair_relations
-from .settle import settle_supported_objects
+from .repair import post_process_boxes
 from .train import (autocast, covariance_factor, load_checkpoint_file, model_from_checkpoint,
                     sample_prior)
 
@@ -150,12 +149,8 @@ class LayoutGenerator:
                            self.model.cfg.min_box_side)
         bins = torch.as_tensor(angle_logits).detach().argmax(-1).cpu().numpy()
         b = fit_boxes_to_room(denormalize_boxes(b, room_size), bins, room_size)
-        if self.repair_relations:
-            b = repair_relations(clip_boxes_to_room(b, bins, room_size), bins, graph, room_size)
-        if self.settle_supports:
-            # Clip first so that supports are in their final place before objects settle on
-            # them (clipping after would move a support without what stands on it).
-            b = settle_supported_objects(clip_boxes_to_room(b, bins, room_size), bins, graph)
+        b = post_process_boxes(b, bins, graph, room_size, repair=self.repair_relations,
+                               settle=self.settle_supports)
         return Layout.from_arrays(room_size, [o.cls for o in graph.objects], b, bins,
                                   [o.attribute for o in graph.objects], clip_to_room=True)
 
