@@ -21,7 +21,7 @@ import argparse
 import sys
 
 from pipeline.errors import InputError
-from pipeline.refine import RefineSettings
+from pipeline.refine.loop import RefineSettings
 
 
 # With no TARGET (the README's first command) the run must finish in under a minute on two
@@ -82,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
                              "use cpu") from None
         import drjit as dr
 
-        from pipeline.refine_run import refine_target
+        from pipeline.refine.run import refine_target
 
         if args.threads < 1:
             raise InputError(f"--threads must be >= 1, got {args.threads}")

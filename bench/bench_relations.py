@@ -13,12 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.relations import (
-    compute_attribute_cutoffs,
-    full_scene_graph,
-    relation_matrix,
-    sample_training_graph,
-)
+from pipeline.data.relations import (compute_attribute_cutoffs, full_scene_graph, relation_matrix,
+    sample_training_graph)
 
 
 def _time(fn, repeats: int, rounds: int = 5) -> float:
@@ -59,7 +55,7 @@ def main() -> None:
     for name, fn in rows:
         print(f"  {name:42s} {_time(fn, args.repeats):8.1f} us/call")
     try:
-        from pipeline.procedural import generate_room
+        from pipeline.data.procedural import generate_room
     except ImportError:
         return
     rooms = [r for r in (generate_room(s) for s in range(400)) if r.num_objects == 13]

@@ -23,11 +23,11 @@ def main(argv=None) -> int:
     import mitsuba as mi
 
     mi.set_variant(args.variant)
-    from pipeline.camera import Camera
-    from pipeline.exemplar import fit_views, graph_agreement
-    from pipeline.layout import Layout
-    from pipeline.procedural import generate_room
-    from pipeline.render import RenderSettings, render_layout
+    from pipeline.render.camera import Camera
+    from pipeline.apps.exemplar import fit_views, graph_agreement
+    from pipeline.data.layout import Layout
+    from pipeline.data.procedural import generate_room
+    from pipeline.render.renderer import RenderSettings, render_layout
 
     scores = []
     for seed in range(args.rooms):

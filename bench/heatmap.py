@@ -23,9 +23,9 @@ def main(argv=None) -> int:
     p.add_argument("--batch-sizes", type=int, nargs="+", default=[1000, 2500, 5000])
     p.add_argument("--precisions", nargs="+", default=["float32", "bfloat16"])
     args = p.parse_args(argv)
-    from pipeline.generation import load_generator
-    from pipeline.pictures import center_heatmaps
-    from pipeline.text import text_to_graph
+    from pipeline.apps.generation import load_generator
+    from pipeline.apps.pictures import center_heatmaps
+    from pipeline.graph.text import text_to_graph
 
     gen = load_generator(args.checkpoint)
     graph = text_to_graph(TEXT)

@@ -20,10 +20,10 @@ import numpy as np
 def iou_ceiling(target_dir, *, min_coverage: float = 0.002, checkpoint=None, seed: int = 0) -> dict:
     import torch
 
-    from pipeline import refine as R
-    from pipeline.exr import read_target
-    from pipeline.metrics import BIN_RADIANS, box_iou_3d
-    from pipeline.refine_run import DEFAULT_CHECKPOINT, load_generator
+    from pipeline.refine import loop as R
+    from pipeline.render.exr import read_target
+    from pipeline.eval.metrics import BIN_RADIANS, box_iou_3d
+    from pipeline.refine.run import DEFAULT_CHECKPOINT, load_generator
 
     gen = load_generator(checkpoint or DEFAULT_CHECKPOINT, "cpu")
     files = sorted(Path(target_dir).glob("*.exr"))

@@ -23,8 +23,8 @@ TARGET_MS = 35.0
 
 def graphs_for_bench(n: int, seed: int = 0):
     """n procedural rooms and one training-style scene graph of each."""
-    from pipeline.procedural import generate_room
-    from pipeline.relations import sample_training_graph
+    from pipeline.data.procedural import generate_room
+    from pipeline.data.relations import sample_training_graph
 
     rng = np.random.default_rng(seed)
     layouts = [generate_room(10_000_000 + i) for i in range(n)]
@@ -44,7 +44,7 @@ def _median_ms(fn, repeats: int, warmup: int = 3) -> float:
 
 
 def bench_sampling(gen, graphs, layouts, repeats: int) -> dict:
-    from pipeline.model import collate
+    from pipeline.generator.model import collate
 
     sizes = [lay.room_size for lay in layouts]
     z = [gen.prior_sample(g, 1, seed=i)[0] for i, g in enumerate(graphs)]
@@ -65,8 +65,8 @@ def bench_sampling(gen, graphs, layouts, repeats: int) -> dict:
 
 
 def bench_training(kind: str, layouts, cutoffs, steps: int, precision: str) -> float:
-    from pipeline.model import LayoutModel, SLNConfig
-    from pipeline.train import autocast, training_batch
+    from pipeline.generator.model import LayoutModel, SLNConfig
+    from pipeline.generator.train import autocast, training_batch
 
     torch.manual_seed(0)
     model = LayoutModel(SLNConfig(kind=kind))
@@ -88,7 +88,7 @@ def bench_training(kind: str, layouts, cutoffs, steps: int, precision: str) -> f
 
 
 def main(argv=None) -> int:
-    from pipeline.sampling import DEFAULT_CHECKPOINT, LayoutGenerator
+    from pipeline.generator.sampling import DEFAULT_CHECKPOINT, LayoutGenerator
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--checkpoint", default=str(DEFAULT_CHECKPOINT))
@@ -111,7 +111,7 @@ def main(argv=None) -> int:
               f"x{TARGET_MS / ms:.2f})")
         print(f"sample_batch -> 128 Layouts, {precision:8s}: {r[f'sample_{precision}_ms']:7.1f} ms "
               "median (decode + validated Layout objects)")
-    from pipeline.relations import compute_attribute_cutoffs
+    from pipeline.data.relations import compute_attribute_cutoffs
 
     cutoffs = compute_attribute_cutoffs(layouts)
     for kind in ("sln", "gcn"):

@@ -12,7 +12,7 @@ import os
 import resource
 import time
 
-from pipeline import dataset, procedural
+from pipeline.data import dataset, procedural
 
 
 def main() -> None:

@@ -71,15 +71,15 @@ def _init_worker(variant: str, checkpoint: str, threads: int) -> None:
     mi.set_variant(variant)
     dr.set_thread_count(threads)
     torch.set_num_threads(threads)
-    from pipeline.refine_run import load_generator
+    from pipeline.refine.run import load_generator
 
     _WORKER["generator"] = load_generator(checkpoint, "cpu")
 
 
 def _run_job(job: dict) -> dict:
     """Refine one target under one variant; returns a flat row of numbers."""
-    from pipeline.refine import RefineSettings
-    from pipeline.refine_run import load_inputs, refine_inputs
+    from pipeline.refine.loop import RefineSettings
+    from pipeline.refine.run import load_inputs, refine_inputs
 
     settings = RefineSettings(**job["settings"])
     inputs = load_inputs(job["target"], resolution=settings.resolution)
@@ -158,8 +158,8 @@ def results_markdown(summary: dict, meta: dict) -> str:
 def scaling_sweep(targets: list[Path], generator, *, resolutions=(64, 128, 256), steps: int = 6,
                   spp: int = 4, seed: int = 0) -> list[dict]:
     """Seconds per step (median over steps 2.., one attempt) per resolution and target size."""
-    from pipeline.refine import RefineSettings
-    from pipeline.refine_run import load_inputs, refine_inputs
+    from pipeline.refine.loop import RefineSettings
+    from pipeline.refine.run import load_inputs, refine_inputs
 
     by_count = {}
     for t in targets:  # smallest, median and largest object counts among the targets
@@ -203,8 +203,8 @@ def run_benchmark(*, targets: str | Path | None = None, n: int | None = None, st
     from tqdm.auto import tqdm
 
     from pipeline.errors import InputError
-    from pipeline.refine import RefineSettings
-    from pipeline.refine_run import DEFAULT_CHECKPOINT, load_generator, load_inputs
+    from pipeline.refine.loop import RefineSettings
+    from pipeline.refine.run import DEFAULT_CHECKPOINT, load_generator, load_inputs
 
     t_start = time.perf_counter()
     unknown = [v for v in variants if v not in VARIANTS]
@@ -218,7 +218,7 @@ def run_benchmark(*, targets: str | Path | None = None, n: int | None = None, st
     checkpoint = str(checkpoint or DEFAULT_CHECKPOINT)
     load_generator(checkpoint, "cpu")  # fail early, in this process, on a bad checkpoint
     if n is not None:
-        from pipeline.targets import write_held_out_targets
+        from pipeline.render.targets import write_held_out_targets
 
         if n < 1:
             raise InputError(f"--n must be >= 1, got {n}")

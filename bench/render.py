@@ -34,8 +34,8 @@ TARGET_MS = 40.0
 def _time_config(layout, integrator, res, spp, steps, warmup, silhouette_spp=None):
     import torch
 
-    from pipeline.camera import Camera
-    from pipeline.render import LayoutParams, LayoutRenderer, RenderSettings
+    from pipeline.render.camera import Camera
+    from pipeline.render.renderer import LayoutParams, LayoutRenderer, RenderSettings
 
     cam = Camera.for_room(layout.room_size, res)
     sizes = layout.boxes[:, 3:] - layout.boxes[:, :3]
@@ -93,7 +93,7 @@ def main(argv=None) -> int:
     torch.set_num_threads(1)
     if args.threads:
         dr.set_thread_count(args.threads)
-    from pipeline.layout import load_layout
+    from pipeline.data.layout import load_layout
 
     layout = load_layout(args.layout)
     load0 = os.getloadavg()[0]

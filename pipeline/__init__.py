@@ -7,8 +7,8 @@ Stages (one module each), talking through small typed intermediates:
 Importing this package has no side effects: it never selects a Mitsuba variant or a torch
 device. Callers (the CLIs, the tests) choose those.
 """
-from .layout import Layout, LayoutObject
-from .scene_graph import GraphObject, SceneGraph
+from .data.layout import Layout, LayoutObject
+from .graph.scene_graph import GraphObject, SceneGraph
 
 __all__ = ["GraphObject", "Layout", "LayoutObject", "SceneGraph"]
 __version__ = "0.1.0"

@@ -3,13 +3,13 @@ from __future__ import annotations
 
 import torch
 
-from pipeline.layout import Layout, LayoutObject
+from pipeline.data.layout import Layout, LayoutObject
 
 
 def tiny_generator(seed: int = 0):
     """An untrained, small LayoutGenerator: fast, deterministic, no checkpoint needed."""
-    from pipeline.model import LayoutModel, SLNConfig
-    from pipeline.sampling import LayoutGenerator
+    from pipeline.generator.model import LayoutModel, SLNConfig
+    from pipeline.generator.sampling import LayoutGenerator
 
     torch.manual_seed(seed)
     cfg = SLNConfig(hidden_dim=32, head_hidden_dim=32, num_layers=2, class_dim=16,

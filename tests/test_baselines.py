@@ -4,9 +4,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline import baselines, metrics
-from pipeline.layout import Layout
-from pipeline.scene_graph import GraphObject, SceneGraph
+from pipeline.generator import baselines
+from pipeline.eval import metrics
+from pipeline.data.layout import Layout
+from pipeline.graph.scene_graph import GraphObject, SceneGraph
 
 
 def bedroom() -> Layout:

@@ -15,9 +15,9 @@ def test_benchmark_smoke(tmp_path, mitsuba_variant):
     if not CHECKPOINT.is_file():
         pytest.skip("the shipped checkpoint scenes/checkpoints/sln.pt is not there")
     from bench.refine import run_benchmark
-    from pipeline.exr import write_target
-    from pipeline.procedural import generate_room
-    from pipeline.targets import make_target
+    from pipeline.render.exr import write_target
+    from pipeline.data.procedural import generate_room
+    from pipeline.render.targets import make_target
 
     targets = tmp_path / "targets"
     targets.mkdir()
@@ -48,9 +48,9 @@ def test_iou_ceiling_bounds(tmp_path, mitsuba_variant):
     if not CHECKPOINT.is_file():
         pytest.skip("the shipped checkpoint scenes/checkpoints/sln.pt is not there")
     from bench.iou_ceiling import iou_ceiling
-    from pipeline.exr import write_target
-    from pipeline.procedural import generate_room
-    from pipeline.targets import make_target
+    from pipeline.render.exr import write_target
+    from pipeline.data.procedural import generate_room
+    from pipeline.render.targets import make_target
 
     lay = min((generate_room(920_000 + i) for i in range(10)), key=lambda x: x.num_objects)
     write_target(tmp_path / "t.exr", make_target(lay, resolution=32, spp=4, seed=0))

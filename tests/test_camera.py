@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.camera import Camera
+from pipeline.render.camera import Camera
 from pipeline.errors import InputError
 
 ROOM = (4.0, 3.6, 2.7)

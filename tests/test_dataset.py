@@ -6,10 +6,10 @@ import json
 
 import pytest
 
-from pipeline import dataset, procedural
+from pipeline.data import dataset, procedural
 from pipeline.__main__ import main
 from pipeline.errors import InputError
-from pipeline.relations import AttributeCutoffs
+from pipeline.data.relations import AttributeCutoffs
 
 
 def test_load_split_caches_and_extends(tmp_path):

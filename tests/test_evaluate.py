@@ -6,10 +6,12 @@ import json
 import numpy as np
 import pytest
 
-from pipeline import baselines, evaluate, relations
+from pipeline.generator import baselines
+from pipeline.apps import evaluate
+from pipeline.data import relations
 from pipeline.__main__ import main
 from pipeline.errors import InputError
-from pipeline.layout import Layout
+from pipeline.data.layout import Layout
 from test_baselines import bedroom  # tests/ is on sys.path (rootdir conftest, no package)
 
 
@@ -156,8 +158,8 @@ def test_cli_on_a_folder_of_layouts(tmp_path, capsys):
 def _tiny_checkpoints(folder):
     """Untrained, narrow sln.pt and gcn.pt (the code path, not the numbers, is under test)."""
     torch = pytest.importorskip("torch")
-    from pipeline.model import LayoutModel, SLNConfig
-    from pipeline.train import atomic_save, build_checkpoint
+    from pipeline.generator.model import LayoutModel, SLNConfig
+    from pipeline.generator.train import atomic_save, build_checkpoint
 
     torch.manual_seed(0)
     prior = {"mean": torch.zeros(64), "cov": torch.eye(64)}
@@ -183,7 +185,7 @@ def test_model_rows_from_checkpoints(tmp_path):
 
 def test_generator_rows_deliver_what_sample_returns(tmp_path):
     _tiny_checkpoints(tmp_path)
-    from pipeline.sampling import LayoutGenerator
+    from pipeline.generator.sampling import LayoutGenerator
 
     gen = LayoutGenerator.load(tmp_path / "sln.pt")
     refs = rooms()

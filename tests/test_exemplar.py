@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 from app_helpers import bedroom, tiny_generator
 
-from pipeline.camera import Camera
+from pipeline.render.camera import Camera
 from pipeline.errors import InputError
-from pipeline.exemplar import (backproject, exemplar_graph, fit_box, fit_views, graph_agreement,
-                               run_exemplar)
-from pipeline.layout import Layout, LayoutObject
-from pipeline.relations import full_scene_graph
+from pipeline.apps.exemplar import (backproject, exemplar_graph, fit_box, fit_views,
+    graph_agreement, run_exemplar)
+from pipeline.data.layout import Layout, LayoutObject
+from pipeline.data.relations import full_scene_graph
 
 
 def test_backproject_inverts_projection():
@@ -53,7 +53,7 @@ def test_fit_box_recovers_rotated_box(angle_bin):
 
 
 def test_rendered_target_gives_back_its_graph(mitsuba_variant):
-    from pipeline.render import RenderSettings, render_layout
+    from pipeline.render.renderer import RenderSettings, render_layout
 
     layout = bedroom()
     cam = Camera.for_room(layout.room_size, 96)
@@ -78,8 +78,8 @@ def test_rendered_target_gives_back_its_graph(mitsuba_variant):
 
 
 def test_rendered_target_exr_round_trip(tmp_path, mitsuba_variant):
-    exr = pytest.importorskip("pipeline.exr")
-    from pipeline.targets import make_target
+    exr = pytest.importorskip("pipeline.render.exr")
+    from pipeline.render.targets import make_target
 
     layout = bedroom()
     target = make_target(layout, full_scene_graph(layout), resolution=96, spp=8)

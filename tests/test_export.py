@@ -6,8 +6,8 @@ import pytest
 from app_helpers import bedroom
 
 from pipeline.__main__ import main
-from pipeline.export import (ROOM_TO_GLTF, ExportSettings, layout_to_glb, layout_to_mitsuba_xml,
-                             object_names, render_rgb)
+from pipeline.apps.export import (ROOM_TO_GLTF, ExportSettings, layout_to_glb,
+    layout_to_mitsuba_xml, object_names, render_rgb)
 
 
 def test_object_names_count_per_class():
@@ -30,7 +30,7 @@ def test_glb_loads_back_with_names_and_boxes(tmp_path):
         mesh.apply_transform(back)  # glTF Y-up -> room frame
         lo, hi = mesh.bounds
         # the fitted mesh fills its rotated box (footprint bounds), to within a millimetre
-        from pipeline.layout import footprint_bounds
+        from pipeline.data.layout import footprint_bounds
 
         flo, fhi = footprint_bounds(np.array([obj.box]), np.array([obj.angle_bin]))
         assert np.allclose(lo[:2], flo[0], atol=2e-3) and np.allclose(hi[:2], fhi[0], atol=2e-3)
@@ -38,7 +38,7 @@ def test_glb_loads_back_with_names_and_boxes(tmp_path):
         assert hi[2] == pytest.approx(obj.box[5], abs=2e-3)
     mat = scene.geometry["double_bed_0"].visual.material
     assert mat.name == "double_bed" and mat.doubleSided
-    from pipeline.export import CLASS_COLORS
+    from pipeline.apps.export import CLASS_COLORS
 
     # glTF base colours are linear: the same albedo as the Mitsuba export
     assert np.allclose(np.asarray(mat.baseColorFactor[:3]) / 255, CLASS_COLORS["double_bed"],

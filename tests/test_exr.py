@@ -8,12 +8,12 @@ import subprocess
 import numpy as np
 import pytest
 
-from pipeline import vocab
-from pipeline.camera import Camera
+from pipeline.graph import vocab
+from pipeline.render.camera import Camera
 from pipeline.errors import InputError
-from pipeline.exr import TargetImage, read_target, write_target
-from pipeline.layout import Layout, LayoutObject
-from pipeline.scene_graph import GraphObject, SceneGraph
+from pipeline.render.exr import TargetImage, read_target, write_target
+from pipeline.data.layout import Layout, LayoutObject
+from pipeline.graph.scene_graph import GraphObject, SceneGraph
 
 OpenEXR = pytest.importorskip("OpenEXR")
 

@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from pipeline import vocab
+from pipeline.graph import vocab
 from pipeline.errors import InputError
-from pipeline.front3d import (ATISS_BEDROOM_CLASSES, load_front3d_dir, load_front3d_room,
-                              read_class_labels)
-from pipeline.layout import Layout
-from pipeline.procedural import generate_room
+from pipeline.data.front3d import (ATISS_BEDROOM_CLASSES, load_front3d_dir, load_front3d_room,
+    read_class_labels)
+from pipeline.data.layout import Layout
+from pipeline.data.procedural import generate_room
 
 
 def write_atiss_npz(path, classes, labels, centres_world, half_sizes, angles, floor_xz,

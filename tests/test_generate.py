@@ -8,10 +8,10 @@ from app_helpers import tiny_generator
 
 from pipeline.__main__ import main
 from pipeline.errors import InputError
-from pipeline.generation import generate_to_dir
-from pipeline.layout import load_layout
-from pipeline.scene_graph import load_scene_graph
-from pipeline.text import parse_text
+from pipeline.apps.generation import generate_to_dir
+from pipeline.data.layout import load_layout
+from pipeline.graph.scene_graph import load_scene_graph
+from pipeline.graph.text import parse_text
 
 TEXT = "A double bed with a nightstand on each side. A lamp is on each nightstand."
 

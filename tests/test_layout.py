@@ -8,20 +8,9 @@ import numpy as np
 import pytest
 
 from pipeline.errors import InputError
-from pipeline.layout import (
-    LAYOUT_FORMAT,
-    OUTSIDE_TOLERANCE_M,
-    Layout,
-    LayoutObject,
-    bin_to_yaw,
-    clip_boxes_to_room,
-    denormalize_boxes,
-    footprint_bounds,
-    footprint_corners,
-    load_layout,
-    normalize_boxes,
-    yaw_to_bin,
-)
+from pipeline.data.layout import (LAYOUT_FORMAT, OUTSIDE_TOLERANCE_M, Layout, LayoutObject,
+    bin_to_yaw, clip_boxes_to_room, denormalize_boxes, footprint_bounds, footprint_corners,
+    load_layout, normalize_boxes, yaw_to_bin)
 
 ROOM = [4.0, 3.6, 2.7]
 

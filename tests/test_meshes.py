@@ -6,10 +6,10 @@ import json
 import numpy as np
 import pytest
 
-from pipeline import vocab
+from pipeline.graph import vocab
 from pipeline.errors import InputError
-from pipeline.meshes import (DEFAULT_MESH_DIR, MeshLibrary, merge_meshes, proportion_distance,
-                             room_shell, write_library)
+from pipeline.render.meshes import (DEFAULT_MESH_DIR, MeshLibrary, merge_meshes,
+    proportion_distance, room_shell, write_library)
 
 
 @pytest.fixture(scope="module")

@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 import scipy.stats
 
-from pipeline import metrics, vocab
-from pipeline.layout import Layout
-from pipeline.scene_graph import GraphObject, SceneGraph
+from pipeline.eval import metrics
+from pipeline.graph import vocab
+from pipeline.data.layout import Layout
+from pipeline.graph.scene_graph import GraphObject, SceneGraph
 
 BIN = math.radians(15)
 
@@ -62,7 +63,7 @@ def test_summarize_accuracy_pools_relations_and_counts_per_predicate():
 
 
 def test_scene_graph_accuracy_rejects_mismatched_objects():
-    pytest.importorskip("pipeline.relations")
+    pytest.importorskip("pipeline.data.relations")
     layout = Layout.from_arrays((4, 4, 3), ["double_bed"],
                                 np.array([[1, 1, 0, 2, 2, 1.0]]), [0])
     graph = SceneGraph((GraphObject("double_bed"), GraphObject("nightstand")))
@@ -71,7 +72,7 @@ def test_scene_graph_accuracy_rejects_mismatched_objects():
 
 
 def test_scene_graph_accuracy_against_relation_rules():
-    relations = pytest.importorskip("pipeline.relations")
+    relations = pytest.importorskip("pipeline.data.relations")
     # Two night stands, one on each side of a bed, a lamp on the left one, all at bin 0.
     room = (5.0, 5.0, 3.0)
     boxes = np.array([
@@ -261,7 +262,7 @@ def test_settings_validate():
 
 
 def test_raw_accuracy_uses_the_same_rules_as_relation_satisfied():
-    relations = pytest.importorskip("pipeline.relations")
+    relations = pytest.importorskip("pipeline.data.relations")
     rng = np.random.default_rng(5)
     room = (5.0, 4.0, 2.7)
     classes = ["double_bed", "nightstand", "table_lamp", "wardrobe", "desk", "chair"]

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 import torch
 
-from pipeline import vocab
-from pipeline.layout import Layout, LayoutObject
-from pipeline.model import (LayoutModel, SLNConfig, TripleGraphConv, collate,
-                            reference_graph_conv, sanitize_boxes)
-from pipeline.scene_graph import GraphObject, SceneGraph
+from pipeline.graph import vocab
+from pipeline.data.layout import Layout, LayoutObject
+from pipeline.generator.model import (LayoutModel, SLNConfig, TripleGraphConv, collate,
+    reference_graph_conv, sanitize_boxes)
+from pipeline.graph.scene_graph import GraphObject, SceneGraph
 
 
 def bedroom_layout(rng: np.random.Generator) -> Layout:

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 from app_helpers import bedroom, tiny_generator
 
-from pipeline import pictures
+from pipeline.apps import pictures
 from pipeline.errors import InputError
-from pipeline.text import text_to_graph
+from pipeline.graph.text import text_to_graph
 
 GRAPH = "A double bed with a nightstand on each side. A lamp is on each nightstand."
 

@@ -8,10 +8,10 @@ import pytest
 
 from pipeline.__main__ import main
 from pipeline.errors import InputError
-from pipeline.layout import Layout
-from pipeline.plot import CLASS_COLOURS, plot_layout, save_layout_sheet
-from pipeline.procedural import generate_room
-from pipeline import vocab
+from pipeline.data.layout import Layout
+from pipeline.render.plot import CLASS_COLOURS, plot_layout, save_layout_sheet
+from pipeline.data.procedural import generate_room
+from pipeline.graph import vocab
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

@@ -8,12 +8,12 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from pipeline import vocab
+from pipeline.graph import vocab
 from pipeline.errors import InputError
-from pipeline.layout import Layout, footprint_bounds
-from pipeline.procedural import (GeneratorSettings, generate_json_lines, generate_room,
-                                 generate_split_rooms, room_seed)
-from pipeline.relations import relation_matrix
+from pipeline.data.layout import Layout, footprint_bounds
+from pipeline.data.procedural import (GeneratorSettings, generate_json_lines, generate_room,
+    generate_split_rooms, room_seed)
+from pipeline.data.relations import relation_matrix
 
 P = vocab.PREDICATES
 ON = vocab.PREDICATE_INDEX["on"]

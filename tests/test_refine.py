@@ -19,10 +19,9 @@ def _one_torch_thread():
     yield
     torch.set_num_threads(before)
 
-from pipeline.refine import (
-    RefineSettings, circular_soft_argmax, class_conditioned_depth, depth_loss, multiscale_pool,
-    one_hot_labels, refinement_loss, semantic_ce, size_l1, boxes_to_metric,
-)
+from pipeline.refine.loop import (RefineSettings, circular_soft_argmax, class_conditioned_depth,
+    depth_loss, multiscale_pool, one_hot_labels, refinement_loss, semantic_ce, size_l1,
+    boxes_to_metric)
 
 
 # ----------------------------------------------------------------------------- loss pieces
@@ -148,7 +147,7 @@ def test_refinement_loss_gradient_matches_finite_differences():
 
 
 def test_point_box_distance_hand_cases():
-    from pipeline.refine import point_box_distance2
+    from pipeline.refine.loop import point_box_distance2
 
     centers = torch.tensor([[0.0, 0.0, 0.0]])
     sizes = torch.tensor([[2.0, 1.0, 1.0]])
@@ -165,7 +164,7 @@ def test_point_box_distance_hand_cases():
 
 
 def test_point_box_terms_zero_at_cover_and_gradient_matches_finite_differences():
-    from pipeline.refine import TargetPoints, point_box_terms
+    from pipeline.refine.loop import TargetPoints, point_box_terms
 
     pts = TargetPoints(torch.tensor([[0.0, 0.0, 0.2], [0.3, 0.1, 0.1], [2.0, 2.0, 0.3]]),
                        torch.tensor([5, 5, 7]))
@@ -197,11 +196,11 @@ def test_point_box_terms_zero_at_cover_and_gradient_matches_finite_differences()
 def test_target_points_lie_on_their_objects(mitsuba_variant):
     """A rendered room's object pixels, lifted back to 3D, lie on (within a few mm of) the boxes
     of their class; outline pixels are dropped."""
-    from pipeline import vocab
-    from pipeline.camera import Camera
-    from pipeline.layout import Layout
-    from pipeline.refine import point_box_distance2, target_points
-    from pipeline.render import LayoutParams, RenderSettings, render_layout
+    from pipeline.graph import vocab
+    from pipeline.render.camera import Camera
+    from pipeline.data.layout import Layout
+    from pipeline.refine.loop import point_box_distance2, target_points
+    from pipeline.render.renderer import LayoutParams, RenderSettings, render_layout
 
     layout = Layout.from_arrays((4.0, 4.0, 2.6), ["double_bed", "wardrobe"],
                                 [[1.0, 2.0, 0.0, 2.6, 3.9, 0.6], [2.9, 3.2, 0.0, 3.9, 3.8, 2.0]],
@@ -235,10 +234,10 @@ def test_settings_validation():
 # end to end further down.
 from dataclasses import dataclass as _dataclass  # noqa: E402
 
-from pipeline import refine as refine_mod  # noqa: E402
-from pipeline import vocab  # noqa: E402
-from pipeline.layout import Layout  # noqa: E402
-from pipeline.scene_graph import GraphObject, SceneGraph  # noqa: E402
+from pipeline.refine import loop as refine_mod  # noqa: E402
+from pipeline.graph import vocab  # noqa: E402
+from pipeline.data.layout import Layout  # noqa: E402
+from pipeline.graph.scene_graph import GraphObject, SceneGraph  # noqa: E402
 
 ROOM = (4.0, 4.0, 2.5)
 GRAPH = SceneGraph((GraphObject("double_bed"), GraphObject("wardrobe")), ())
@@ -367,7 +366,7 @@ def test_refine_latent_only_and_posterior_protocol():
 def _points_of(layout, per_object=40, seed=0):
     """Points spread through each box of a layout, with its class: a stand-in for a target's
     lifted pixels."""
-    from pipeline.refine import TargetPoints
+    from pipeline.refine.loop import TargetPoints
 
     rng = np.random.default_rng(seed)
     pts, cls = [], []
@@ -378,7 +377,7 @@ def _points_of(layout, per_object=40, seed=0):
 
 
 def test_warm_up_and_point_term_pull_boxes_to_the_target_points():
-    from pipeline.metrics import mean_iou_3d
+    from pipeline.eval.metrics import mean_iou_3d
 
     base = dict(steps=4, attempts=2, resolution=16, pool_scales=(1,), progress=False,
                 lr_latent=0.05)
@@ -405,9 +404,9 @@ CHECKPOINT = REPO / "scenes" / "checkpoints" / "sln.pt"
 @pytest.fixture(scope="module")
 def small_target(tmp_path_factory, mitsuba_variant):
     """A 32 x 32 target EXR of a held-out procedural room (ground truth in the header)."""
-    from pipeline.exr import write_target
-    from pipeline.procedural import generate_room
-    from pipeline.targets import make_target
+    from pipeline.render.exr import write_target
+    from pipeline.data.procedural import generate_room
+    from pipeline.render.targets import make_target
 
     layout = next(lay for lay in (generate_room(900_000 + i) for i in range(50))
                   if 4 <= lay.num_objects <= 7)
@@ -424,7 +423,7 @@ def checkpoint():
 
 
 def _core(**kw):
-    from pipeline.refine_run import refine_target
+    from pipeline.refine.run import refine_target
 
     base = dict(steps=1, attempts=1, resolution=32, spp=1, progress=False)
     base.update(kw)
@@ -531,7 +530,7 @@ def test_refine_target_writes_outputs_loss_falls(tmp_path, mitsuba_variant, chec
                                                  small_target):
     import json
 
-    from pipeline.exr import read_target
+    from pipeline.render.exr import read_target
 
     run = _core(target_path=small_target, checkpoint=checkpoint, out=tmp_path / "o", steps=12,
                 attempts=2, resolution=32, spp=4, seed=0)
@@ -567,7 +566,7 @@ def test_same_seed_same_refinement_with_one_render_thread(tmp_path, mitsuba_vari
 
 def test_repair_relations_option_delivers_a_repaired_layout(tmp_path, mitsuba_variant,
                                                             checkpoint, small_target):
-    from pipeline.exr import read_target
+    from pipeline.render.exr import read_target
 
     run = _core(target_path=small_target, checkpoint=checkpoint, out=tmp_path / "o", steps=3,
                 attempts=1, resolution=32, spp=2, seed=0,
@@ -586,7 +585,7 @@ def test_refinement_raises_mean_iou_on_held_out_targets(tmp_path, mitsuba_varian
     depth matches better, and the mean 3D IoU against the ground truth rises. (Single scenes
     can lose IoU: the images cannot tell two night stands apart, and a better image fit need not
     be a better 3D fit; the mean is what the paper's Table 2 reports.)"""
-    from pipeline.targets import write_held_out_targets
+    from pipeline.render.targets import write_held_out_targets
 
     paths = write_held_out_targets(tmp_path / "targets", 4, resolution=64, spp=16, start=20)
     before, after = [], []

@@ -15,24 +15,14 @@ from contextlib import redirect_stderr, redirect_stdout
 import numpy as np
 import pytest
 
-from pipeline import vocab
+from pipeline.graph import vocab
 from pipeline.__main__ import main
 from pipeline.errors import InputError
-from pipeline.layout import Layout, LayoutObject
-from pipeline.relations import (
-    GEOMETRY_EPS_M,
-    AttributeCutoffs,
-    RelationSettings,
-    assign_attribute,
-    compute_attribute_cutoffs,
-    full_scene_graph,
-    layout_relation_matrix,
-    relation_matrix,
-    relation_satisfied,
-    sample_attributes,
-    sample_training_graph,
-)
-from pipeline.scene_graph import GraphObject, SceneGraph
+from pipeline.data.layout import Layout, LayoutObject
+from pipeline.data.relations import (GEOMETRY_EPS_M, AttributeCutoffs, RelationSettings,
+    assign_attribute, compute_attribute_cutoffs, full_scene_graph, layout_relation_matrix,
+    relation_matrix, relation_satisfied, sample_attributes, sample_training_graph)
+from pipeline.graph.scene_graph import GraphObject, SceneGraph
 
 PI = math.pi
 NAMES = vocab.PREDICATES
@@ -591,7 +581,7 @@ def test_cli_sample_is_seeded_and_takes_cutoffs(layout_file, tmp_path):
 
 
 def test_cli_without_dataset_module_leaves_attributes_none(layout_file, monkeypatch):
-    monkeypatch.setitem(sys.modules, "pipeline.dataset", None)  # import fails
+    monkeypatch.setitem(sys.modules, "pipeline.data.dataset", None)  # import fails
     code, out, err = run_cli(["relations", str(layout_file), "--sample"])
     assert code == 0 and "pipeline.dataset.attribute_cutoffs is unavailable" in err
     assert all(o["attribute"] == "none" for o in json.loads(out)["objects"])
@@ -601,9 +591,9 @@ def test_cli_uses_dataset_cutoffs_and_survives_their_failure(layout_file, monkey
     import types
 
     cut = compute_attribute_cutoffs([bedroom()])
-    fake = types.ModuleType("pipeline.dataset")
+    fake = types.ModuleType("pipeline.data.dataset")
     fake.attribute_cutoffs = lambda: cut
-    monkeypatch.setitem(sys.modules, "pipeline.dataset", fake)
+    monkeypatch.setitem(sys.modules, "pipeline.data.dataset", fake)
     code, out, err = run_cli(["relations", str(layout_file), "--sample", "--seed", "4"])
     assert code == 0 and err == ""
     want = sample_training_graph(bedroom(), np.random.default_rng(4), cutoffs=cut)

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 import torch
 
-from pipeline import vocab
-from pipeline.camera import Camera
+from pipeline.graph import vocab
+from pipeline.render.camera import Camera
 from pipeline.errors import InputError
-from pipeline.layout import load_layout
+from pipeline.data.layout import load_layout
 
 ROOT = Path(__file__).resolve().parents[1]
 BEDROOM = ROOT / "scenes" / "layouts" / "bedroom_13.json"
@@ -47,7 +47,7 @@ def _weights(res, seed=0):
 def fd_check(scene, *, res=32, spp=1024, seeds=(5, 6), step=0.005, temperature=0.5, objects=None,
              components=range(7), integrator="projective"):
     """Gradient and central FD of the test functional: two (O, 7) arrays."""
-    from pipeline.render import LayoutParams, LayoutRenderer, RenderSettings
+    from pipeline.render.renderer import LayoutParams, LayoutRenderer, RenderSettings
 
     classes, c, s, y = SCENES[scene] if isinstance(scene, str) else scene
     cam = Camera.for_room(ROOM, res)
@@ -119,7 +119,7 @@ def test_contact_with_the_floor_keeps_its_edge_term(mitsuba_variant):
     """A box standing on the floor: d/dz must match the one-sided (upward) difference; without
     the 1 mm inset the floor contact edge would lose its term (RENDERING_NOTES)."""
     scene = (["cabinet"], [[2.0, 2.2, 0.45]], [[1.0, 0.45, 0.9]], [0.2])
-    from pipeline.render import LayoutParams, LayoutRenderer, RenderSettings
+    from pipeline.render.renderer import LayoutParams, LayoutRenderer, RenderSettings
 
     cam = Camera.for_room(ROOM, 32)
     r = LayoutRenderer(ROOM, scene[0], cam, RenderSettings(spp=4096, sampler="stratified",
@@ -142,7 +142,7 @@ def test_contact_with_the_floor_keeps_its_edge_term(mitsuba_variant):
 def test_several_renders_in_one_graph(mitsuba_variant):
     """Renders with different parameters may share one autograd graph (the scene state of each
     forward pass is restored for its backward pass)."""
-    from pipeline.render import LayoutParams, LayoutRenderer, RenderSettings
+    from pipeline.render.renderer import LayoutParams, LayoutRenderer, RenderSettings
 
     classes, c, s, y = SCENES["occlusion"]
     r = LayoutRenderer(ROOM, classes, Camera.for_room(ROOM, 24), RenderSettings(spp=16))
@@ -169,8 +169,8 @@ def test_several_renders_in_one_graph(mitsuba_variant):
 def test_one_pass_silhouette_backward_equals_mitsubas(mitsuba_variant, monkeypatch):
     """``primary_silhouette_backward`` is Mitsuba's own primary-silhouette estimator (same samples)
     in one pass: the gradients agree to float precision with ``render_backward``'s."""
-    from pipeline import render
-    from pipeline.render import LayoutParams, LayoutRenderer, RenderSettings
+    from pipeline.render import renderer as render
+    from pipeline.render.renderer import LayoutParams, LayoutRenderer, RenderSettings
 
     classes, c, s, y = SCENES["stack"]
     r = LayoutRenderer(ROOM, classes, Camera.for_room(ROOM, 40), RenderSettings(spp=4))
@@ -199,7 +199,7 @@ def test_depth_matches_analytic_walls_and_floor(mitsuba_variant):
     """Depth = pixel-mean camera z times the ray length per unit z at the pixel centre. On the
     fronto-parallel back wall that is the exact distance through the pixel centre; on the floor
     it is compared with the pixel-mean z integrated on a 16 x 16 sub-pixel grid."""
-    from pipeline.render import LayoutParams, LayoutRenderer, RenderSettings
+    from pipeline.render.renderer import LayoutParams, LayoutRenderer, RenderSettings
 
     res, sub = 32, 16
     cam = Camera(origin=(2.0, 0.5, 1.35), target=(2.0, 1.5, 1.35), fov_deg=70, width=res, height=res)
@@ -234,7 +234,7 @@ def test_depth_matches_analytic_walls_and_floor(mitsuba_variant):
 
 
 def test_soft_semantics_agree_with_hard_labels_away_from_edges(mitsuba_variant):
-    from pipeline.render import render_layout, RenderSettings
+    from pipeline.render.renderer import render_layout, RenderSettings
 
     layout = load_layout(BEDROOM)
     v = render_layout(layout, Camera.for_room(layout.room_size, 48), RenderSettings(spp=16))
@@ -267,8 +267,8 @@ def test_projection_matches_the_camera_intrinsics(mitsuba_variant):
     """A cube's label mask covers exactly the pixels whose centres project inside its box."""
     import trimesh
 
-    from pipeline.meshes import CanonicalMesh
-    from pipeline.render import LayoutParams, LayoutRenderer, RenderSettings
+    from pipeline.render.meshes import CanonicalMesh
+    from pipeline.render.renderer import LayoutParams, LayoutRenderer, RenderSettings
 
     box = trimesh.creation.box((1, 1, 1))
     cube = CanonicalMesh("cube", "table", np.asarray(box.vertices, np.float32),
@@ -288,7 +288,7 @@ def test_projection_matches_the_camera_intrinsics(mitsuba_variant):
 
 
 def test_same_seed_same_image_and_aov_shares_the_forward(mitsuba_variant):
-    from pipeline.render import LayoutParams, LayoutRenderer, RenderSettings
+    from pipeline.render.renderer import LayoutParams, LayoutRenderer, RenderSettings
 
     classes, c, s, y = SCENES["stack"]
     cam = Camera.for_room(ROOM, 24)
@@ -306,7 +306,7 @@ def test_same_seed_same_image_and_aov_shares_the_forward(mitsuba_variant):
 
 
 def test_layout_params_round_trip():
-    from pipeline.render import LayoutParams
+    from pipeline.render.renderer import LayoutParams
 
     layout = load_layout(BEDROOM)
     p = LayoutParams.from_layout(layout, requires_grad=True)
@@ -319,8 +319,8 @@ def test_layout_params_round_trip():
 
 
 def test_objects_around_the_camera():
-    from pipeline.layout import Layout, LayoutObject
-    from pipeline.render import objects_around_camera
+    from pipeline.data.layout import Layout, LayoutObject
+    from pipeline.render.renderer import objects_around_camera
 
     layout = Layout(ROOM, (
         LayoutObject("wardrobe", (1.4, 0.0, 0.0, 2.6, 0.6, 2.1), 12),  # at the near wall, centred
@@ -331,7 +331,7 @@ def test_objects_around_the_camera():
 
 
 def test_bad_inputs(mitsuba_variant):
-    from pipeline.render import LayoutParams, LayoutRenderer, RenderSettings
+    from pipeline.render.renderer import LayoutParams, LayoutRenderer, RenderSettings
 
     cam = Camera.for_room(ROOM, 8)
     with pytest.raises(InputError, match="unknown object class"):
@@ -348,7 +348,7 @@ def test_bad_inputs(mitsuba_variant):
 # --------------------------------------------------------------------------------- command
 def test_render_command_writes_target_and_previews(tmp_path, mitsuba_variant):
     from pipeline.__main__ import main
-    from pipeline.exr import read_target
+    from pipeline.render.exr import read_target
 
     out = tmp_path / "out" / "target.exr"
     rc = main(["render", str(BEDROOM), "-o", str(out), "--resolution", "24", "--spp", "4",
@@ -360,7 +360,7 @@ def test_render_command_writes_target_and_previews(tmp_path, mitsuba_variant):
     layout = load_layout(BEDROOM)
     assert target.layout == layout and target.camera == Camera.for_room(layout.room_size, 24)
     try:
-        from pipeline.relations import full_scene_graph
+        from pipeline.data.relations import full_scene_graph
     except ModuleNotFoundError:
         assert target.graph.relations == ()
     else:

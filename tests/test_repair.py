@@ -1,10 +1,10 @@
 import numpy as np
 import pytest
 
-from pipeline.layout import Layout, footprint_bounds
-from pipeline.relations import relation_satisfied
-from pipeline.repair import RepairSettings, repair_relations
-from pipeline.scene_graph import GraphObject, SceneGraph
+from pipeline.data.layout import Layout, footprint_bounds
+from pipeline.data.relations import relation_satisfied
+from pipeline.post.repair import RepairSettings, repair_relations
+from pipeline.graph.scene_graph import GraphObject, SceneGraph
 
 ROOM = (4.0, 4.0, 2.6)
 
@@ -87,8 +87,8 @@ def test_satisfied_layout_and_unrepairable_predicates_are_left_alone():
 
 
 def test_never_worse_than_the_input_on_sampled_rooms():
-    from pipeline.procedural import generate_room
-    from pipeline.relations import sample_training_graph
+    from pipeline.data.procedural import generate_room
+    from pipeline.data.relations import sample_training_graph
 
     rng = np.random.default_rng(3)
     for k in range(20):

@@ -10,13 +10,13 @@ import torch
 
 from pipeline.__main__ import main
 from pipeline.errors import InputError
-from pipeline.layout import Layout
-from pipeline.model import LayoutModel, SLNConfig
-from pipeline.relations import compute_attribute_cutoffs
-from pipeline.sampling import LayoutGenerator
-from pipeline.scene_graph import SceneGraph, load_scene_graph
-from pipeline.train import (TrainSettings, atomic_save, build_checkpoint, fit_prior, train,
-                            validation_graphs)
+from pipeline.data.layout import Layout
+from pipeline.generator.model import LayoutModel, SLNConfig
+from pipeline.data.relations import compute_attribute_cutoffs
+from pipeline.generator.sampling import LayoutGenerator
+from pipeline.graph.scene_graph import SceneGraph, load_scene_graph
+from pipeline.generator.train import (TrainSettings, atomic_save, build_checkpoint, fit_prior,
+    train, validation_graphs)
 
 from test_model import bedroom_layout
 

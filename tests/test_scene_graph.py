@@ -6,9 +6,9 @@ import json
 import numpy as np
 import pytest
 
-from pipeline import vocab
+from pipeline.graph import vocab
 from pipeline.errors import InputError
-from pipeline.scene_graph import SCENE_GRAPH_FORMAT, GraphObject, SceneGraph, load_scene_graph
+from pipeline.graph.scene_graph import SCENE_GRAPH_FORMAT, GraphObject, SceneGraph, load_scene_graph
 
 
 def two(relations=(), **kw) -> dict:

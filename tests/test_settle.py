@@ -1,10 +1,10 @@
 import numpy as np
 import pytest
 
-from pipeline.layout import Layout
-from pipeline.relations import relation_satisfied
-from pipeline.scene_graph import GraphObject, SceneGraph
-from pipeline.settle import settle_supported_objects, support_edges
+from pipeline.data.layout import Layout
+from pipeline.data.relations import relation_satisfied
+from pipeline.graph.scene_graph import GraphObject, SceneGraph
+from pipeline.post.settle import settle_supported_objects, support_edges
 
 
 def _graph(classes, relations):

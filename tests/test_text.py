@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import pytest
 
-from pipeline import vocab
+from pipeline.graph import vocab
 from pipeline.errors import InputError
-from pipeline.text import NOUNS, graph_to_text, parse_text, text_to_graph
+from pipeline.graph.text import NOUNS, graph_to_text, parse_text, text_to_graph
 
 
 def triples(text: str) -> set[tuple[str, str, str]]:
@@ -268,8 +268,8 @@ def test_never_drops_objects():
 def test_graph_to_text_round_trips_room_graphs():
     import numpy as np
 
-    from pipeline.procedural import generate_room
-    from pipeline.relations import full_scene_graph, sample_training_graph
+    from pipeline.data.procedural import generate_room
+    from pipeline.data.relations import full_scene_graph, sample_training_graph
 
     for seed in range(8):
         layout = generate_room(seed)
@@ -281,7 +281,7 @@ def test_graph_to_text_round_trips_room_graphs():
 
 
 def test_graph_to_text_every_predicate_and_attribute():
-    from pipeline.scene_graph import GraphObject, SceneGraph
+    from pipeline.graph.scene_graph import GraphObject, SceneGraph
 
     objects = [GraphObject("table"), GraphObject("coffee_table", "small"), GraphObject("table"),
                GraphObject("table_lamp", "tall"), GraphObject("rug", "large")]

@@ -8,7 +8,7 @@ HELP = "generate procedural bedrooms (layouts.jsonl.gz) and their statistics (st
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    from .. import dataset
+    from ..data import dataset
 
     parser.add_argument("--split", choices=dataset.SPLITS, default="train",
                         help="which split (sets the default size and seed; default train)")
@@ -24,7 +24,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .. import dataset
+    from ..data import dataset
 
     out = args.out if args.out is not None else dataset.split_dir(args.split, seed=args.seed)
     result = dataset.write_split(out, args.split, args.n, seed=args.seed, workers=args.workers)

@@ -9,7 +9,7 @@ HELP = "score Random, Perturbed, GCN, GCN+noise and 3D-SLN layouts on held-out s
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    from ..evaluate import METHOD_NAMES
+    from ..apps.evaluate import METHOD_NAMES
 
     parser.add_argument("--split", default="test", choices=("train", "val", "test"),
                         help="dataset split whose rooms give the graphs (default: test)")
@@ -35,7 +35,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..evaluate import evaluate, write_results
+    from ..apps.evaluate import evaluate, write_results
 
     methods = None
     if args.methods is not None:

@@ -31,7 +31,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..exemplar import exemplar_graph, run_exemplar
+    from ..apps.exemplar import exemplar_graph, run_exemplar
 
     if args.print_graph:
         fit = exemplar_graph(args.input)

@@ -25,8 +25,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..export import ExportSettings, layout_to_glb, layout_to_mitsuba_xml
-    from ..layout import load_layout
+    from ..apps.export import ExportSettings, layout_to_glb, layout_to_mitsuba_xml
+    from ..data.layout import load_layout
 
     if not args.glb and not args.xml:
         raise InputError("export: give --glb PATH and/or --xml PATH")

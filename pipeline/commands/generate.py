@@ -37,12 +37,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..generation import generate_to_dir
-    from ..scene_graph import load_scene_graph
+    from ..apps.generation import generate_to_dir
+    from ..graph.scene_graph import load_scene_graph
 
     notes: tuple[str, ...] = ()
     if args.text is not None:
-        from ..text import parse_text
+        from ..graph.text import parse_text
 
         parsed = parse_text(args.text)
         graph, notes = parsed.graph, parsed.notes
@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(graph.to_json(), indent=1))
         return 0
     if args.print_text:
-        from ..text import graph_to_text
+        from ..graph.text import graph_to_text
 
         print(graph_to_text(graph))
         return 0

@@ -27,7 +27,7 @@ def run(args) -> int:
     import mitsuba as mi
 
     from ..errors import InputError
-    from .. import targets
+    from ..render import targets
 
     if args.n is not None and (args.n < 1 or args.out is None):
         raise InputError("--n needs a positive count and --out DIR")

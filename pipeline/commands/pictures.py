@@ -72,8 +72,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def read_graphs(texts, graphs) -> list[tuple[str, object]]:
     """(title, SceneGraph) for every --text and --graph given (texts first)."""
-    from ..scene_graph import load_scene_graph
-    from ..text import parse_text
+    from ..graph.scene_graph import load_scene_graph
+    from ..graph.text import parse_text
 
     texts = [texts] if isinstance(texts, str) else list(texts or [])
     graphs = [graphs] if isinstance(graphs, str) else list(graphs or [])
@@ -91,12 +91,12 @@ def read_graphs(texts, graphs) -> list[tuple[str, object]]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .. import pictures
+    from ..apps import pictures
 
     if args.kind == "rgb":
         import mitsuba as mi
 
-        from ..layout import load_layout
+        from ..data.layout import load_layout
 
         layout = load_layout(args.layout)
         if args.variant not in mi.variants():
@@ -107,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
                                             spp=args.spp, seed=args.seed)
         print(f"wrote {path}")
         return 0
-    from ..generation import check_room_size, load_generator
+    from ..apps.generation import check_room_size, load_generator
 
     gen = load_generator(args.checkpoint)
     size = check_room_size(args.room_size)

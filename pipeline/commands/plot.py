@@ -16,8 +16,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..errors import InputError
-    from ..layout import load_layout
-    from ..plot import save_layout_sheet
+    from ..data.layout import load_layout
+    from ..render.plot import save_layout_sheet
 
     if args.out.suffix.lower() != ".png":
         raise InputError(f"--out {str(args.out)!r} must end in .png; name a PNG file")

@@ -13,14 +13,10 @@ import sys
 import numpy as np
 
 from ..errors import InputError, read_json_file
-from ..layout import Layout, load_layout
-from ..relations import (
-    AttributeCutoffs,
-    RelationSettings,
-    full_scene_graph,
-    sample_training_graph,
-)
-from ..scene_graph import SceneGraph
+from ..data.layout import Layout, load_layout
+from ..data.relations import (AttributeCutoffs, RelationSettings, full_scene_graph,
+    sample_training_graph)
+from ..graph.scene_graph import SceneGraph
 
 HELP = "print the scene graph of a layout JSON (all pairs, or a training-style sample)"
 
@@ -77,7 +73,7 @@ def load_cutoffs(path) -> AttributeCutoffs:
 def dataset_cutoffs() -> AttributeCutoffs | None:
     """The training split's cut-offs, or None with a note on stderr when they are unavailable."""
     try:
-        from ..dataset import attribute_cutoffs
+        from ..data.dataset import attribute_cutoffs
     except ImportError as exc:
         print(f"note: attributes left 'none': pipeline.dataset.attribute_cutoffs is unavailable "
               f"({exc}); pass --cutoffs FILE", file=sys.stderr)

@@ -37,10 +37,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def _scene_graph(layout):
     """The full scene graph of a layout, or its objects alone if relations are unavailable."""
-    from ..scene_graph import GraphObject, SceneGraph
+    from ..graph.scene_graph import GraphObject, SceneGraph
 
     try:
-        from ..relations import full_scene_graph
+        from ..data.relations import full_scene_graph
     except ModuleNotFoundError as exc:
         if exc.name != f"{__package__.rsplit('.', 1)[0]}.relations":
             raise
@@ -62,9 +62,9 @@ def render_target(*, layout, output: str | Path, resolution: int = 128, spp: int
     """
     from matplotlib.image import imsave
 
-    from ..camera import Camera
-    from ..exr import TargetImage, colorize_depth, colorize_labels, write_target
-    from ..render import RenderSettings, objects_around_camera, render_layout
+    from ..render.camera import Camera
+    from ..render.exr import TargetImage, colorize_depth, colorize_labels, write_target
+    from ..render.renderer import RenderSettings, objects_around_camera, render_layout
 
     if isinstance(resolution, bool) or not isinstance(resolution, int) or not 1 <= resolution <= 4096:
         raise InputError(f"render: --resolution must be an integer in 1..4096, got {resolution!r}")
@@ -106,8 +106,8 @@ def render_target(*, layout, output: str | Path, resolution: int = 128, spp: int
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..camera import Camera
-    from ..layout import load_layout
+    from ..render.camera import Camera
+    from ..data.layout import load_layout
 
     try:
         import mitsuba as mi

@@ -22,7 +22,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..sampling import sample_to_folder
+    from ..generator.sampling import sample_to_folder
 
     paths = sample_to_folder(graph_path=args.graph, n=args.n, seed=args.seed, out=args.out,
                              checkpoint=args.checkpoint, prior=args.prior,

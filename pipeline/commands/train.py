@@ -47,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     import torch
 
     from ..errors import InputError
-    from ..train import REPO_ROOT, TrainSettings, train
+    from ..generator.train import REPO_ROOT, TrainSettings, train
 
     if args.threads is not None:
         if args.threads < 1:
@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else REPO_ROOT / "scenes" / "checkpoints" / f"{args.model}.pt"
     train_layouts = None
     if args.train_rooms is not None:
-        from .. import dataset
+        from ..data import dataset
 
         if args.train_rooms < 1:
             raise InputError(f"--train-rooms: must be >= 1, got {args.train_rooms}")

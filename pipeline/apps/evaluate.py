@@ -1,0 +1,571 @@
+"""Evaluation: the paper's Table 1 analog, plus plausibility, on held-out scene graphs.
+
+For every ground-truth layout a training-style scene graph is sampled from it
+(:func:`pipeline.relations.sample_training_graph`, seeded per layout, attributes drawn against
+the training split's cut-offs), and every method proposes ``samples`` layouts for that graph:
+
+* scene-graph accuracy (with and without room edges, and per predicate) and the L1 box loss use
+  the first proposal of each graph, as the paper does;
+* the STD columns use all ``samples`` proposals of each graph (of the first
+  ``diversity_graphs`` graphs when that is set);
+* the collision rate and the out-of-room rate pool all proposals of all graphs.
+
+**Raw and delivered proposals.** A method's *raw* proposal is its boxes as it made them; the
+*delivered* layout is what a user receives: for the baselines the raw boxes translated back into
+the room (:func:`pipeline.layout.clip_boxes_to_room`), for a generator the layouts of its own
+``sample`` (shrink to fit, near-miss relations repaired by small plan translations
+(:mod:`pipeline.repair`), objects settled onto the supports the graph puts them ``on``
+(:mod:`pipeline.settle`), clip). The Table 1 columns (accuracy, L1, STD) and the out-of-room
+rate are measured on the raw proposals, as the paper measures its networks' outputs: after the
+post-processing every room edge and every ``on`` edge holds by construction (REFERENCE weak
+spot 1) and the clip squeezes the spread of whatever it moves. The collision rate is measured
+on the delivered layouts, since that is what a user sees. A second table gives accuracy, L1 and
+STD (position) of the delivered layouts. Collisions exempt the pairs that the ground truth relates by on / inside /
+surrounding, and pairs with a rug (they overlap by design).
+
+Numbers are pooled (micro averages): relations over all graphs for accuracy, box coordinates for
+L1, objects for the STD columns, pairs for collisions, objects for out-of-room.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+import time
+import zlib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from ..eval import metrics
+from ..data import relations
+from ..graph import vocab
+from ..generator.baselines import GroundTruthLayouts, LayoutMethod, PerturbedLayouts, RandomLayouts
+from ..errors import InputError
+from ..data.layout import Layout, load_layout
+from ..graph.scene_graph import SceneGraph
+
+RESULTS_FORMAT = "sln-evaluation/1"
+DEFAULT_CHECKPOINT_DIR = Path(__file__).resolve().parents[2] / "scenes" / "checkpoints"
+METHOD_NAMES = ("Ground truth", "Random", "Perturbed", "GCN", "GCN+noise", "3D-SLN")
+
+# Table 1 of the paper (CVPR 2020, on SUNCG): accuracy %, L1, STD size, STD position,
+# STD rotation (bins). Quoted for comparison only; nothing is computed from them.
+PAPER_TABLE1 = {
+    "Random": (57.1, 0.317, 0.000, 0.244, 6.48),
+    "Perturbed": (82.6, 0.080, 0.000, 0.100, 3.00),
+    "GCN": (86.3, 0.111, 0.000, 0.000, 0.00),
+    "GCN+noise": (86.9, 0.109, 0.001, 0.002, 0.18),
+    "3D-SLN": (94.3, 0.148, 0.026, 0.078, 4.77),
+}
+
+
+@dataclass(frozen=True)
+class EvaluationSettings:
+    """How the evaluation runs.
+
+    Members:
+        samples: proposals per graph for the STD, collision and out-of-room columns (10 as the
+            paper); accuracy and L1 use the first one.
+        diversity_graphs: compute the STD columns on the first this many graphs only (None: all).
+        partners_per_object: random partner relations per object in the sampled graphs (1, as
+            in training).
+        batch_graphs: graphs handed to a method at once (models batch them into one pass).
+        metric_settings: tolerances of the plausibility metrics.
+        relation_settings: rules that make the graphs and judge them (None: the defaults).
+    """
+
+    samples: int = 10
+    diversity_graphs: int | None = None
+    partners_per_object: int = 1
+    batch_graphs: int = 128
+    metric_settings: metrics.MetricSettings = field(default_factory=metrics.MetricSettings)
+    relation_settings: relations.RelationSettings | None = None
+
+    def __post_init__(self):
+        if not isinstance(self.samples, int) or self.samples < 2:
+            raise InputError(
+                f"samples must be an integer >= 2 (a spread needs two samples), got {self.samples!r}"
+            )
+        if self.diversity_graphs is not None and (
+                not isinstance(self.diversity_graphs, int) or self.diversity_graphs < 1):
+            raise InputError(
+                f"diversity_graphs must be an integer >= 1 or None, got {self.diversity_graphs!r}"
+            )
+        if not isinstance(self.batch_graphs, int) or self.batch_graphs < 1:
+            raise InputError(f"batch_graphs must be an integer >= 1, got {self.batch_graphs!r}")
+
+
+@dataclass(frozen=True)
+class MethodScores:
+    """One row of the table (see the module docstring for what is measured on raw proposals and
+    what on delivered layouts, and how each number is pooled).
+
+    Members:
+        accuracy, accuracy_with_room: scene-graph accuracy in [0, 1].
+        accuracy_room_assumed: the authors' accuracy (every room edge counted as satisfied),
+            the one comparable with the paper's Table 1.
+        l1: mean absolute error of room-normalized boxes.
+        std_size, std_position: in room-normalized units; std_rotation_bins: non-circular, in
+            bins (the paper's); std_rotation_circular: circular, in bins.
+        collision_rate: colliding / eligible object pairs; out_of_room_rate: objects out / all.
+        per_predicate: predicate -> (satisfied, total); room edges under ``__in_room__``.
+        num_graphs, num_diversity_graphs, samples: what the numbers were computed over.
+        seconds: wall time of proposing and scoring.
+        delivered: accuracy, accuracy_with_room, l1, std_position and per_predicate of the
+            delivered (post-processed) layouts, for comparison with the raw-proposal columns.
+    """
+
+    name: str
+    accuracy: float
+    accuracy_with_room: float
+    accuracy_room_assumed: float
+    l1: float
+    std_size: float
+    std_position: float
+    std_rotation_bins: float
+    std_rotation_circular: float
+    collision_rate: float
+    out_of_room_rate: float
+    per_predicate: dict[str, tuple[int, int]]
+    num_graphs: int
+    num_diversity_graphs: int
+    samples: int
+    seconds: float
+    delivered: dict = field(default_factory=dict)
+
+
+COLUMNS = (  # (field, header, format)
+    ("accuracy", "SG acc. (%)", lambda v: f"{100 * v:.1f}"),
+    ("accuracy_with_room", "SG acc. incl. room (%)", lambda v: f"{100 * v:.1f}"),
+    ("accuracy_room_assumed", "SG acc., room assumed (%)", lambda v: f"{100 * v:.1f}"),
+    ("l1", "L1 box", lambda v: f"{v:.3f}"),
+    ("std_size", "STD size", lambda v: f"{v:.3f}"),
+    ("std_position", "STD position", lambda v: f"{v:.3f}"),
+    ("std_rotation_bins", "STD rot. (bins)", lambda v: f"{v:.2f}"),
+    ("std_rotation_circular", "STD rot. (circular, bins)", lambda v: f"{v:.2f}"),
+    ("collision_rate", "Collision (%)", lambda v: f"{100 * v:.2f}"),
+    ("out_of_room_rate", "Out of room (%)", lambda v: f"{100 * v:.2f}"),
+)
+
+
+@dataclass(frozen=True)
+class EvaluationResult:
+    """The table and what it was computed on."""
+
+    source: str
+    seed: int
+    num_graphs: int
+    settings: EvaluationSettings
+    rows: tuple[MethodScores, ...]
+    skipped: tuple[tuple[str, str], ...] = ()
+    graph_summary: dict = field(default_factory=dict)
+
+    def row(self, name: str) -> MethodScores:
+        for r in self.rows:
+            if r.name == name:
+                return r
+        raise KeyError(f"no row {name!r}; rows are {[r.name for r in self.rows]}")
+
+    def to_json(self) -> dict:
+        settings = asdict(self.settings)
+        return {
+            "format": RESULTS_FORMAT,
+            "source": self.source,
+            "seed": self.seed,
+            "num_graphs": self.num_graphs,
+            "settings": settings,
+            "graphs": self.graph_summary,
+            "rows": [
+                {**{k: v for k, v in asdict(r).items() if k != "per_predicate"},
+                 "per_predicate": {p: {"satisfied": s, "total": t}
+                                   for p, (s, t) in r.per_predicate.items()}}
+                for r in self.rows
+            ],
+            "skipped": {name: why for name, why in self.skipped},
+            "paper_table1": {
+                name: dict(zip(("accuracy_pct", "l1", "std_size", "std_position",
+                                "std_rotation_bins"), vals))
+                for name, vals in PAPER_TABLE1.items()
+            },
+        }
+
+    def to_markdown(self) -> str:
+        s = self.settings
+        div = self.rows[0].num_diversity_graphs if self.rows else 0
+        lines = [
+            "# Scene layout generation (Table 1 analog)",
+            "",
+            f"{self.source}; seed {self.seed}; {self.num_graphs} graphs "
+            f"({self.graph_summary.get('mean_objects', float('nan')):.1f} objects and "
+            f"{self.graph_summary.get('mean_relations', float('nan')):.1f} relations per graph "
+            "on average). Accuracy and L1: first proposal per graph. STD: "
+            f"{s.samples} proposals per graph over {div} graphs. Collision and out-of-room: all "
+            "proposals. Accuracy, L1, STD and out-of-room: raw proposals (before the clip into the "
+            "room); collisions: delivered layouts. *SG acc.* leaves the room edges out; *incl. "
+            "room* counts a room edge as satisfied when the object is inside the room; *room "
+            "assumed* counts every room edge as satisfied, as the authors' script does (the "
+            "number comparable with the paper). Positions and sizes are room-normalized, "
+            "rotations in 15-degree bins.",
+            "",
+            "| Method | " + " | ".join(h for _, h, _ in COLUMNS) + " |",
+            "|---|" + "---:|" * len(COLUMNS),
+        ]
+        for r in self.rows:
+            lines.append(f"| {r.name} | " + " | ".join(
+                fmt(getattr(r, key)) for key, _, fmt in COLUMNS) + " |")
+        for name, why in self.skipped:
+            lines.append(f"| {name} | skipped: {why} |" + " |" * (len(COLUMNS) - 1))
+        lines += [
+            "",
+            "Paper, Table 1 (SUNCG; its accuracy counts every room edge as satisfied, like the "
+            "*room assumed* column):",
+            "",
+            "| Method | SG acc. (%) | L1 box | STD size | STD position | STD rot. (bins) |",
+            "|---|---:|---:|---:|---:|---:|",
+        ]
+        for name, (acc, l1, ss, sp, sr) in PAPER_TABLE1.items():
+            lines.append(f"| {name} | {acc:.1f} | {l1:.3f} | {ss:.3f} | {sp:.3f} | {sr:.2f} |")
+        if self.rows and self.rows[0].delivered:
+            lines += [
+                "",
+                "Delivered layouts (what a user gets: baselines clipped into the room; generators "
+                "after their own post-processing: shrink to fit, repair near-miss relations, "
+                "settle objects onto what the graph puts them on, clip):",
+                "",
+                "| Method | SG acc. (%) | SG acc. incl. room (%) | 'on' acc. (%) | L1 box | "
+                "STD position |",
+                "|---|---:|---:|---:|---:|---:|",
+            ]
+            for r in self.rows:
+                d = r.delivered
+                ok, n = (d["per_predicate"].get("on", {}).get(k, 0) for k in ("satisfied", "total"))
+                on = f"{100 * ok / n:.1f}" if n else "-"
+                lines.append(f"| {r.name} | {100 * d['accuracy']:.1f} | "
+                             f"{100 * d['accuracy_with_room']:.1f} | {on} | {d['l1']:.3f} | "
+                             f"{d['std_position']:.3f} |")
+        preds = [p for p in vocab.PREDICATES
+                 if any(p in r.per_predicate for r in self.rows)]
+        if self.rows and preds:
+            lines += ["", "## Accuracy per predicate (%; first raw proposal per graph)", "",
+                      "| Predicate | Count | " + " | ".join(r.name for r in self.rows) + " |",
+                      "|---|---:|" + "---:|" * len(self.rows)]
+            for p in preds:
+                total = max(r.per_predicate.get(p, (0, 0))[1] for r in self.rows)
+                cells = []
+                for r in self.rows:
+                    ok, n = r.per_predicate.get(p, (0, 0))
+                    cells.append(f"{100 * ok / n:.1f}" if n else "-")
+                lines.append(f"| {p} | {total} | " + " | ".join(cells) + " |")
+        lines.append("")
+        return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------------- graphs
+def training_graphs(
+    layouts: Sequence[Layout], seed: int, *, partners_per_object: int = 1,
+    cutoffs: relations.AttributeCutoffs | None = None,
+    relation_settings: relations.RelationSettings | None = None,
+) -> list[SceneGraph]:
+    """One training-style graph per layout; layout g's graph depends only on (seed, g)."""
+    _check_seed(seed)
+    return [
+        relations.sample_training_graph(
+            lay, np.random.default_rng([seed, g]), partners_per_object=partners_per_object,
+            cutoffs=cutoffs, settings=relation_settings)
+        for g, lay in enumerate(layouts)
+    ]
+
+
+def _check_seed(seed) -> None:
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
+        raise InputError(f"seed must be an integer >= 0, got {seed!r}")
+
+
+def method_seeds(seed: int, name: str, num_graphs: int) -> list[int]:
+    """Per-graph seeds of one method: graph g's proposals depend on (seed, method, g) only."""
+    key = zlib.crc32(name.encode())  # stable across runs, unlike hash()
+    return [int(np.random.SeedSequence([seed, key, g]).generate_state(1)[0])
+            for g in range(num_graphs)]
+
+
+def load_layout_folder(folder: str | Path, n: int | None = None) -> list[Layout]:
+    """The layouts ``*.json`` of a folder, in name order (the first ``n`` when given)."""
+    folder = Path(folder)
+    if not folder.exists():
+        raise InputError(f"--graphs folder {str(folder)!r} does not exist; pass a folder of "
+                         "sln-layout/1 JSON files")
+    if not folder.is_dir():
+        raise InputError(f"--graphs {str(folder)!r} is a file, not a folder; pass the folder "
+                         "that holds the layout JSON files")
+    files = sorted(p for p in folder.iterdir() if p.suffix == ".json" and p.is_file())
+    if not files:
+        raise InputError(f"--graphs folder {str(folder)!r} holds no *.json layout files; "
+                         "write layouts there (format sln-layout/1)")
+    if n is not None:
+        files = files[:n]
+    return [load_layout(p) for p in files]
+
+
+# ------------------------------------------------------------------------------------ core
+class _Scores:
+    """Running sums of one method's metrics."""
+
+    def __init__(self):
+        self.acc: list[metrics.GraphAccuracy] = []  # raw proposals
+        self.acc_delivered: list[metrics.GraphAccuracy] = []
+        self.l1_sum = self.l1_delivered_sum = 0.0
+        self.l1_count = 0
+        self.std: list[metrics.DiversityStd] = []  # raw proposals
+        self.std_delivered_position: list[np.ndarray] = []
+        self.pairs_hit = 0
+        self.pairs_checked = 0
+        self.objects_out = 0
+        self.objects_seen = 0
+
+
+def _score_graph(acc: _Scores, graph: SceneGraph, ref: Layout, exempt: np.ndarray, prop,
+                 with_diversity: bool, settings: EvaluationSettings) -> None:
+    ms = settings.metric_settings
+    room = ref.room_size
+    in_room = np.stack([
+        metrics.objects_in_room(prop.raw_boxes[s], prop.angle_bins[s], room, ms.room_tolerance_m)
+        for s in range(prop.num_samples)
+    ])  # (S, O), raw proposals
+    acc.acc.append(metrics.raw_scene_graph_accuracy(
+        prop.raw_boxes[0], prop.angle_bins[0], room, graph,
+        relation_settings=settings.relation_settings, settings=ms))
+    acc.acc_delivered.append(metrics.raw_scene_graph_accuracy(
+        prop.delivered_boxes[0], prop.angle_bins[0], room, graph,
+        relation_settings=settings.relation_settings, settings=ms))
+    gt = ref.normalized_boxes()  # (O, 6)
+    raw_norm = prop.normalized()  # (S, O, 6)
+    delivered_norm = prop.normalized(delivered=True)
+    acc.l1_sum += float(np.abs(raw_norm[0] - gt).sum())
+    acc.l1_delivered_sum += float(np.abs(delivered_norm[0] - gt).sum())
+    acc.l1_count += gt.size
+    if with_diversity:
+        acc.std.append(metrics.diversity_std(raw_norm, prop.angle_bins, ddof=ms.std_ddof))
+        acc.std_delivered_position.append(metrics.diversity_std(
+            delivered_norm, prop.angle_bins, ddof=ms.std_ddof).position)
+    for boxes, bins in zip(prop.delivered_boxes, prop.angle_bins):
+        hit = metrics.collisions(boxes, bins, exempt=exempt, min_fraction=ms.collision_fraction)
+        acc.pairs_hit += len(hit.pairs)
+        acc.pairs_checked += hit.num_checked
+    acc.objects_out += int((~in_room).sum())
+    acc.objects_seen += in_room.size
+
+
+def _finish(name: str, acc: _Scores, samples: int, seconds: float) -> MethodScores:
+    summary = metrics.summarize_accuracy(acc.acc)
+    delivered = metrics.summarize_accuracy(acc.acc_delivered)
+
+    def pooled(values):
+        return float(np.mean(np.concatenate(values))) if values else float("nan")
+
+    l1 = (lambda total: total / acc.l1_count if acc.l1_count else float("nan"))
+    return MethodScores(
+        name=name,
+        accuracy=summary.accuracy,
+        accuracy_with_room=summary.accuracy_with_room,
+        accuracy_room_assumed=summary.accuracy_room_assumed,
+        l1=l1(acc.l1_sum),
+        std_size=pooled([d.size for d in acc.std]),
+        std_position=pooled([d.position for d in acc.std]),
+        std_rotation_bins=pooled([d.rotation_bins for d in acc.std]),
+        std_rotation_circular=pooled([d.rotation_circular for d in acc.std]),
+        collision_rate=acc.pairs_hit / acc.pairs_checked if acc.pairs_checked else 0.0,
+        out_of_room_rate=acc.objects_out / acc.objects_seen if acc.objects_seen else 0.0,
+        per_predicate=summary.per_predicate,
+        num_graphs=len(acc.acc),
+        num_diversity_graphs=len(acc.std),
+        samples=samples,
+        seconds=seconds,
+        delivered={"accuracy": delivered.accuracy,
+                   "accuracy_with_room": delivered.accuracy_with_room,
+                   "l1": l1(acc.l1_delivered_sum),
+                   "std_position": pooled(acc.std_delivered_position),
+                   "per_predicate": {p: {"satisfied": ok, "total": n}
+                                     for p, (ok, n) in delivered.per_predicate.items()}},
+    )
+
+
+def evaluate_methods(
+    methods: Sequence[LayoutMethod], graphs: Sequence[SceneGraph], references: Sequence[Layout],
+    *, seed: int = 0, settings: EvaluationSettings = EvaluationSettings(), source: str = "",
+    skipped: Sequence[tuple[str, str]] = (), log: Callable[[str], None] | None = None,
+) -> EvaluationResult:
+    """Score every method on the given graphs (the core that the CLI and the tests call).
+
+    Args:
+        methods: objects with ``name`` and ``propose(graphs, references, n, seeds)``
+            (:mod:`pipeline.baselines`).
+        graphs: G scene graphs; ``references[g]`` is graph g's ground-truth layout (objects in
+            the same order).
+        seed: seeds every method's proposals (graph g of method m from (seed, m, g)).
+        skipped: (method, reason) pairs to list in the table as not evaluated.
+        log: called with one line per finished method (progress), or None.
+    """
+    _check_seed(seed)
+    if len(graphs) != len(references) or not graphs:
+        raise InputError(
+            f"need one reference layout per graph and at least one graph, got {len(graphs)} "
+            f"graphs and {len(references)} layouts"
+        )
+    names = [m.name for m in methods]
+    if len(set(names)) != len(names):
+        raise ValueError(f"method names must be unique, got {names}")
+    exempt = [metrics.overlap_exempt(
+        relations.relation_matrix(r.boxes, r.angle_bins, settings.relation_settings), r.classes,
+        settings.metric_settings.collision_free_classes) for r in references]
+    n_div = len(graphs) if settings.diversity_graphs is None else min(
+        settings.diversity_graphs, len(graphs))
+    rows = []
+    for method in methods:
+        t0 = time.perf_counter()
+        acc = _Scores()
+        seeds = method_seeds(seed, method.name, len(graphs))
+        for start in range(0, len(graphs), settings.batch_graphs):
+            stop = min(start + settings.batch_graphs, len(graphs))
+            props = method.propose(list(graphs[start:stop]), list(references[start:stop]),
+                                   settings.samples, seeds[start:stop])
+            for g, prop in zip(range(start, stop), props):
+                _score_graph(acc, graphs[g], references[g], exempt[g], prop, g < n_div, settings)
+        row = _finish(method.name, acc, settings.samples, time.perf_counter() - t0)
+        rows.append(row)
+        if log is not None:
+            log(f"{method.name}: {row.seconds:.1f} s")
+    counts = np.array([g.num_objects for g in graphs])
+    rels = np.array([len(g.relations) for g in graphs])
+    summary = {"mean_objects": float(counts.mean()), "mean_relations": float(rels.mean()),
+               "total_relations": int(rels.sum()), "total_objects": int(counts.sum())}
+    return EvaluationResult(source, int(seed), len(graphs), settings, tuple(rows),
+                            tuple(skipped), summary)
+
+
+# ------------------------------------------------------------------------------ top level
+def evaluate(
+    *, split: str = "test", n: int | None = 1000, seed: int = 0, samples: int = 10,
+    graphs_dir: str | Path | None = None, checkpoint_dir: str | Path | None = None,
+    methods: Sequence[str] | None = None, diversity_graphs: int | None = None,
+    cache_dir: str | Path | None = None, device: str = "cpu",
+    cutoffs: relations.AttributeCutoffs | str | None = "dataset",
+    log: Callable[[str], None] | None = None,
+) -> EvaluationResult:
+    """Build the graphs and methods and run :func:`evaluate_methods`.
+
+    Args:
+        split, n: the dataset split and how many of its layouts (ignored with ``graphs_dir``
+            except that ``n`` caps the number of files).
+        graphs_dir: a folder of ``sln-layout/1`` JSON files to evaluate on instead.
+        checkpoint_dir: where ``sln.pt`` and ``gcn.pt`` are (default ``scenes/checkpoints``);
+            model rows whose checkpoint is missing are skipped and listed as such.
+        methods: names from :data:`METHOD_NAMES` (default: all).
+        device: torch device of the models (chosen here, at the edge, never in a library).
+        cutoffs: attribute cut-offs of the sampled graphs: ``"dataset"`` (the training split's,
+            :func:`pipeline.dataset.attribute_cutoffs`, as in training), given cut-offs, or None
+            (every attribute ``none``).
+    """
+    _check_seed(seed)
+    if n is not None and (not isinstance(n, (int, np.integer)) or n < 1):
+        raise InputError(f"n must be an integer >= 1, got {n!r}")
+    wanted = list(METHOD_NAMES if methods is None else methods)
+    unknown = [m for m in wanted if m not in METHOD_NAMES]
+    if unknown or not wanted:
+        raise InputError(f"unknown method(s) {unknown}; choose from {list(METHOD_NAMES)}")
+    settings = EvaluationSettings(samples=samples, diversity_graphs=diversity_graphs)
+    if graphs_dir is not None:
+        references = load_layout_folder(graphs_dir, n)
+        source = f"{len(references)} layouts from {graphs_dir}"
+    else:
+        from ..data import dataset  # imported only where needed: the folder path does without it
+
+        if split not in ("train", "val", "test"):
+            raise InputError(f"split must be 'train', 'val' or 'test', got {split!r}")
+        references = dataset.load_split(split, n, cache_dir=cache_dir)
+        source = f"{split} split, first {len(references)} rooms"
+    if isinstance(cutoffs, str):
+        if cutoffs != "dataset":
+            raise InputError(f"cutoffs must be 'dataset', AttributeCutoffs or None, got {cutoffs!r}")
+        from ..data import dataset
+
+        cutoffs = dataset.attribute_cutoffs()
+    graphs = training_graphs(references, seed, partners_per_object=settings.partners_per_object,
+                             cutoffs=cutoffs, relation_settings=settings.relation_settings)
+    built, skipped = build_methods(wanted, checkpoint_dir, device=device)
+    return evaluate_methods(built, graphs, references, seed=seed, settings=settings,
+                            source=source, skipped=skipped, log=log)
+
+
+def build_methods(names: Sequence[str], checkpoint_dir: str | Path | None = None, *,
+                  device: str = "cpu") -> tuple[list[LayoutMethod], list[tuple[str, str]]]:
+    """The named methods, in table order; models whose checkpoint is missing are skipped."""
+    from ..generator.baselines import GeneratorLayouts
+
+    ckpt = Path(checkpoint_dir) if checkpoint_dir is not None else DEFAULT_CHECKPOINT_DIR
+    built: list[LayoutMethod] = []
+    skipped: list[tuple[str, str]] = []
+    loaded = {}
+
+    def generator(file):
+        if file not in loaded:
+            from ..generator.sampling import LayoutGenerator
+
+            loaded[file] = LayoutGenerator.load(ckpt / file, device=device)
+        return loaded[file]
+
+    for name in METHOD_NAMES:
+        if name not in names:
+            continue
+        if name == "Ground truth":
+            built.append(GroundTruthLayouts())
+        elif name == "Random":
+            built.append(RandomLayouts())
+        elif name == "Perturbed":
+            built.append(PerturbedLayouts())
+        else:
+            file = "sln.pt" if name == "3D-SLN" else "gcn.pt"
+            if not (ckpt / file).is_file():
+                skipped.append((name, f"no checkpoint {ckpt / file}"))
+                continue
+            built.append(GeneratorLayouts.for_method(name, generator(file)))
+    return built, skipped
+
+
+def write_results(result: EvaluationResult, out_dir: str | Path) -> tuple[Path, Path]:
+    """Write ``results.md`` and ``results.json`` into ``out_dir``, each atomically (a temporary
+    file in the same folder, then renamed), so a failed run leaves no partial file."""
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {str(out)!r} is a file; pass a folder for the results")
+    out.mkdir(parents=True, exist_ok=True)
+    texts = {"results.md": result.to_markdown(),
+             "results.json": json.dumps(_finite(result.to_json()), indent=2) + "\n"}
+    temps = []
+    try:
+        for name, text in texts.items():
+            fd, tmp = tempfile.mkstemp(prefix=f".{name}.", dir=out)
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                f.write(text)
+            temps.append((tmp, out / name))
+        for tmp, final in temps:
+            os.replace(tmp, final)
+    finally:
+        for tmp, _ in temps:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+    return out / "results.md", out / "results.json"
+
+
+def _finite(obj):
+    """JSON has no NaN: write None instead."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj

@@ -1,0 +1,326 @@
+"""Layouts: a room size and, per object, a 3D box and a yaw bin.
+
+Conventions (used everywhere in sln-mitsuba, converted only at the edges):
+
+* Metres, Z up, room frame: the origin is the room's min corner, the room spans
+  ``[0, X] x [0, Y] x [0, Z]``; the floor is ``z = 0``. The default camera stands at the
+  ``y = 0`` wall looking towards ``+Y``, so "behind" means larger Y and "left of" smaller X.
+* ``box = [minx, miny, minz, maxx, maxy, maxz]`` is the object's *unrotated* (canonical) extent
+  placed at its position: its centre is the object's position and its side lengths are the
+  object's width (local x), depth (local y) and height.
+* ``angle_bin`` k in 0..23 is the yaw ``k * 15`` degrees, counter-clockwise seen from above,
+  about the box centre. In its canonical pose an object's front (the foot of a bed, the doors of a
+  wardrobe, the open side of a chair) faces ``-Y``; yaw rotates that front direction.
+* The network's normalized form divides every box coordinate by the room size per axis, so
+  boxes inside the room lie in ``[0, 1]``. :func:`normalize_boxes` and :func:`denormalize_boxes`
+  are the only conversions.
+
+JSON form (``"format": "sln-layout/1"``)::
+
+    {"format": "sln-layout/1", "room": {"size": [4.0, 3.5, 2.7]},
+     "objects": [{"class": "double_bed", "box": [...6 numbers...], "angle_bin": 0,
+                  "attribute": "none"}]}
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..graph import vocab
+from ..errors import InputError, read_json_file
+
+LAYOUT_FORMAT = "sln-layout/1"
+OUTSIDE_TOLERANCE_M = 0.05  # boxes may stick out of the room by this much (rounding, rugs)
+
+
+@dataclass(frozen=True)
+class LayoutObject:
+    """One placed object. ``box`` is ``(minx, miny, minz, maxx, maxy, maxz)`` in metres."""
+
+    cls: str
+    box: tuple[float, float, float, float, float, float]
+    angle_bin: int = 0
+    attribute: str = "none"
+
+    @property
+    def center(self) -> np.ndarray:
+        b = np.asarray(self.box)
+        return (b[:3] + b[3:]) / 2
+
+    @property
+    def size(self) -> np.ndarray:
+        b = np.asarray(self.box)
+        return b[3:] - b[:3]
+
+    @property
+    def yaw(self) -> float:
+        """Yaw in radians, counter-clockwise from above."""
+        return bin_to_yaw(self.angle_bin)
+
+
+@dataclass(frozen=True)
+class Layout:
+    """A validated room layout (see the module docstring for conventions).
+
+    Members:
+        room_size: ``(X, Y, Z)`` in metres.
+        objects: O placed objects.
+    """
+
+    room_size: tuple[float, float, float]
+    objects: tuple[LayoutObject, ...]
+
+    def __post_init__(self):
+        object.__setattr__(self, "room_size", tuple(float(v) for v in self.room_size))
+        objs = tuple(
+            LayoutObject(o.cls, tuple(float(v) for v in o.box), int(o.angle_bin), o.attribute)
+            for o in self.objects
+        )
+        object.__setattr__(self, "objects", objs)
+        self.validate()
+
+    def validate(self, tolerance: float = OUTSIDE_TOLERANCE_M) -> None:
+        size = np.asarray(self.room_size)
+        if size.shape != (3,) or not np.all(np.isfinite(size)) or np.any(size <= 0):
+            raise InputError(
+                f"layout: room.size must be three positive finite numbers [X, Y, Z] in metres, "
+                f"got {list(self.room_size)}"
+            )
+        if not self.objects:
+            raise InputError("layout: 'objects' is empty; a layout needs at least one object")
+        if self._valid_fast(size, tolerance):
+            return
+        # Something is wrong: the per-object checks below name the first bad field.
+        for i, o in enumerate(self.objects):
+            where = f"layout: objects[{i}]"
+            try:
+                vocab.class_index(o.cls, where=f"{where}.class")
+                vocab.attribute_index(o.attribute, where=f"{where}.attribute")
+            except ValueError as exc:
+                raise InputError(str(exc)) from None
+            b = np.asarray(o.box, dtype=float)
+            if b.shape != (6,) or not np.all(np.isfinite(b)):
+                raise InputError(
+                    f"{where}.box must be 6 finite numbers [minx, miny, minz, maxx, maxy, maxz], "
+                    f"got {list(o.box)}"
+                )
+            if np.any(b[3:] <= b[:3]):
+                raise InputError(
+                    f"{where}.box {np.round(b, 4).tolist()} is inverted or flat; each max must "
+                    "exceed its min"
+                )
+            # Before the footprint test: a bad bin would otherwise be reported as 'outside'.
+            if not 0 <= o.angle_bin < vocab.NUM_ANGLE_BINS:
+                raise InputError(
+                    f"{where}.angle_bin {o.angle_bin} is out of range; use 0..{vocab.NUM_ANGLE_BINS - 1}"
+                )
+            lo, hi = footprint_bounds(b[None], np.array([o.angle_bin]))
+            lo, hi = np.r_[lo[0], b[2]], np.r_[hi[0], b[5]]
+            if np.any(lo < -tolerance) or np.any(hi > size + tolerance):
+                raise InputError(
+                    f"{where} ({o.cls}) box {np.round(b, 3).tolist()} at angle bin {o.angle_bin} "
+                    f"lies outside the room [0, 0, 0]..{size.tolist()} by more than {tolerance} m; "
+                    "move it inside"
+                )
+
+    def _valid_fast(self, size: np.ndarray, tolerance: float) -> bool:
+        """All of :meth:`validate`'s per-object checks at once (vectorized); False when any
+        fails, so that the slow loop can report it. Loading 50,000 rooms depends on this."""
+        objs = self.objects
+        if any(o.cls == vocab.ROOM_CLASS or o.cls not in vocab.CLASS_INDEX
+               or o.attribute not in vocab.ATTRIBUTE_INDEX for o in objs):
+            return False
+        try:
+            b = np.array([o.box for o in objs], dtype=float)  # (O, 6)
+            bins = np.array([o.angle_bin for o in objs], dtype=np.int64)  # (O,)
+        except (ValueError, TypeError):
+            return False
+        if b.shape != (len(objs), 6) or not np.all(np.isfinite(b)):
+            return False
+        if np.any(b[:, 3:] <= b[:, :3]):
+            return False
+        if np.any(bins < 0) or np.any(bins >= vocab.NUM_ANGLE_BINS):
+            return False
+        lo, hi = footprint_bounds(b, bins)  # (O, 2) each
+        return not (np.any(lo < -tolerance) or np.any(hi > size[:2] + tolerance)
+                    or np.any(b[:, 2] < -tolerance) or np.any(b[:, 5] > size[2] + tolerance))
+
+    # ------------------------------------------------------------------------------- arrays
+    @property
+    def num_objects(self) -> int:
+        return len(self.objects)
+
+    @property
+    def classes(self) -> list[str]:
+        return [o.cls for o in self.objects]
+
+    @property
+    def boxes(self) -> np.ndarray:
+        """(O, 6) float64 boxes in metres."""
+        return np.array([o.box for o in self.objects], dtype=np.float64).reshape(-1, 6)
+
+    @property
+    def angle_bins(self) -> np.ndarray:
+        """(O,) int64 yaw bins in 0..23."""
+        return np.array([o.angle_bin for o in self.objects], dtype=np.int64)
+
+    def normalized_boxes(self) -> np.ndarray:
+        """(O, 6) boxes divided by the room size per axis."""
+        return normalize_boxes(self.boxes, self.room_size)
+
+    @classmethod
+    def from_arrays(
+        cls,
+        room_size: Sequence[float],
+        classes: Sequence[str],
+        boxes: np.ndarray,
+        angle_bins: Sequence[int],
+        attributes: Sequence[str] | None = None,
+        *,
+        normalized: bool = False,
+        clip_to_room: bool = False,
+    ) -> "Layout":
+        """Build from arrays: ``boxes (O, 6)`` in metres, or room-normalized with ``normalized``.
+
+        ``clip_to_room`` moves (never resizes, unless larger than the room) boxes that a network
+        placed partly outside the room back inside, so that generated layouts always validate.
+        """
+        boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 6)
+        if normalized:
+            boxes = denormalize_boxes(boxes, room_size)
+        angle_bins = np.asarray(angle_bins, dtype=np.int64) % vocab.NUM_ANGLE_BINS
+        if clip_to_room:
+            boxes = clip_boxes_to_room(boxes, angle_bins, room_size)
+        attributes = attributes if attributes is not None else ["none"] * len(classes)
+        objs = tuple(
+            LayoutObject(c, tuple(b.tolist()), int(a), attr)
+            for c, b, a, attr in zip(classes, boxes, angle_bins, attributes, strict=True)
+        )
+        return cls(tuple(room_size), objs)
+
+    # ---------------------------------------------------------------------------------- JSON
+    def to_json(self) -> dict:
+        return {
+            "format": LAYOUT_FORMAT,
+            "room": {"size": [round(v, 6) for v in self.room_size]},
+            "objects": [
+                {"class": o.cls, "box": [round(v, 6) for v in o.box], "angle_bin": o.angle_bin,
+                 "attribute": o.attribute}
+                for o in self.objects
+            ],
+        }
+
+    @classmethod
+    def from_json(cls, data: Any) -> "Layout":
+        if not isinstance(data, dict):
+            raise InputError(f"layout: expected a JSON object, got {type(data).__name__}")
+        fmt = data.get("format", LAYOUT_FORMAT)
+        if fmt != LAYOUT_FORMAT:
+            raise InputError(f"layout: unsupported format {fmt!r}; expected {LAYOUT_FORMAT!r}")
+        room = data.get("room")
+        if not isinstance(room, dict) or "size" not in room:
+            raise InputError('layout: missing "room": {"size": [X, Y, Z]} (metres)')
+        size = room["size"]
+        if not isinstance(size, list) or len(size) != 3 or not all(_is_number(v) for v in size):
+            raise InputError(f"layout: room.size must be [X, Y, Z] numbers, got {size!r}")
+        objects = data.get("objects")
+        if not isinstance(objects, list):
+            raise InputError("layout: missing 'objects' list")
+        objs = []
+        for i, item in enumerate(objects):
+            where = f"layout: objects[{i}]"
+            if not isinstance(item, dict) or "class" not in item or "box" not in item:
+                raise InputError(f"{where} must have 'class' and 'box', got {item!r}")
+            box = item["box"]
+            if not isinstance(box, list) or len(box) != 6 or not all(_is_number(v) for v in box):
+                raise InputError(
+                    f"{where}.box must be 6 numbers [minx, miny, minz, maxx, maxy, maxz], got {box!r}"
+                )
+            angle = item.get("angle_bin", 0)
+            if not isinstance(angle, int) or isinstance(angle, bool):
+                raise InputError(f"{where}.angle_bin must be an integer 0..23, got {angle!r}")
+            objs.append(LayoutObject(str(item["class"]), tuple(box), angle,
+                                     str(item.get("attribute", "none"))))
+        return cls(tuple(size), tuple(objs))
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def load_layout(path) -> Layout:
+    data = read_json_file(path, what="layout")
+    try:
+        return Layout.from_json(data)
+    except InputError as exc:
+        raise InputError(f"{path}: {exc}") from None
+
+
+# ------------------------------------------------------------------------------ conversions
+def bin_to_yaw(angle_bin) -> float | np.ndarray:
+    """Angle bin(s) to yaw in radians."""
+    return np.asarray(angle_bin) * (2 * math.pi / vocab.NUM_ANGLE_BINS) if np.ndim(angle_bin) \
+        else float(angle_bin) * (2 * math.pi / vocab.NUM_ANGLE_BINS)
+
+
+def yaw_to_bin(yaw) -> np.ndarray:
+    """Yaw in radians to the nearest angle bin (circular)."""
+    return np.round(np.asarray(yaw) / (2 * math.pi / vocab.NUM_ANGLE_BINS)).astype(np.int64) % \
+        vocab.NUM_ANGLE_BINS
+
+
+def normalize_boxes(boxes: np.ndarray, room_size: Sequence[float]) -> np.ndarray:
+    """``boxes (..., 6)`` metres -> room-normalized (divided per axis by the room size)."""
+    size = np.asarray(room_size, dtype=np.float64)
+    return np.asarray(boxes, dtype=np.float64) / np.concatenate([size, size])
+
+
+def denormalize_boxes(boxes: np.ndarray, room_size: Sequence[float]) -> np.ndarray:
+    """Inverse of :func:`normalize_boxes`."""
+    size = np.asarray(room_size, dtype=np.float64)
+    return np.asarray(boxes, dtype=np.float64) * np.concatenate([size, size])
+
+
+def footprint_corners(boxes: np.ndarray, angle_bins: np.ndarray) -> np.ndarray:
+    """Top-down corners of the rotated footprints.
+
+    Args:
+        boxes: (O, 6) boxes. angle_bins: (O,) yaw bins.
+    Returns:
+        (O, 4, 2) xy corners, counter-clockwise.
+    """
+    boxes = np.asarray(boxes, dtype=np.float64)
+    center = (boxes[:, :2] + boxes[:, 3:5]) / 2  # (O, 2)
+    half = (boxes[:, 3:5] - boxes[:, :2]) / 2  # (O, 2)
+    signs = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=np.float64)  # (4, 2)
+    local = signs[None] * half[:, None]  # (O, 4, 2)
+    yaw = np.asarray(angle_bins, dtype=np.float64) * (2 * math.pi / vocab.NUM_ANGLE_BINS)
+    c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+    x = c * local[..., 0] - s * local[..., 1]
+    y = s * local[..., 0] + c * local[..., 1]
+    return np.stack([x, y], -1) + center[:, None]
+
+
+def footprint_bounds(boxes: np.ndarray, angle_bins: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Axis-aligned xy bounds of the rotated footprints: two (O, 2) arrays (min, max)."""
+    corners = footprint_corners(boxes, angle_bins)
+    return corners.min(1), corners.max(1)
+
+
+def clip_boxes_to_room(boxes: np.ndarray, angle_bins: np.ndarray, room_size) -> np.ndarray:
+    """Translate each box (O, 6) so its rotated footprint and height lie inside the room."""
+    boxes = np.array(boxes, dtype=np.float64)
+    size = np.asarray(room_size, dtype=np.float64)
+    lo, hi = footprint_bounds(boxes, angle_bins)
+    lo = np.concatenate([lo, boxes[:, 2:3]], 1)
+    hi = np.concatenate([hi, boxes[:, 5:6]], 1)
+    # shift = amount to move so that lo >= 0 and hi <= size; if too big, centre it
+    shift = np.where(lo < 0, -lo, 0.0) + np.where(hi > size, size - hi, 0.0)
+    too_big = (hi - lo) > size
+    shift = np.where(too_big, size / 2 - (lo + hi) / 2, shift)
+    boxes[:, :3] += shift
+    boxes[:, 3:] += shift
+    return boxes

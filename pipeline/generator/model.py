@@ -1,0 +1,508 @@
+"""3D-SLN: a graph-conditioned VAE that maps a scene graph to a 3D layout, and its GCN ablation.
+
+Architecture (paper section 3.1, sizes from the authors' code, see ``shared/REFERENCE.md``):
+
+* **Encoder** node input (128 per node): class embedding (48) + attribute embedding (16) + box
+  ``Linear(6 -> 48)`` of the room-normalized box + angle-bin embedding (16). Predicates get a
+  learned 128-d embedding. Five triple graph convolutions (:class:`TripleGraphConv`), then two
+  linear heads give the posterior mean and log-variance of a 64-d latent per object.
+* **Decoder** node input (128 per node): its own class (48) and attribute (16) embeddings + the
+  64-d latent ``z``; its own 128-d predicate embedding; five graph convolutions; a box head
+  (6 room-normalized numbers ``min xyz, max xyz``) and a 24-way log-softmax angle head.
+* **Triple graph convolution** (sg2im style): for every triple ``(s, p, o)`` an MLP maps
+  ``[v_s, v_p, v_o]`` (128 + 128 + 128) through hidden width 256 to a new subject message (128),
+  a new predicate vector (128) and a new object message (128); the messages are averaged into
+  their nodes and a second MLP (128 -> 256 -> 128) makes the new node vectors. Every linear layer
+  is followed by BatchNorm and ReLU.
+* **Batching**: graphs are concatenated into one big graph (node indices of graph g shifted by the
+  node count of graphs 0..g-1, see :func:`collate`), so one forward pass handles a whole batch.
+
+GCN ablation (``kind="gcn"``): the decoder alone -- graph convolutions then MLP heads, no encoder
+and no KL. *GCN+noise*: the paper says only that N(0, 1) noise "perturbs the layout of the GCN
+baseline". Our reading: the GCN's per-object 64-d input slot (where the SLN decoder takes ``z``)
+is fed N(0, 1) noise during training, so the network learns that the noise carries no
+information; the deterministic **GCN** is evaluated with that input at its mean (zero), and
+**GCN+noise** with fresh N(0, 1) noise. This matches the paper's tiny GCN+noise spread
+(STD position 0.002, rotation 0.18 bins). One trained checkpoint serves both.
+
+Deviations from the authors' code, each deliberate:
+
+1. *Room node conditioning* (REFERENCE weak spot 4). The authors predict the room node's box in
+   raw units and mix it into the L1 loss, the batch norms and the latent statistics. Here the room
+   node never carries a box or a latent: its 64-d box+angle slot (encoder) and latent slot
+   (decoder) hold ``Linear(3 -> 64)`` of the room size divided by ``room_scale_m`` (6 m). The room
+   node is excluded from the box and angle losses, the KL term and the fitted prior. The room
+   size is therefore a conditioning input: sampling can ask for any room size.
+2. *Message width*. sg2im's first MLP emits ``2 * hidden + D`` numbers per triple (hidden-width
+   messages); ours emits ``3 * 128`` (node-width messages) and the pooling MLP is 128 -> 256 ->
+   128. This halves the per-triple cost so a batch of 128 graphs samples fast on a CPU; all
+   layers still have hidden width 256.
+3. *Duplicates* (weak spot 5) are impossible: :class:`pipeline.scene_graph.SceneGraph` rejects
+   duplicate triples and the training graphs come from ``relations.sample_training_graph``, which
+   emits each pair once.
+4. *KL term*: as in the authors' code, the KL divergence is summed over the 64 latent
+   dimensions and averaged over objects (room nodes excluded), then weighted by 0.1.
+5. *Box decoding*: a network can emit a box whose max is below its min; :func:`sanitize_boxes`
+   sorts each axis pair and enforces a minimum side before a :class:`~pipeline.layout.Layout` is
+   made (the authors leave such boxes inverted), and :func:`fit_boxes_to_room` shrinks a box
+   whose rotated footprint or height exceeds the room, so that the translation-only
+   ``clip_to_room`` of :meth:`Layout.from_arrays` can always place it inside.
+6. *Mixed precision* (optional, ``precision="bfloat16"``): the graph convolutions may run under
+   bfloat16 autocast (about twice as fast on CPUs with AMX / AVX512-BF16); the output heads
+   always run in float32 (:class:`Head`).
+
+Shapes: N nodes in a batch (objects plus one room node per graph), T triples, G graphs.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from typing import Sequence
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from ..graph import vocab
+from ..errors import InputError
+from ..data.layout import Layout
+from ..graph.scene_graph import SceneGraph
+
+MODEL_KINDS = ("sln", "gcn")
+
+
+@dataclass
+class SLNConfig:
+    """Model hyper-parameters (stored in every checkpoint as ``model_kwargs``).
+
+    Members:
+        kind: ``"sln"`` (VAE: encoder + decoder) or ``"gcn"`` (decoder only, fed N(0, 1) noise in
+            its latent slot during training; see the module docstring).
+        num_classes, num_predicates, num_attributes, num_angle_bins: vocabulary sizes
+            (:mod:`pipeline.vocab`).
+        class_dim: object class embedding width (48).
+        attribute_dim: attribute embedding width (16).
+        box_dim: width of the encoder's box ``Linear(6 -> box_dim)`` (48).
+        angle_dim: encoder angle-bin embedding width (16).
+        latent_dim: per-object latent width (64).
+        predicate_dim: predicate embedding width (128).
+        hidden_dim: hidden width of every graph-convolution MLP (256).
+        num_layers: graph convolutions in each of encoder and decoder (5).
+        head_hidden_dim: hidden width of the box / angle / posterior heads.
+        room_scale_m: the room size (metres) is divided by this before it conditions the room
+            node (6 m puts typical rooms near 0.5..1).
+        min_box_side: smallest box side (room-normalized) that :func:`sanitize_boxes` lets
+            through.
+    """
+
+    kind: str = "sln"
+    num_classes: int = len(vocab.OBJECT_CLASSES)
+    num_predicates: int = len(vocab.PREDICATES)
+    num_attributes: int = len(vocab.ATTRIBUTES)
+    num_angle_bins: int = vocab.NUM_ANGLE_BINS
+    class_dim: int = 48
+    attribute_dim: int = 16
+    box_dim: int = 48
+    angle_dim: int = 16
+    latent_dim: int = 64
+    predicate_dim: int = 128
+    hidden_dim: int = 256
+    num_layers: int = 5
+    head_hidden_dim: int = 256
+    room_scale_m: float = 6.0
+    min_box_side: float = 0.01
+
+    def __post_init__(self):
+        if self.kind not in MODEL_KINDS:
+            raise ValueError(f"SLNConfig.kind: unknown model kind {self.kind!r}; use one of {MODEL_KINDS}")
+        if self.box_dim + self.angle_dim != self.latent_dim:
+            # The room node's box+angle slot and the decoder's latent slot share one width, so
+            # encoder and decoder nodes both have class + attribute + latent_dim features.
+            raise ValueError(
+                f"SLNConfig: box_dim + angle_dim ({self.box_dim} + {self.angle_dim}) must equal "
+                f"latent_dim ({self.latent_dim})"
+            )
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.type in ("int", int) and (not isinstance(v, int) or v <= 0):
+                raise ValueError(f"SLNConfig.{f.name} must be a positive integer, got {v!r}")
+
+    @property
+    def node_dim(self) -> int:
+        return self.class_dim + self.attribute_dim + self.latent_dim
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "SLNConfig":
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise InputError(
+                f"model_kwargs: unknown keys {unknown}; the checkpoint was made by another version"
+            )
+        return cls(**data)
+
+
+# ------------------------------------------------------------------------------------ batches
+@dataclass(frozen=True)
+class GraphBatch:
+    """Several scene graphs concatenated into one (room node appended to each graph).
+
+    Members:
+        classes: (N,) int64 class indices; room nodes are class 0.
+        attributes: (N,) int64 attribute indices.
+        triples: (T, 3) int64 ``(subject, predicate, object)`` with batch-global node indices.
+        node_to_graph: (N,) int64 graph index of every node.
+        is_room: (N,) bool, True for the room node of each graph.
+        room_size: (G, 3) float32 room sizes in metres.
+        boxes: (N, 6) float32 room-normalized ground-truth boxes (zeros on room nodes), or None.
+        angles: (N,) int64 ground-truth angle bins (0 on room nodes), or None.
+        num_objects: per-graph object counts (room node excluded), length G.
+    """
+
+    classes: torch.Tensor
+    attributes: torch.Tensor
+    triples: torch.Tensor
+    node_to_graph: torch.Tensor
+    is_room: torch.Tensor
+    room_size: torch.Tensor
+    boxes: torch.Tensor | None
+    angles: torch.Tensor | None
+    num_objects: tuple[int, ...]
+
+    @property
+    def num_graphs(self) -> int:
+        return len(self.num_objects)
+
+    @property
+    def object_mask(self) -> torch.Tensor:
+        """(N,) bool, True on object nodes."""
+        return ~self.is_room
+
+    def to(self, device) -> "GraphBatch":
+        mv = lambda t: None if t is None else t.to(device)  # noqa: E731
+        return GraphBatch(mv(self.classes), mv(self.attributes), mv(self.triples),
+                          mv(self.node_to_graph), mv(self.is_room), mv(self.room_size),
+                          mv(self.boxes), mv(self.angles), self.num_objects)
+
+    def split_objects(self, values: torch.Tensor) -> list[torch.Tensor]:
+        """Split per-node values (N, ...) into per-graph object rows [(O_g, ...)]."""
+        obj = values[self.object_mask]
+        return list(torch.split(obj, list(self.num_objects)))
+
+
+def collate(
+    graphs: Sequence[SceneGraph],
+    room_sizes: Sequence[Sequence[float]],
+    layouts: Sequence[Layout] | None = None,
+    device: torch.device | str = "cpu",
+) -> GraphBatch:
+    """Concatenate graphs (and optionally their ground-truth layouts) into a :class:`GraphBatch`.
+
+    Args:
+        graphs: G scene graphs. room_sizes: G room sizes ``(X, Y, Z)`` metres.
+        layouts: G layouts whose objects are the graphs' objects in the same order (training),
+            or None (sampling).
+    """
+    if len(graphs) != len(room_sizes):
+        raise ValueError(f"collate: {len(graphs)} graphs but {len(room_sizes)} room sizes")
+    if layouts is not None and len(layouts) != len(graphs):
+        raise ValueError(f"collate: {len(graphs)} graphs but {len(layouts)} layouts")
+    classes, attributes, triples, n2g, is_room, boxes, angles, counts = [], [], [], [], [], [], [], []
+    offset = 0
+    for g, graph in enumerate(graphs):
+        c, a, t = graph.to_indices()  # (O+1,), (O+1,), (T+O, 3); room node is last
+        n = len(c)
+        classes.append(c)
+        attributes.append(a)
+        t = t.copy()
+        t[:, 0] += offset
+        t[:, 2] += offset
+        triples.append(t)
+        n2g.append(np.full(n, g, np.int64))
+        room = np.zeros(n, bool)
+        room[-1] = True
+        is_room.append(room)
+        counts.append(n - 1)
+        if layouts is not None:
+            lay = layouts[g]
+            if lay.num_objects != n - 1:
+                raise ValueError(
+                    f"collate: graph {g} has {n - 1} objects but its layout has {lay.num_objects}"
+                )
+            b = np.zeros((n, 6), np.float32)
+            b[:-1] = lay.normalized_boxes()
+            boxes.append(b)
+            ang = np.zeros(n, np.int64)
+            ang[:-1] = lay.angle_bins
+            angles.append(ang)
+        offset += n
+    as_t = lambda parts, dt: torch.from_numpy(np.concatenate(parts)).to(device=device, dtype=dt)  # noqa: E731
+    return GraphBatch(
+        classes=as_t(classes, torch.long),
+        attributes=as_t(attributes, torch.long),
+        triples=as_t(triples, torch.long),
+        node_to_graph=as_t(n2g, torch.long),
+        is_room=as_t(is_room, torch.bool),
+        room_size=torch.as_tensor(np.asarray(room_sizes, np.float32).reshape(-1, 3), device=device),
+        boxes=None if layouts is None else as_t(boxes, torch.float32),
+        angles=None if layouts is None else as_t(angles, torch.long),
+        num_objects=tuple(counts),
+    )
+
+
+# ------------------------------------------------------------------------------ graph conv
+def mlp(dims: Sequence[int]) -> nn.Sequential:
+    """Linear -> BatchNorm -> ReLU for every consecutive pair of ``dims``."""
+    layers: list[nn.Module] = []
+    for d_in, d_out in zip(dims[:-1], dims[1:]):
+        layers += [nn.Linear(d_in, d_out), nn.BatchNorm1d(d_out), nn.ReLU()]
+    return nn.Sequential(*layers)
+
+
+class TripleGraphConv(nn.Module):
+    """One sg2im-style graph convolution over ``(subject, predicate, object)`` triples.
+
+    ``forward(nodes (N, D), preds (T, P), triples (T, 3)) -> (nodes' (N, D), preds' (T, P))``.
+    The predicate column of ``triples`` is not used here (the predicate vectors carry it).
+    """
+
+    def __init__(self, node_dim: int, pred_dim: int, hidden_dim: int):
+        super().__init__()
+        self.node_dim, self.pred_dim = node_dim, pred_dim
+        self.net1 = mlp([2 * node_dim + pred_dim, hidden_dim, 2 * node_dim + pred_dim])
+        self.net2 = mlp([node_dim, hidden_dim, node_dim])
+
+    def messages(self, nodes, preds, triples):
+        """Per-triple MLP: (T, D) subject messages, (T, P) new predicates, (T, D) object messages."""
+        s, o = triples[:, 0], triples[:, 2]
+        out = self.net1(torch.cat([nodes[s], preds, nodes[o]], 1))  # (T, 2D + P)
+        # split (not slicing): its backward concatenates the three gradients instead of
+        # zero-filling a full (T, 2D + P) buffer per slice, which dominated CPU training time.
+        return torch.split(out, [self.node_dim, self.pred_dim, self.node_dim], dim=1)
+
+    def forward(self, nodes: torch.Tensor, preds: torch.Tensor, triples: torch.Tensor):
+        n = nodes.shape[0]
+        new_s, new_p, new_o = self.messages(nodes, preds, triples)
+        s, o = triples[:, 0], triples[:, 2]
+        pooled = torch.zeros(n, self.node_dim, dtype=new_s.dtype, device=nodes.device)
+        pooled = pooled.index_add(0, s, new_s).index_add(0, o, new_o)  # (N, D)
+        counts = torch.bincount(torch.cat([s, o]), minlength=n).clamp(min=1)  # (N,)
+        pooled = pooled / counts.to(pooled.dtype)[:, None]
+        return self.net2(pooled), new_p
+
+
+def reference_graph_conv(conv: TripleGraphConv, nodes, preds, triples):
+    """Slow, obvious version of ``conv(nodes, preds, triples)`` for tests (pure Python loops).
+
+    The MLPs are applied to the stacked rows (BatchNorm needs a batch), but gathering the triple
+    inputs and average-pooling the messages into nodes are explicit loops.
+    """
+    rows = [torch.cat([nodes[int(t[0])], preds[k], nodes[int(t[2])]]) for k, t in enumerate(triples)]
+    out = conv.net1(torch.stack(rows))
+    d, p = conv.node_dim, conv.pred_dim
+    pooled = []
+    for i in range(nodes.shape[0]):
+        msgs = []
+        for k, t in enumerate(triples):
+            if int(t[0]) == i:
+                msgs.append(out[k, :d])
+            if int(t[2]) == i:
+                msgs.append(out[k, d + p:])
+        pooled.append(torch.stack(msgs).mean(0) if msgs else torch.zeros(d, dtype=nodes.dtype))
+    return conv.net2(torch.stack(pooled)), out[:, d:d + p]
+
+
+class GraphConvStack(nn.Module):
+    """``num_layers`` :class:`TripleGraphConv` layers applied in sequence."""
+
+    def __init__(self, cfg: SLNConfig):
+        super().__init__()
+        self.layers = nn.ModuleList(
+            TripleGraphConv(cfg.node_dim, cfg.predicate_dim, cfg.hidden_dim)
+            for _ in range(cfg.num_layers)
+        )
+
+    def forward(self, nodes, preds, triples):
+        for layer in self.layers:
+            nodes, preds = layer(nodes, preds, triples)
+        return nodes, preds
+
+
+class Head(nn.Module):
+    """Linear -> ReLU -> Linear output head, always evaluated in float32.
+
+    Under ``torch.autocast(dtype=bfloat16)`` (fast CPU training/sampling) the graph convolutions
+    run in bfloat16, but the outputs (boxes, angle logits, posterior parameters) would then be
+    quantized to ~3 significant digits (about 1.5 cm in a 4 m room); the heads are cheap, so
+    they opt out of autocast.
+    """
+
+    def __init__(self, d_in: int, d_hidden: int, d_out: int):
+        super().__init__()
+        self.net = nn.Sequential(nn.Linear(d_in, d_hidden), nn.ReLU(), nn.Linear(d_hidden, d_out))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        with torch.autocast(device_type=x.device.type, enabled=False):
+            return self.net(x.float())
+
+
+def head(d_in: int, d_hidden: int, d_out: int) -> Head:
+    return Head(d_in, d_hidden, d_out)
+
+
+# ---------------------------------------------------------------------------- networks
+class _NodeEmbedding(nn.Module):
+    """Class + attribute embeddings and the room-size projection shared by encoder/decoder."""
+
+    def __init__(self, cfg: SLNConfig):
+        super().__init__()
+        self.cfg = cfg
+        self.cls = nn.Embedding(cfg.num_classes, cfg.class_dim)
+        self.attr = nn.Embedding(cfg.num_attributes, cfg.attribute_dim)
+        self.room = nn.Linear(3, cfg.latent_dim)  # room size / room_scale_m -> the 64-d slot
+        self.pred = nn.Embedding(cfg.num_predicates, cfg.predicate_dim)
+
+    def nodes(self, batch: GraphBatch, slot: torch.Tensor) -> torch.Tensor:
+        """(N, node_dim): [class, attribute, slot]; the room node's slot is its room size."""
+        room = self.room(batch.room_size[batch.node_to_graph] / self.cfg.room_scale_m)  # (N, 64)
+        slot = torch.where(batch.is_room[:, None], room, slot)
+        return torch.cat([self.cls(batch.classes), self.attr(batch.attributes), slot], 1)
+
+
+class Encoder(nn.Module):
+    """Posterior ``q(z | graph, layout)``: returns ``mu, logvar`` (N, latent_dim) per node."""
+
+    def __init__(self, cfg: SLNConfig):
+        super().__init__()
+        self.embed = _NodeEmbedding(cfg)
+        self.box = nn.Linear(6, cfg.box_dim)
+        self.angle = nn.Embedding(cfg.num_angle_bins, cfg.angle_dim)
+        self.gconv = GraphConvStack(cfg)
+        self.mu = head(cfg.node_dim, cfg.head_hidden_dim, cfg.latent_dim)
+        self.logvar = head(cfg.node_dim, cfg.head_hidden_dim, cfg.latent_dim)
+
+    def forward(self, batch: GraphBatch):
+        if batch.boxes is None or batch.angles is None:
+            raise ValueError("Encoder: the batch has no layouts; collate(..., layouts=...) first")
+        slot = torch.cat([self.box(batch.boxes), self.angle(batch.angles)], 1)  # (N, 64)
+        nodes = self.embed.nodes(batch, slot)  # (N, 128)
+        preds = self.embed.pred(batch.triples[:, 1])  # (T, 128)
+        nodes, _ = self.gconv(nodes, preds, batch.triples)
+        return self.mu(nodes), self.logvar(nodes)
+
+
+class Decoder(nn.Module):
+    """``p(layout | graph, z)``: returns boxes (N, 6) room-normalized, angle log-probs (N, 24)."""
+
+    def __init__(self, cfg: SLNConfig):
+        super().__init__()
+        self.embed = _NodeEmbedding(cfg)
+        self.gconv = GraphConvStack(cfg)
+        self.box = head(cfg.node_dim, cfg.head_hidden_dim, 6)
+        self.angle = head(cfg.node_dim, cfg.head_hidden_dim, cfg.num_angle_bins)
+
+    def forward(self, batch: GraphBatch, z: torch.Tensor):
+        nodes = self.embed.nodes(batch, z)  # (N, 128); z rows of room nodes are ignored
+        preds = self.embed.pred(batch.triples[:, 1])  # (T, 128)
+        nodes, _ = self.gconv(nodes, preds, batch.triples)
+        return self.box(nodes), F.log_softmax(self.angle(nodes), dim=1)
+
+
+@dataclass(frozen=True)
+class LossTerms:
+    """Training losses (scalars): ``total = box + angle + kl_weight * kl``."""
+
+    total: torch.Tensor
+    box: torch.Tensor
+    angle: torch.Tensor
+    kl: torch.Tensor
+
+    def as_floats(self) -> dict[str, float]:
+        return {k: float(getattr(self, k).detach()) for k in ("total", "box", "angle", "kl")}
+
+
+class LayoutModel(nn.Module):
+    """3D-SLN (``cfg.kind == "sln"``) or the GCN ablation (``"gcn"``)."""
+
+    def __init__(self, cfg: SLNConfig | None = None, **kwargs):
+        super().__init__()
+        self.cfg = cfg if cfg is not None else SLNConfig(**kwargs)
+        self.encoder = Encoder(self.cfg) if self.cfg.kind == "sln" else None
+        self.decoder = Decoder(self.cfg)
+
+    @property
+    def has_encoder(self) -> bool:
+        return self.encoder is not None
+
+    def encode(self, batch: GraphBatch):
+        """(mu, logvar), each (N, latent_dim); rows of room nodes are meaningless."""
+        if self.encoder is None:
+            raise InputError("encode: a GCN checkpoint has no encoder; use a 3D-SLN checkpoint")
+        return self.encoder(batch)
+
+    def decode(self, batch: GraphBatch, z: torch.Tensor):
+        """boxes (N, 6) room-normalized, angle log-probabilities (N, 24)."""
+        return self.decoder(batch, z)
+
+    def loss(self, batch: GraphBatch, kl_weight: float = 0.1,
+             generator: torch.Generator | None = None) -> LossTerms:
+        """L1(box) + NLL(angle) + kl_weight * KL over object nodes (room nodes excluded).
+
+        For ``sln`` z is drawn from the posterior (reparameterized); for ``gcn`` it is N(0, 1)
+        noise and the KL term is 0.
+        """
+        obj = batch.object_mask
+        n = batch.classes.shape[0]
+        eps = torch.randn(n, self.cfg.latent_dim, generator=generator,
+                          device=batch.classes.device)  # (N, 64)
+        if self.encoder is not None:
+            mu, logvar = self.encoder(batch)
+            z = mu + torch.exp(0.5 * logvar) * eps
+            # Summed over the latent dimensions, averaged over objects (the authors' code).
+            kl = -0.5 * torch.sum((1 + logvar - mu.pow(2) - logvar.exp())[obj], 1).mean()
+        else:
+            z = eps
+            kl = torch.zeros((), device=eps.device)
+        boxes, angle_logp = self.decoder(batch, z)
+        box = F.l1_loss(boxes[obj], batch.boxes[obj])
+        angle = F.nll_loss(angle_logp[obj], batch.angles[obj])
+        return LossTerms(box + angle + kl_weight * kl, box, angle, kl)
+
+
+def sanitize_boxes(boxes: np.ndarray, min_side: float) -> np.ndarray:
+    """Room-normalized boxes (O, 6) with ``min <= max`` per axis and sides >= ``min_side``."""
+    b = np.asarray(boxes, dtype=np.float64)
+    lo = np.minimum(b[:, :3], b[:, 3:])
+    hi = np.maximum(b[:, :3], b[:, 3:])
+    centre, half = (lo + hi) / 2, np.maximum((hi - lo) / 2, min_side / 2)
+    lo, hi = centre - half, centre + half
+    # Boxes partly outside the room are left to Layout.from_arrays(clip_to_room=True), which
+    # translates them back in without resizing.
+    return np.concatenate([lo, hi], 1)
+
+
+def fit_boxes_to_room(boxes: np.ndarray, angle_bins: np.ndarray, room_size) -> np.ndarray:
+    """Shrink (about their centres) metric boxes (O, 6) whose rotated footprint or height exceeds
+    the room, so that ``Layout.from_arrays(clip_to_room=True)`` can translate them inside.
+
+    A network may predict a ceiling lamp taller than the room or a wardrobe wider than it; the
+    translation-only clip cannot fix those.
+    """
+    b = np.array(boxes, dtype=np.float64)
+    size = np.asarray(room_size, dtype=np.float64)
+    yaw = np.asarray(angle_bins, dtype=np.float64) * (2 * np.pi / vocab.NUM_ANGLE_BINS)
+    c, s = np.abs(np.cos(yaw)), np.abs(np.sin(yaw))
+    w, d, h = (b[:, 3:] - b[:, :3]).T
+    fw, fd = w * c + d * s, w * s + d * c  # rotated footprint extents
+    k = np.minimum(1.0, np.minimum(size[0] / np.maximum(fw, 1e-12), size[1] / np.maximum(fd, 1e-12)))
+    kz = np.minimum(1.0, size[2] / np.maximum(h, 1e-12))
+    scale = np.stack([k, k, kz], 1) * (1 - 1e-9)  # (O, 3); a hair inside to survive rounding
+    centre, half = (b[:, :3] + b[:, 3:]) / 2, (b[:, 3:] - b[:, :3]) / 2 * scale
+    return np.concatenate([centre - half, centre + half], 1)
+
+
+def count_parameters(module: nn.Module) -> int:
+    return sum(p.numel() for p in module.parameters())

@@ -1,0 +1,330 @@
+"""Sampling layouts from a trained checkpoint: :class:`LayoutGenerator`.
+
+``LayoutGenerator.load(path)`` rebuilds the network from a self-describing checkpoint
+(:mod:`pipeline.train`) after checking that its vocabulary is this code's. Then:
+
+* ``sample(graph, n, seed)`` -> n :class:`~pipeline.layout.Layout` (one batched forward pass);
+* ``prior_sample(graph, n, seed)`` -> latents ``(n, O, 64)``;
+* ``decode(graph, z, room_size)`` -> room-normalized boxes and angle log-probabilities,
+  differentiable in ``z`` and the decoder weights (the refinement stage uses it);
+* ``encode(graph, layout)`` -> the posterior ``(mu, logvar)`` of a layout (3D-SLN only);
+* ``interpolate(graph, z_a, z_b, steps)`` -> layouts along the straight line between two latents.
+
+Priors: ``"fitted"`` (default, as the authors): the Gaussian with the mean and full covariance of
+the encoder means over training rooms, stored in the checkpoint; ``"normal"``: N(0, I);
+``"zero"``: the latent at zero. For a GCN checkpoint the "fitted" prior is the point mass at zero
+noise (the deterministic GCN) and ``"normal"`` is GCN+noise (see :mod:`pipeline.model`).
+
+Room size: given (metres, applies to all samples) or, when None, drawn per sample from the
+training room sizes stored in the checkpoint, with the same seed. The network always works in
+room-normalized units; layouts come back in metres via
+``Layout.from_arrays(..., normalized=True, clip_to_room=True)``.
+
+The generator keeps its network in eval mode (BatchNorm uses its running statistics), so a
+single graph decodes the same way as in a batch. It never selects a torch device itself.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import torch
+
+from ..graph import vocab
+from ..errors import InputError
+from ..data.layout import Layout, denormalize_boxes
+from .model import GraphBatch, LayoutModel, collate, fit_boxes_to_room, sanitize_boxes
+from ..graph.scene_graph import SceneGraph
+from ..post.repair import post_process_boxes
+from .train import (autocast, covariance_factor, load_checkpoint_file, model_from_checkpoint,
+                    sample_prior)
+
+PRIORS = ("fitted", "normal", "zero")
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[2] / "scenes" / "checkpoints" / "sln.pt"
+
+
+def _as_graph(graph) -> SceneGraph:
+    if isinstance(graph, SceneGraph):
+        return graph
+    if isinstance(graph, dict):
+        return SceneGraph.from_json(graph)
+    raise InputError(f"expected a SceneGraph or its JSON dict, got {type(graph).__name__}")
+
+
+def _check_room_size(room_size) -> tuple[float, float, float]:
+    try:
+        size = tuple(float(v) for v in room_size)
+    except (TypeError, ValueError):
+        size = ()
+    if len(size) != 3 or not all(math.isfinite(v) and v > 0 for v in size):
+        raise InputError(f"room_size must be three positive numbers (X, Y, Z) in metres, got "
+                         f"{room_size!r}")
+    return size  # type: ignore[return-value]
+
+
+class LayoutGenerator:
+    """A trained 3D-SLN (or GCN) with its prior and data statistics.
+
+    Args:
+        model: the network (kept in eval mode).
+        prior_mean: (64,) and prior_cov: (64, 64) of the fitted prior.
+        room_sizes: (K, 3) training room sizes in metres.
+        meta: the checkpoint's other entries (``iterations``, ``validation``, ...).
+        precision: ``"float32"`` or ``"bfloat16"`` for the graph convolutions of ``sample``
+            (``decode`` always runs float32 so that refinement gradients are exact).
+        settle_supports: set objects that the graph puts ``on`` another onto it in the Layouts
+            that ``sample``/``sample_batch``/``to_layout`` return (:mod:`pipeline.settle`);
+            ``decode`` is never affected.
+        repair_relations: before settling, nudge boxes in plan until near-miss relations of
+            the graph hold (:mod:`pipeline.repair`); ``decode`` is never affected.
+    """
+
+    def __init__(self, model: LayoutModel, *, prior_mean: torch.Tensor, prior_cov: torch.Tensor,
+                 room_sizes: torch.Tensor, meta: dict | None = None, precision: str = "float32",
+                 settle_supports: bool = True, repair_relations: bool = True):
+        if precision not in ("float32", "bfloat16"):
+            raise InputError(f"precision: use 'float32' or 'bfloat16', got {precision!r}")
+        self.model = model.eval()
+        self.device = next(model.parameters()).device
+        self.prior_mean = prior_mean.to(torch.float64)
+        self.prior_cov = prior_cov.to(torch.float64)
+        self._prior_factor = covariance_factor(self.prior_cov)
+        self.room_sizes = torch.as_tensor(room_sizes, dtype=torch.float32).reshape(-1, 3)
+        self.meta = dict(meta or {})
+        self.precision = precision
+        self.settle_supports = bool(settle_supports)
+        self.repair_relations = bool(repair_relations)
+
+    # -------------------------------------------------------------------------- loading
+    @classmethod
+    def load(cls, path=DEFAULT_CHECKPOINT, device: str | torch.device = "cpu",
+             precision: str = "float32", settle_supports: bool = True,
+             repair_relations: bool = True) -> "LayoutGenerator":
+        """Load a checkpoint; InputError when it is missing, foreign or of another vocabulary."""
+        ckpt = load_checkpoint_file(path)
+        model = model_from_checkpoint(ckpt, source=str(path)).to(device)
+        prior = ckpt["prior"]
+        meta = {k: v for k, v in ckpt.items() if k not in ("state_dict", "prior", "room_sizes")}
+        meta["path"] = str(path)
+        return cls(model, prior_mean=prior["mean"], prior_cov=prior["cov"],
+                   room_sizes=ckpt["room_sizes"], meta=meta, precision=precision,
+                   settle_supports=settle_supports, repair_relations=repair_relations)
+
+    @property
+    def kind(self) -> str:
+        return self.model.cfg.kind
+
+    @property
+    def latent_dim(self) -> int:
+        return self.model.cfg.latent_dim
+
+    def decoder_parameters(self):
+        return self.model.decoder.parameters()
+
+    # ------------------------------------------------------------------------- helpers
+    def _room_sizes(self, n: int, seed: int, room_size) -> list[tuple[float, float, float]]:
+        if room_size is not None:
+            return [_check_room_size(room_size)] * n
+        rng = np.random.default_rng([int(seed), 7])
+        idx = rng.integers(len(self.room_sizes), size=n)
+        return [tuple(float(v) for v in self.room_sizes[i]) for i in idx]
+
+    def _batch(self, graphs: Sequence[SceneGraph], room_sizes) -> GraphBatch:
+        return collate(graphs, room_sizes, device=self.device)
+
+    def _check_prior(self, prior: str) -> None:
+        if prior not in PRIORS:
+            raise InputError(f"prior: unknown prior {prior!r}; use one of {PRIORS}")
+
+    def _scatter_z(self, batch: GraphBatch, z: torch.Tensor) -> torch.Tensor:
+        """Object latents (sum O_g, 64) -> node latents (N, 64) with zero rows on room nodes."""
+        full = torch.zeros(batch.classes.shape[0], self.latent_dim, dtype=z.dtype, device=z.device)
+        return full.index_put((batch.object_mask.nonzero()[:, 0],), z)
+
+    def to_layout(self, graph: SceneGraph, boxes_norm, angle_logits, room_size) -> Layout:
+        """One Layout from decoded ``boxes_norm (O, 6)`` and ``angle_logits (O, 24)``."""
+        b = sanitize_boxes(torch.as_tensor(boxes_norm).detach().float().cpu().numpy(),
+                           self.model.cfg.min_box_side)
+        bins = torch.as_tensor(angle_logits).detach().argmax(-1).cpu().numpy()
+        b = fit_boxes_to_room(denormalize_boxes(b, room_size), bins, room_size)
+        b = post_process_boxes(b, bins, graph, room_size, repair=self.repair_relations,
+                               settle=self.settle_supports)
+        return Layout.from_arrays(room_size, [o.cls for o in graph.objects], b, bins,
+                                  [o.attribute for o in graph.objects], clip_to_room=True)
+
+    # ---------------------------------------------------------------------------- API
+    def prior_sample(self, graph, n: int, seed: int, *, prior: str = "fitted") -> torch.Tensor:
+        """Latents ``(n, O, 64)`` from the prior, seeded."""
+        graph = _as_graph(graph)
+        self._check_prior(prior)
+        if not isinstance(n, int) or n < 1:
+            raise InputError(f"n: need a positive number of samples, got {n!r}")
+        gen = torch.Generator().manual_seed(int(seed))
+        z = sample_prior(n * graph.num_objects, self.latent_dim, gen, prior,
+                         self.prior_mean, self._prior_factor, self.device)
+        return z.reshape(n, graph.num_objects, self.latent_dim)
+
+    def decode(self, graph, z: torch.Tensor, room_size) -> tuple[torch.Tensor, torch.Tensor]:
+        """Decode latents; differentiable in ``z`` and the decoder weights.
+
+        Args:
+            graph: the scene graph (O objects). z: ``(O, 64)`` or ``(S, O, 64)``.
+            room_size: ``(X, Y, Z)`` metres (one for all S).
+        Returns:
+            boxes_norm: ``(O, 6)`` or ``(S, O, 6)`` room-normalized boxes (raw network output).
+            angle_logits: ``(O, 24)`` or ``(S, O, 24)`` angle log-probabilities.
+        """
+        graph = _as_graph(graph)
+        size = _check_room_size(room_size)
+        single = z.dim() == 2
+        zz = z[None] if single else z
+        if zz.dim() != 3 or zz.shape[1:] != (graph.num_objects, self.latent_dim):
+            raise InputError(f"decode: z must be (O, {self.latent_dim}) or (S, O, "
+                             f"{self.latent_dim}) with O = {graph.num_objects}, got "
+                             f"{tuple(z.shape)}")
+        s = zz.shape[0]
+        zz = zz.to(self.device)
+        batch = self._batch([graph] * s, [size] * s)
+        self.model.eval()
+        boxes, logp = self.model.decode(batch, self._scatter_z(batch, zz.reshape(-1, self.latent_dim)))
+        obj = batch.object_mask
+        boxes = boxes[obj].reshape(s, graph.num_objects, 6)
+        logp = logp[obj].reshape(s, graph.num_objects, -1)
+        return (boxes[0], logp[0]) if single else (boxes, logp)
+
+    def encode(self, graph, layout: Layout) -> tuple[torch.Tensor, torch.Tensor]:
+        """Posterior ``(mu, logvar)``, each ``(O, 64)``, of ``layout`` under ``graph``."""
+        graph = _as_graph(graph)
+        if [o.cls for o in layout.objects] != [o.cls for o in graph.objects]:
+            raise InputError("encode: the layout's objects must be the graph's objects in the same "
+                             f"order; got {layout.classes} vs {[o.cls for o in graph.objects]}")
+        batch = collate([graph], [layout.room_size], [layout], device=self.device)
+        self.model.eval()
+        mu, logvar = self.model.encode(batch)
+        obj = batch.object_mask
+        return mu[obj], logvar[obj]
+
+    @torch.no_grad()
+    def sample(self, graph, n: int, seed: int, *, prior: str = "fitted",
+               room_size=None) -> list[Layout]:
+        """``n`` layouts of ``graph``; same arguments, same layouts."""
+        graph = _as_graph(graph)
+        z = self.prior_sample(graph, n, seed, prior=prior)  # (n, O, 64)
+        return self.sample_batch([graph] * n, z, self._room_sizes(n, seed, room_size))
+
+    @torch.no_grad()
+    def sample_batch(self, graphs: Sequence[SceneGraph], z: torch.Tensor | Sequence[torch.Tensor],
+                     room_sizes: Sequence[Sequence[float]]) -> list[Layout]:
+        """Decode many graphs in one pass: ``z`` is a list of ``(O_g, 64)`` (or stacked)."""
+        graphs = [_as_graph(g) for g in graphs]
+        sizes = [_check_room_size(r) for r in room_sizes]
+        boxes, logp, batch = self.decode_batch(graphs, z, sizes)
+        bg, lg = batch.split_objects(boxes), batch.split_objects(logp)
+        return [self.to_layout(g, b, a, r) for g, b, a, r in zip(graphs, bg, lg, sizes)]
+
+    @torch.no_grad()
+    def decode_batch(self, graphs: Sequence[SceneGraph], z, room_sizes):
+        """Raw decoder outputs for many graphs: boxes (N, 6), log-probs (N, 24), the batch."""
+        batch = self._batch(graphs, room_sizes)
+        zz = torch.cat([t.reshape(-1, self.latent_dim) for t in z]) if isinstance(z, (list, tuple)) \
+            else z.reshape(-1, self.latent_dim)
+        if zz.shape[0] != int(batch.object_mask.sum()):
+            raise InputError(f"z holds {zz.shape[0]} latents but the graphs have "
+                             f"{int(batch.object_mask.sum())} objects")
+        self.model.eval()
+        with autocast(self.precision, self.device):
+            boxes, logp = self.model.decode(batch, self._scatter_z(batch, zz.to(self.device)))
+        return boxes.float(), logp.float(), batch
+
+    @torch.no_grad()
+    def interpolate(self, graph, z_a: torch.Tensor, z_b: torch.Tensor, steps: int, *,
+                    room_size=None, seed: int = 0) -> list[Layout]:
+        """Layouts decoded at ``steps`` evenly spaced points from ``z_a`` to ``z_b`` (both (O, 64))."""
+        graph = _as_graph(graph)
+        if not isinstance(steps, int) or steps < 2:
+            raise InputError(f"interpolate: steps must be an integer >= 2, got {steps!r}")
+        shape = (graph.num_objects, self.latent_dim)
+        if tuple(z_a.shape) != shape or tuple(z_b.shape) != shape:
+            raise InputError(f"interpolate: z_a and z_b must both be {shape}, got "
+                             f"{tuple(z_a.shape)} and {tuple(z_b.shape)}")
+        t = torch.linspace(0, 1, steps, dtype=z_a.dtype)[:, None, None]
+        z = (1 - t) * z_a[None] + t * z_b[None]  # (steps, O, 64)
+        size = self._room_sizes(1, seed, room_size)[0]
+        return self.sample_batch([graph] * steps, z, [size] * steps)
+
+
+# ----------------------------------------------------------------------------- folder output
+def sample_to_folder(*, graph_path, n: int, seed: int, out, checkpoint=None,
+                     prior: str = "fitted", room_size=None, device: str = "cpu",
+                     overwrite: bool = False) -> list[Path]:
+    """Core of ``sln sample``: ``layout_000.json ...`` and ``sheet.png`` in ``out``.
+
+    Everything is written into a temporary folder first, so a failure leaves nothing behind.
+    Returns the written paths (the sheet last).
+    """
+    import json
+
+    from ..commands._output import staged_dir
+    from ..graph.scene_graph import load_scene_graph
+
+    if not isinstance(n, int) or n < 1:
+        raise InputError(f"-n: need a positive number of layouts, got {n!r}")
+    graph = load_scene_graph(graph_path)
+    gen = LayoutGenerator.load(checkpoint if checkpoint is not None else DEFAULT_CHECKPOINT,
+                               device=device)
+    layouts = gen.sample(graph, n, seed, prior=prior, room_size=room_size)
+    names = []
+    with staged_dir(out, overwrite=overwrite) as tmp:
+        for i, lay in enumerate(layouts):
+            name = f"layout_{i:03d}.json"
+            (tmp / name).write_text(json.dumps(lay.to_json(), indent=1) + "\n", encoding="utf-8")
+            names.append(name)
+        titles = [f"seed {seed} #{i} ({lay.room_size[0]:.1f}x{lay.room_size[1]:.1f} m)"
+                  for i, lay in enumerate(layouts)]
+        save_sheet(layouts, tmp / "sheet.png", titles)
+        names.append("sheet.png")
+    return [Path(out) / name for name in names]
+
+
+def save_sheet(layouts: Sequence[Layout], path, titles=None) -> None:
+    """Top-down sheet of layouts: :func:`pipeline.plot.save_layout_sheet` when available."""
+    try:
+        from ..render.plot import save_layout_sheet
+    except ImportError:
+        save_layout_sheet = None
+    if save_layout_sheet is not None:
+        save_layout_sheet(list(layouts), path, titles=titles)
+        return
+    _minimal_sheet(layouts, path, titles)
+
+
+def _minimal_sheet(layouts, path, titles=None) -> None:
+    """Fallback top-down drawing (rotated footprints, class names) with matplotlib's Agg."""
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Polygon, Rectangle
+
+    from ..data.layout import footprint_corners
+
+    n = len(layouts)
+    cols = min(3, n)
+    rows = math.ceil(n / cols)
+    fig = Figure(figsize=(4 * cols, 4 * rows))
+    for i, lay in enumerate(layouts):
+        ax = fig.add_subplot(rows, cols, i + 1)
+        ax.add_patch(Rectangle((0, 0), lay.room_size[0], lay.room_size[1], fill=False, lw=2))
+        corners = footprint_corners(lay.boxes, lay.angle_bins)
+        order = np.argsort(-lay.boxes[:, 5])  # tall objects first so small ones stay visible
+        for k in order:
+            ax.add_patch(Polygon(corners[k], closed=True, alpha=0.5,
+                                 color=f"C{vocab.CLASS_INDEX[lay.objects[k].cls] % 10}"))
+            c = corners[k].mean(0)
+            ax.text(c[0], c[1], lay.objects[k].cls, fontsize=6, ha="center", va="center")
+        ax.set_xlim(-0.2, lay.room_size[0] + 0.2)
+        ax.set_ylim(-0.2, lay.room_size[1] + 0.2)
+        ax.set_aspect("equal")
+        if titles:
+            ax.set_title(titles[i], fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)

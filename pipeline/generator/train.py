@@ -1,0 +1,612 @@
+"""Training of 3D-SLN and the GCN ablation, validation, and self-describing checkpoints.
+
+Every time a training room is fetched, a fresh scene graph is drawn from its ground-truth layout
+(:func:`pipeline.relations.sample_training_graph`: every "on" pair, one random partner per
+object, random attributes from the training split's cut-offs), exactly as the paper's data
+augmentation. The loss is ``L1(box) + NLL(angle) + kl_weight * KL`` over object nodes (the room
+node is conditioning only, see :mod:`pipeline.model`), optimized with Adam.
+
+Randomness is stateless per iteration: iteration ``k`` draws its rooms, graphs and latent noise
+from generators seeded with ``(seed, k)``, so a run resumed from a state file continues exactly as
+the uninterrupted run would have.
+
+Learning rate: linear warm-up over ``warmup_iters``, then cosine decay from ``lr`` to
+``lr * lr_min_fraction`` over the run's *progress*, the larger of ``iteration / iters`` and
+``elapsed / max_minutes`` (so a wall-time-limited run still ends at the low learning rate).
+The KL weight ramps from 0 to ``kl_weight`` over the first ``kl_warmup_fraction`` of the same
+progress (against posterior collapse).
+
+Files written:
+
+* the **checkpoint** (``out``, e.g. ``scenes/checkpoints/sln.pt``): weights (float16 by default
+  for a small file; loaded back as float32), ``model_kwargs``, the vocabulary, attribute
+  cut-offs, the training room sizes (for drawing a room size at sampling time), the fitted
+  prior (mean and full covariance of the encoder means over training rooms), the git commit,
+  iterations, wall time, validation accuracy and the training settings. Loaded by
+  :meth:`pipeline.sampling.LayoutGenerator.load`.
+* the **state** (``state``, default ``runs/<name>.state.pt``): float32 weights, optimizer state,
+  iteration and elapsed time; ``--resume`` takes it.
+"""
+from __future__ import annotations
+
+import contextlib
+import datetime as _dt
+import math
+import os
+import subprocess
+import tempfile
+import time
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import torch
+
+from ..graph import vocab
+from ..errors import InputError
+from ..data.layout import Layout, denormalize_boxes
+from .model import GraphBatch, LayoutModel, SLNConfig, collate, fit_boxes_to_room, sanitize_boxes
+
+CHECKPOINT_FORMAT = "sln-checkpoint/1"
+STATE_FORMAT = "sln-train-state/1"
+REPO_ROOT = Path(__file__).resolve().parents[2]
+MAX_STORED_ROOM_SIZES = 4096
+PRECISIONS = ("float32", "bfloat16")
+
+
+@dataclass
+class TrainSettings:
+    """Settings of one training run (stored in the checkpoint).
+
+    Members:
+        model: ``"sln"`` or ``"gcn"``.
+        iters: number of optimizer steps (the run may stop earlier at ``max_minutes``).
+        batch_size: rooms per step (128 in the paper).
+        lr: peak Adam learning rate (the paper uses 1e-4 for far longer runs).
+        lr_min_fraction: final learning rate as a fraction of ``lr`` (cosine decay).
+        warmup_iters: linear warm-up steps.
+        kl_weight: weight of the KL term (0.1).
+        kl_warmup_fraction: the KL weight ramps linearly from 0 to ``kl_weight`` over this
+            fraction of the run's progress (0: constant). Without it the posterior collapses in
+            the first few hundred steps (KL ~0.001 nats per object: the decoder ignores z and the
+            samples lose their diversity); the authors' code has a similar schedule
+            (``KL_linear_decay``).
+        seed: seeds everything (weights, rooms per step, graphs, latent noise).
+        max_minutes: wall-time limit of the run (None: no limit); counts resumed time too.
+        val_every: validate every this many steps (0: only at the end).
+        val_graphs: validation rooms used for the accuracy (one graph and one sample each).
+        save_every_minutes: write checkpoint and state this often.
+        fit_rooms: training rooms whose encoder means give the fitted prior (at the end;
+            periodic checkpoints use an eighth of them).
+        partners_per_object: random partner relations per object in training graphs.
+        precision: ``"float32"`` or ``"bfloat16"`` (autocast of the graph convolutions; about
+            twice as fast on CPUs with AMX / AVX512-BF16; the heads stay float32).
+        weights_dtype: dtype of the weights in the checkpoint file (``"float16"`` or
+            ``"float32"``).
+        val_seed: seeds the validation graphs and noise (fixed across runs so they compare).
+        model_kwargs: overrides of :class:`~pipeline.model.SLNConfig` fields (None: the paper's
+            sizes; tests use a narrow network).
+    """
+
+    model: str = "sln"
+    iters: int = 20000
+    batch_size: int = 128
+    lr: float = 1e-4
+    lr_min_fraction: float = 0.05
+    warmup_iters: int = 100
+    kl_weight: float = 0.1
+    kl_warmup_fraction: float = 0.3
+    seed: int = 0
+    max_minutes: float | None = None
+    val_every: int = 250
+    val_graphs: int = 300
+    save_every_minutes: float = 5.0
+    fit_rooms: int = 8000
+    partners_per_object: int = 1
+    precision: str = "float32"
+    weights_dtype: str = "float16"
+    val_seed: int = 20200601
+    model_kwargs: dict | None = None
+
+    def __post_init__(self):
+        if self.model not in ("sln", "gcn"):
+            raise InputError(f"--model: unknown model {self.model!r}; use 'sln' or 'gcn'")
+        for name in ("iters", "batch_size", "fit_rooms"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or v < 1:
+                raise InputError(f"--{name.replace('_', '-')}: must be a positive integer, got {v!r}")
+        if not (self.kl_weight >= 0 and math.isfinite(self.kl_weight)):
+            raise InputError(f"--kl-weight: must be a number >= 0, got {self.kl_weight!r}")
+        if not 0 <= self.kl_warmup_fraction <= 1:
+            raise InputError(f"--kl-warmup: must be in 0..1, got {self.kl_warmup_fraction!r}")
+        if not (self.lr > 0 and math.isfinite(self.lr)):
+            raise InputError(f"--lr: must be a positive number, got {self.lr!r}")
+        if self.max_minutes is not None and not self.max_minutes > 0:
+            raise InputError(f"--max-minutes: must be positive, got {self.max_minutes!r}")
+        if self.precision not in PRECISIONS:
+            raise InputError(f"--precision: unknown {self.precision!r}; use one of {PRECISIONS}")
+        if self.weights_dtype not in ("float16", "float32"):
+            raise InputError(f"weights_dtype: use 'float16' or 'float32', got {self.weights_dtype!r}")
+
+
+@dataclass(frozen=True)
+class ValidationResult:
+    """Scene-graph accuracy of one sample per validation graph.
+
+    Members:
+        accuracy: satisfied / total over the graphs' relations, ``__in_room__`` edges excluded.
+        accuracy_with_room: the same with the room edges, judged on the raw decoded boxes
+            (before they are clipped into the room, which would satisfy them by construction).
+        accuracy_with_room_clipped: room edges judged after clipping (always satisfied: the
+            number the authors' script reports).
+        num_graphs, num_relations: what was counted.
+        prior: the latent prior used (``"normal"`` during training, ``"fitted"`` at the end).
+    """
+
+    accuracy: float
+    accuracy_with_room: float
+    accuracy_with_room_clipped: float
+    num_graphs: int
+    num_relations: int
+    prior: str
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    """What :func:`train` did. ``history``: one dict per validation."""
+
+    checkpoint_path: Path
+    state_path: Path
+    iterations: int
+    wall_time_s: float
+    validation: ValidationResult
+    history: tuple[dict, ...] = field(default_factory=tuple)
+
+
+# ----------------------------------------------------------------------------------- data
+def training_batch(
+    layouts: Sequence[Layout], indices: Sequence[int], rng: np.random.Generator, *,
+    cutoffs=None, partners_per_object: int = 1, device="cpu",
+) -> GraphBatch:
+    """Draw a fresh training graph for each chosen layout and collate them with their boxes."""
+    from ..data import relations
+
+    chosen = [layouts[int(i)] for i in indices]
+    graphs = [
+        relations.sample_training_graph(lay, rng, partners_per_object=partners_per_object,
+                                        cutoffs=cutoffs)
+        for lay in chosen
+    ]
+    return collate(graphs, [lay.room_size for lay in chosen], chosen, device=device)
+
+
+def validation_graphs(layouts: Sequence[Layout], n: int, seed: int, cutoffs=None,
+                      partners_per_object: int = 1):
+    """The fixed validation set: one sampled graph for each of the first ``n`` layouts."""
+    from ..data import relations
+
+    rng = np.random.default_rng(seed)
+    chosen = list(layouts[:n])
+    return [relations.sample_training_graph(lay, rng, partners_per_object=partners_per_object,
+                                            cutoffs=cutoffs) for lay in chosen], chosen
+
+
+def autocast(precision: str, device) -> contextlib.AbstractContextManager:
+    if precision == "bfloat16":
+        return torch.autocast(device_type=torch.device(device).type, dtype=torch.bfloat16)
+    return contextlib.nullcontext()
+
+
+def sample_prior(n_nodes: int, latent_dim: int, generator: torch.Generator, prior: str,
+                 mean: torch.Tensor | None = None, cov_factor: torch.Tensor | None = None,
+                 device="cpu") -> torch.Tensor:
+    """(n_nodes, latent_dim) latents: N(0, I), the fitted Gaussian, or zeros."""
+    if prior == "zero":
+        return torch.zeros(n_nodes, latent_dim, device=device)
+    eps = torch.randn(n_nodes, latent_dim, generator=generator, dtype=torch.float64)
+    if prior == "fitted":
+        if mean is None or cov_factor is None:
+            raise ValueError("prior 'fitted' needs the fitted mean and covariance factor")
+        eps = mean.double() + eps @ cov_factor.double().T
+    elif prior != "normal":
+        raise InputError(f"prior: unknown prior {prior!r}; use 'fitted', 'normal' or 'zero'")
+    return eps.to(device=device, dtype=torch.float32)
+
+
+def covariance_factor(cov: torch.Tensor) -> torch.Tensor:
+    """A matrix ``L`` with ``L @ L.T == cov`` for a symmetric PSD ``cov`` (zero allowed)."""
+    w, v = torch.linalg.eigh(cov.double())
+    return (v * w.clamp(min=0).sqrt()).to(torch.float64)
+
+
+@torch.no_grad()
+def decode_layouts(model: LayoutModel, batch: GraphBatch, graphs, z: torch.Tensor,
+                   precision: str = "float32") -> tuple[list[Layout], list[np.ndarray]]:
+    """Decode a batch into clipped Layouts, and report which raw boxes lay inside the room.
+
+    Returns:
+        layouts: G layouts (boxes sanitized, then clipped into the room).
+        inside_raw: G arrays (O_g,) bool: object inside the room *before* clipping.
+    """
+    from ..eval.metrics import objects_in_room
+
+    was_training = model.training
+    model.eval()
+    try:
+        with autocast(precision, batch.classes.device):
+            boxes, angle_logp = model.decode(batch, z)
+    finally:
+        model.train(was_training)
+    boxes_g = batch.split_objects(boxes.float())
+    bins_g = batch.split_objects(angle_logp.argmax(1))
+    layouts, inside = [], []
+    for g, graph in enumerate(graphs):
+        room = batch.room_size[g].tolist()
+        b = denormalize_boxes(sanitize_boxes(boxes_g[g].cpu().numpy(), model.cfg.min_box_side),
+                              room)
+        bins = bins_g[g].cpu().numpy()
+        inside.append(objects_in_room(b, bins, room))
+        layouts.append(Layout.from_arrays(room, [o.cls for o in graph.objects],
+                                          fit_boxes_to_room(b, bins, room), bins,
+                                          [o.attribute for o in graph.objects],
+                                          clip_to_room=True))
+    return layouts, inside
+
+
+def validate(model: LayoutModel, graphs, layouts, *, prior: str = "normal", seed: int = 0,
+             prior_mean=None, prior_cov=None, precision: str = "float32", device="cpu",
+             batch_size: int = 256) -> ValidationResult:
+    """Scene-graph accuracy of one decoded sample per graph (room sizes from ``layouts``)."""
+    from ..eval.metrics import scene_graph_accuracy, summarize_accuracy
+
+    gen = torch.Generator().manual_seed(seed)
+    factor = covariance_factor(prior_cov) if prior == "fitted" else None
+    raw, clipped = [], []
+    for start in range(0, len(graphs), batch_size):
+        gs, ls = graphs[start:start + batch_size], layouts[start:start + batch_size]
+        batch = collate(gs, [lay.room_size for lay in ls], device=device)
+        z = sample_prior(batch.classes.shape[0], model.cfg.latent_dim, gen, prior,
+                         prior_mean, factor, device)
+        outs, inside = decode_layouts(model, batch, gs, z, precision)
+        for out, graph, ins in zip(outs, gs, inside):
+            raw.append(scene_graph_accuracy(out, graph, room_satisfied=ins))
+            clipped.append(scene_graph_accuracy(out, graph))
+    s_raw, s_clip = summarize_accuracy(raw), summarize_accuracy(clipped)
+    n_rel = sum(len(r.satisfied) for r in raw)
+    return ValidationResult(s_raw.accuracy, s_raw.accuracy_with_room, s_clip.accuracy_with_room,
+                            len(graphs), n_rel, prior)
+
+
+@torch.no_grad()
+def fit_prior(model: LayoutModel, layouts: Sequence[Layout], n_rooms: int, seed: int, *,
+              cutoffs=None, partners_per_object: int = 1, precision: str = "float32",
+              device="cpu", batch_size: int = 256) -> dict:
+    """Mean (64,) and full covariance (64, 64) of the encoder means over training rooms.
+
+    For a GCN (no encoder) the "fitted" prior is the point mass at zero noise: the
+    deterministic GCN (see :mod:`pipeline.model`).
+    """
+    d = model.cfg.latent_dim
+    if not model.has_encoder:
+        return {"mean": torch.zeros(d), "cov": torch.zeros(d, d), "num_rooms": 0,
+                "num_objects": 0, "note": "GCN: point mass at zero noise (deterministic GCN)"}
+    rng = np.random.default_rng(seed)
+    n = min(n_rooms, len(layouts))
+    idx = rng.choice(len(layouts), size=n, replace=False)
+    was_training = model.training
+    model.eval()
+    mus = []
+    try:
+        for start in range(0, n, batch_size):
+            batch = training_batch(layouts, idx[start:start + batch_size], rng, cutoffs=cutoffs,
+                                   partners_per_object=partners_per_object, device=device)
+            with autocast(precision, device):
+                mu, _ = model.encode(batch)
+            mus.append(mu.float()[batch.object_mask].cpu().double())
+    finally:
+        model.train(was_training)
+    mu = torch.cat(mus)  # (M, 64)
+    mean = mu.mean(0)
+    cov = torch.cov(mu.T)
+    return {"mean": mean.float(), "cov": cov.float(), "num_rooms": int(n),
+            "num_objects": int(mu.shape[0]), "note": "encoder means over training rooms"}
+
+
+# ---------------------------------------------------------------------------- checkpoints
+def git_commit() -> str | None:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True,
+                             text=True, timeout=10)
+        return out.stdout.strip() or None if out.returncode == 0 else None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def room_size_table(layouts: Sequence[Layout], seed: int = 0) -> torch.Tensor:
+    """(K, 3) room sizes of (up to 4096 randomly chosen) training rooms, float32."""
+    sizes = np.array([lay.room_size for lay in layouts], np.float32).reshape(-1, 3)
+    if len(sizes) > MAX_STORED_ROOM_SIZES:
+        sizes = sizes[np.random.default_rng(seed).choice(len(sizes), MAX_STORED_ROOM_SIZES,
+                                                         replace=False)]
+    return torch.from_numpy(sizes)
+
+
+def build_checkpoint(model: LayoutModel, *, prior: dict, room_sizes: torch.Tensor, cutoffs=None,
+                     iterations: int = 0, wall_time_s: float = 0.0, validation: dict | None = None,
+                     settings: TrainSettings | None = None, history: Sequence[dict] = (),
+                     weights_dtype: str = "float16") -> dict:
+    """The self-describing checkpoint dict (everything :class:`LayoutGenerator` needs)."""
+    dt = getattr(torch, weights_dtype)
+    state = {k: (v.detach().to("cpu", dt) if v.is_floating_point() else v.detach().cpu())
+             for k, v in model.state_dict().items()}
+    sizes = room_sizes.float()
+    return {
+        "format": CHECKPOINT_FORMAT,
+        "kind": model.cfg.kind,
+        "model_kwargs": model.cfg.to_dict(),
+        "state_dict": state,
+        "vocabulary": vocab.vocabulary_dict(),
+        "attribute_cutoffs": None if cutoffs is None else cutoffs.to_json(),
+        "room_sizes": sizes,
+        "room_size_stats": {"mean": sizes.mean(0).tolist(), "std": sizes.std(0).tolist(),
+                            "min": sizes.min(0).values.tolist(), "max": sizes.max(0).values.tolist()},
+        "prior": prior,
+        "git_commit": git_commit(),
+        "iterations": int(iterations),
+        "wall_time_s": float(wall_time_s),
+        "validation": validation,
+        "history": list(history),
+        "train_settings": None if settings is None else asdict(settings),
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "torch_version": str(torch.__version__),
+    }
+
+
+def atomic_save(obj, path: Path) -> None:
+    """torch.save to a temporary file beside ``path``, then rename (no partial files)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        torch.save(obj, tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600 files; give the usual permissions
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def model_from_checkpoint(ckpt: dict, *, source: str) -> LayoutModel:
+    """Rebuild the float32 model from a checkpoint dict (vocabulary checked)."""
+    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
+        raise InputError(f"{source}: not an sln-mitsuba checkpoint (format "
+                         f"{ckpt.get('format') if isinstance(ckpt, dict) else None!r}, expected "
+                         f"{CHECKPOINT_FORMAT!r})")
+    try:
+        vocab.check_vocabulary(ckpt.get("vocabulary") or {}, source=source)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    cfg = SLNConfig.from_dict(ckpt["model_kwargs"])
+    model = LayoutModel(cfg)
+    state = {k: (v.float() if v.is_floating_point() else v) for k, v in ckpt["state_dict"].items()}
+    model.load_state_dict(state)
+    return model
+
+
+def load_checkpoint_file(path, *, what: str = "checkpoint") -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{what} file {str(path)!r} does not exist; check the path "
+                         "(train one with `python -m pipeline train`)")
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # corrupt or foreign file: report it as bad input
+        raise InputError(f"cannot read {what} {str(path)!r}: {exc}") from None
+
+
+# ---------------------------------------------------------------------------------- train
+def run_progress(settings: TrainSettings, iteration: int, elapsed_s: float) -> float:
+    """0..1: the larger of the iteration and (with ``max_minutes``) the wall-time fractions."""
+    progress = iteration / settings.iters
+    if settings.max_minutes:
+        progress = max(progress, elapsed_s / (60 * settings.max_minutes))
+    return min(1.0, progress)
+
+
+def kl_weight(settings: TrainSettings, iteration: int, elapsed_s: float) -> float:
+    """The KL weight, ramped up over ``kl_warmup_fraction`` of the run."""
+    if settings.kl_warmup_fraction <= 0:
+        return settings.kl_weight
+    ramp = run_progress(settings, iteration, elapsed_s) / settings.kl_warmup_fraction
+    return settings.kl_weight * min(1.0, ramp)
+
+
+def learning_rate(settings: TrainSettings, iteration: int, elapsed_s: float) -> float:
+    """Warm-up then cosine decay over the run's progress (see the module docstring)."""
+    warm = min(1.0, (iteration + 1) / max(1, settings.warmup_iters))
+    progress = run_progress(settings, iteration, elapsed_s)
+    lo = settings.lr * settings.lr_min_fraction
+    return warm * (lo + (settings.lr - lo) * 0.5 * (1 + math.cos(math.pi * progress)))
+
+
+def train(
+    settings: TrainSettings,
+    *,
+    out: str | Path,
+    state: str | Path | None = None,
+    resume: str | Path | None = None,
+    device: str = "cpu",
+    train_layouts: Sequence[Layout] | None = None,
+    val_layouts: Sequence[Layout] | None = None,
+    cutoffs=None,
+    progress: bool = True,
+    log=None,
+    stop_after: int | None = None,
+) -> TrainResult:
+    """Train a model and write its checkpoint (``out``) and resumable state (``state``).
+
+    Args:
+        settings: :class:`TrainSettings`.
+        out: checkpoint path. state: state path (default ``runs/<out stem>.state.pt``).
+        resume: a state file to continue from (its settings' model must match).
+        device: torch device string, chosen by the caller (the CLI's ``--device``).
+        train_layouts, val_layouts, cutoffs: data (default: the dataset's train and val splits
+            and the training split's attribute cut-offs).
+        progress: show a tqdm bar. log: optional callable(str) for progress lines.
+        stop_after: pause after this iteration (state saved, schedule unchanged), as if the run
+            had been interrupted; ``resume`` continues it.
+    """
+    from tqdm import tqdm
+
+    out = Path(out)
+    state = Path(state) if state is not None else REPO_ROOT / "runs" / f"{out.stem}.state.pt"
+    if train_layouts is None or val_layouts is None or cutoffs is None:
+        from ..data import dataset
+
+        if train_layouts is None:
+            train_layouts = dataset.load_split("train")
+        if val_layouts is None:
+            val_layouts = dataset.load_split("val")
+        if cutoffs is None:
+            cutoffs = dataset.attribute_cutoffs()
+    if not train_layouts or not val_layouts:
+        raise InputError("train: the training and validation sets must not be empty")
+
+    torch.manual_seed(settings.seed)
+    model = LayoutModel(SLNConfig(**{**(settings.model_kwargs or {}), "kind": settings.model}))
+    model = model.to(device)
+    opt = torch.optim.Adam(model.parameters(), lr=settings.lr)
+    start_iter, elapsed0, history = 0, 0.0, []
+    if resume is not None:
+        st = load_checkpoint_file(resume, what="training state")
+        if st.get("format") != STATE_FORMAT:
+            raise InputError(f"--resume {resume}: not a training state file (expected format "
+                             f"{STATE_FORMAT!r}); pass the runs/<name>.state.pt file")
+        if st["settings"]["model"] != settings.model:
+            raise InputError(f"--resume {resume}: it trains model {st['settings']['model']!r}, "
+                             f"not {settings.model!r}; pass the matching --model")
+        model = model_from_checkpoint(st["checkpoint"], source=str(resume)).to(device)
+        opt = torch.optim.Adam(model.parameters(), lr=settings.lr)
+        opt.load_state_dict(st["optimizer"])
+        start_iter, elapsed0 = int(st["iteration"]), float(st["elapsed_s"])
+        history = list(st.get("history", []))
+
+    val_graphs, val_lay = validation_graphs(val_layouts, settings.val_graphs, settings.val_seed,
+                                            cutoffs, settings.partners_per_object)
+    sizes = room_size_table(train_layouts, settings.seed)
+    t0 = time.perf_counter() - elapsed0
+    last_save = time.perf_counter()
+    last_val: ValidationResult | None = None
+    say = log or (lambda s: None)
+
+    def save(iteration: int, final: bool, validation: ValidationResult | None):
+        prior = fit_prior(model, train_layouts, settings.fit_rooms if final else
+                          max(1, settings.fit_rooms // 8), settings.seed + 1, cutoffs=cutoffs,
+                          partners_per_object=settings.partners_per_object,
+                          precision=settings.precision, device=device)
+        wall = time.perf_counter() - t0
+        val = None if validation is None else validation.to_dict()
+        ckpt = build_checkpoint(model, prior=prior, room_sizes=sizes, cutoffs=cutoffs,
+                                iterations=iteration, wall_time_s=wall, validation=val,
+                                settings=settings, history=history,
+                                weights_dtype=settings.weights_dtype)
+        full = build_checkpoint(model, prior=prior, room_sizes=sizes, cutoffs=cutoffs,
+                                iterations=iteration, wall_time_s=wall, validation=val,
+                                settings=settings, history=history, weights_dtype="float32")
+        atomic_save({"format": STATE_FORMAT, "checkpoint": full, "optimizer": opt.state_dict(),
+                     "iteration": iteration, "elapsed_s": wall, "settings": asdict(settings),
+                     "history": history}, state)
+        atomic_save(ckpt, out)
+        return prior
+
+    model.train()
+    bar = tqdm(total=settings.iters, initial=start_iter, disable=not progress, dynamic_ncols=True,
+               desc=settings.model, mininterval=2.0)
+    it = start_iter
+    stopped_early = False
+    paused = False
+    while it < settings.iters:
+        if stop_after is not None and it >= stop_after:
+            paused = True
+            break
+        elapsed = time.perf_counter() - t0
+        if settings.max_minutes and elapsed >= 60 * settings.max_minutes:
+            stopped_early = True
+            break
+        lr = learning_rate(settings, it, elapsed)
+        for group in opt.param_groups:
+            group["lr"] = lr
+        rng = np.random.default_rng([settings.seed, it])
+        idx = rng.choice(len(train_layouts), size=min(settings.batch_size, len(train_layouts)),
+                         replace=False)
+        batch = training_batch(train_layouts, idx, rng, cutoffs=cutoffs,
+                               partners_per_object=settings.partners_per_object, device=device)
+        gen = torch.Generator(device=device).manual_seed(
+            int(np.random.default_rng([settings.seed, it, 1]).integers(2**62)))
+        klw = kl_weight(settings, it, elapsed)
+        with autocast(settings.precision, device):
+            terms = model.loss(batch, klw, generator=gen)
+        opt.zero_grad(set_to_none=True)
+        terms.total.backward()
+        opt.step()
+        it += 1
+        losses = terms.as_floats()
+        if settings.val_every and it % settings.val_every == 0:
+            last_val = validate(model, val_graphs, val_lay, prior="normal", seed=settings.val_seed,
+                                precision=settings.precision, device=device)
+            rec = {"iteration": it, "elapsed_s": round(time.perf_counter() - t0, 1), "lr": lr,
+                   "kl_weight": klw,
+                   **{k: round(v, 5) for k, v in losses.items()},
+                   "val_acc": round(last_val.accuracy, 4),
+                   "val_acc_room": round(last_val.accuracy_with_room, 4)}
+            history.append(rec)
+            say(" ".join(f"{k}={v}" for k, v in rec.items()))
+        post = {"box": f"{losses['box']:.4f}", "ang": f"{losses['angle']:.3f}",
+                "kl": f"{losses['kl']:.3f}", "lr": f"{lr:.1e}"}
+        if last_val is not None:
+            post["val"] = f"{last_val.accuracy:.3f}"
+            post["val+room"] = f"{last_val.accuracy_with_room:.3f}"
+        bar.set_postfix(post, refresh=False)
+        bar.update(1)
+        if time.perf_counter() - last_save >= 60 * settings.save_every_minutes:
+            save(it, False, last_val)
+            last_save = time.perf_counter()
+    bar.close()
+    if paused:
+        save(it, False, last_val)
+        v = last_val or ValidationResult(float("nan"), float("nan"), float("nan"), 0, 0, "none")
+        return TrainResult(out, state, it, time.perf_counter() - t0, v, tuple(history))
+    if stopped_early:
+        say(f"stopped at iteration {it}: wall-time limit of {settings.max_minutes} min")
+
+    # Final: fit the prior on more rooms, validate with it (the authors' test-time prior).
+    prior = fit_prior(model, train_layouts, settings.fit_rooms, settings.seed + 1, cutoffs=cutoffs,
+                      partners_per_object=settings.partners_per_object,
+                      precision=settings.precision, device=device)
+    final_prior = "fitted" if model.has_encoder else "zero"
+    val = validate(model, val_graphs, val_lay, prior=final_prior, seed=settings.val_seed,
+                   prior_mean=prior["mean"], prior_cov=prior["cov"], precision="float32",
+                   device=device)
+    history.append({"iteration": it, "final": True, **val.to_dict()})
+    say(f"final validation ({final_prior} prior, float32): acc={val.accuracy:.4f} "
+        f"acc_with_room={val.accuracy_with_room:.4f} on {val.num_graphs} graphs")
+    wall = time.perf_counter() - t0
+    ckpt = build_checkpoint(model, prior=prior, room_sizes=sizes, cutoffs=cutoffs, iterations=it,
+                            wall_time_s=wall, validation=val.to_dict(), settings=settings,
+                            history=history, weights_dtype=settings.weights_dtype)
+    full = build_checkpoint(model, prior=prior, room_sizes=sizes, cutoffs=cutoffs, iterations=it,
+                            wall_time_s=wall, validation=val.to_dict(), settings=settings,
+                            history=history, weights_dtype="float32")
+    atomic_save({"format": STATE_FORMAT, "checkpoint": full, "optimizer": opt.state_dict(),
+                 "iteration": it, "elapsed_s": wall, "settings": asdict(settings),
+                 "history": history}, state)
+    atomic_save(ckpt, out)
+    return TrainResult(out, state, it, wall, val, tuple(history))

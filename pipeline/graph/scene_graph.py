@@ -1,0 +1,224 @@
+"""Scene graphs: objects with attributes, and (subject, predicate, object) relations.
+
+The room node is implicit: it is never listed in ``objects`` and the ``__in_room__`` edges are
+never listed in ``relations``; :meth:`SceneGraph.to_indices` appends both for the network.
+
+JSON form (``"format": "sln-scene-graph/1"``)::
+
+    {"format": "sln-scene-graph/1",
+     "objects": [{"class": "double_bed", "attribute": "none"}, {"class": "nightstand"}],
+     "relations": [[1, "left touching", 0]]}
+
+Word form (same key names; objects are ``"[attribute ]class[:tag]"`` strings, relations name
+them)::
+
+    {"objects": ["double_bed", "nightstand:1", "nightstand:2", "tall wardrobe"],
+     "relations": [["nightstand:1", "right touching", "double_bed"], ...]}
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from . import vocab
+from ..errors import InputError
+
+SCENE_GRAPH_FORMAT = "sln-scene-graph/1"
+
+
+@dataclass(frozen=True)
+class GraphObject:
+    """One node: an object class and an optional attribute (``"none"`` by default)."""
+
+    cls: str
+    attribute: str = "none"
+
+
+@dataclass(frozen=True)
+class SceneGraph:
+    """A validated scene graph.
+
+    Members:
+        objects: the O object nodes (room node excluded).
+        relations: T triples ``(subject, predicate, object)`` with indices into ``objects`` and
+            predicate names from :data:`pipeline.vocab.PREDICATES` (never ``__in_room__``).
+    """
+
+    objects: tuple[GraphObject, ...]
+    relations: tuple[tuple[int, str, int], ...] = field(default_factory=tuple)
+
+    def __post_init__(self):
+        # Store tuples even when given lists, so graphs are hashable and never share the
+        # caller's mutable containers.
+        object.__setattr__(self, "objects", tuple(self.objects))
+        object.__setattr__(
+            self, "relations", tuple((int(s), str(p), int(o)) for s, p, o in self.relations)
+        )
+        self.validate()
+
+    # ----------------------------------------------------------------------------- validation
+    def validate(self) -> None:
+        if not self.objects:
+            raise InputError("scene graph: 'objects' is empty; list at least one object")
+        for i, node in enumerate(self.objects):
+            _check(vocab.class_index, node.cls, f"scene graph: objects[{i}].class")
+            _check(vocab.attribute_index, node.attribute, f"scene graph: objects[{i}].attribute")
+        seen = set()
+        n = len(self.objects)
+        for t, (s, p, o) in enumerate(self.relations):
+            where = f"scene graph: relations[{t}]"
+            _check(vocab.predicate_index, p, where)
+            for role, idx in (("subject", s), ("object", o)):
+                if not 0 <= idx < n:
+                    raise InputError(
+                        f"{where}: {role} index {idx} is out of range; objects are numbered "
+                        f"0..{n - 1}"
+                    )
+            if s == o:
+                raise InputError(f"{where}: object {s} is related to itself; relate two objects")
+            if (s, p, o) in seen:
+                raise InputError(f"{where}: duplicate relation {[s, p, o]}; list each once")
+            seen.add((s, p, o))
+
+    # ------------------------------------------------------------------------------- tensors
+    @property
+    def num_objects(self) -> int:
+        return len(self.objects)
+
+    def to_indices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Integer form for the network, with the room node appended.
+
+        Returns:
+            classes: (O + 1,) int64 class indices; the last entry is ``__room__`` (0).
+            attributes: (O + 1,) int64 attribute indices; the room's is ``none``.
+            triples: (T + O, 3) int64 rows ``(subject, predicate, object)``: the T relations,
+                then one ``__in_room__`` edge from every object to the room node (index O).
+        """
+        n = self.num_objects
+        classes = np.array([vocab.CLASS_INDEX[o.cls] for o in self.objects] + [0], np.int64)
+        attributes = np.array(
+            [vocab.ATTRIBUTE_INDEX[o.attribute] for o in self.objects] + [0], np.int64
+        )
+        rel = [(s, vocab.PREDICATE_INDEX[p], o) for s, p, o in self.relations]
+        rel += [(i, vocab.PREDICATE_INDEX[vocab.IN_ROOM], n) for i in range(n)]
+        return classes, attributes, np.array(rel, np.int64).reshape(-1, 3)
+
+    def with_attributes(self, attributes: Sequence[str]) -> "SceneGraph":
+        """A copy with the given per-object attributes."""
+        objs = tuple(GraphObject(o.cls, a) for o, a in zip(self.objects, attributes, strict=True))
+        return SceneGraph(objs, self.relations)
+
+    # ---------------------------------------------------------------------------------- JSON
+    def to_json(self) -> dict:
+        return {
+            "format": SCENE_GRAPH_FORMAT,
+            "objects": [{"class": o.cls, "attribute": o.attribute} for o in self.objects],
+            "relations": [[s, p, o] for s, p, o in self.relations],
+        }
+
+    @classmethod
+    def from_json(cls, data: Any) -> "SceneGraph":
+        """Parse the JSON or word form; raises InputError naming the bad field."""
+        if not isinstance(data, dict):
+            raise InputError(
+                f"scene graph: expected a JSON object with 'objects' and 'relations', got "
+                f"{type(data).__name__}"
+            )
+        fmt = data.get("format", SCENE_GRAPH_FORMAT)
+        if fmt != SCENE_GRAPH_FORMAT:
+            raise InputError(f"scene graph: unsupported format {fmt!r}; expected {SCENE_GRAPH_FORMAT!r}")
+        if "objects" not in data:
+            raise InputError("scene graph: missing key 'objects'; add a list of objects")
+        objects = data["objects"]
+        relations = data.get("relations", [])
+        if not isinstance(objects, list):
+            raise InputError("scene graph: 'objects' must be a list")
+        if not isinstance(relations, list):
+            raise InputError("scene graph: 'relations' must be a list of [subject, predicate, object]")
+        if objects and all(isinstance(o, str) for o in objects):
+            return cls.from_words(objects, relations)
+        nodes = []
+        for i, item in enumerate(objects):
+            if not isinstance(item, dict) or "class" not in item:
+                raise InputError(
+                    f"scene graph: objects[{i}] must be {{\"class\": ..., \"attribute\": ...}} "
+                    f"or a word like 'nightstand:1', got {item!r}"
+                )
+            nodes.append(GraphObject(str(item["class"]), str(item.get("attribute", "none"))))
+        triples = []
+        for t, rel in enumerate(relations):
+            if (not isinstance(rel, (list, tuple)) or len(rel) != 3
+                    or not isinstance(rel[0], int) or not isinstance(rel[2], int)
+                    or isinstance(rel[0], bool) or isinstance(rel[2], bool)  # True is an int
+                    or not isinstance(rel[1], str)):
+                raise InputError(
+                    f"scene graph: relations[{t}] must be [subject_index, predicate, "
+                    f"object_index], got {rel!r}"
+                )
+            triples.append((rel[0], rel[1], rel[2]))
+        return cls(tuple(nodes), tuple(triples))
+
+    @classmethod
+    def from_words(cls, objects: Iterable[str], relations: Iterable[Sequence[str]]) -> "SceneGraph":
+        """Build from names like ``"tall wardrobe"`` or ``"nightstand:2"`` and name triples."""
+        nodes, index = [], {}
+        for i, word in enumerate(objects):
+            name = word.strip()
+            parts = name.split()
+            attribute = "none"
+            if len(parts) == 2:
+                attribute, name_only = parts
+            elif len(parts) == 1:
+                name_only = parts[0]
+            else:
+                raise InputError(
+                    f"scene graph: objects[{i}] {word!r} must be '[attribute ]class[:tag]'"
+                )
+            cls_name = name_only.split(":", 1)[0]
+            key = name_only if len(parts) == 1 else name_only
+            if key in index or word in index:
+                raise InputError(
+                    f"scene graph: objects[{i}] name {word!r} is used twice; tag them "
+                    f"'{cls_name}:1', '{cls_name}:2'"
+                )
+            index[key] = i
+            index[word.strip()] = i
+            nodes.append(GraphObject(cls_name, attribute))
+        triples = []
+        for t, rel in enumerate(relations):
+            if not isinstance(rel, (list, tuple)) or len(rel) != 3 or not all(
+                isinstance(x, str) for x in rel
+            ):
+                raise InputError(
+                    f"scene graph: relations[{t}] must be [subject_name, predicate, "
+                    f"object_name], got {rel!r}"
+                )
+            s, p, o = rel
+            for role, name in (("subject", s), ("object", o)):
+                if name not in index:
+                    raise InputError(
+                        f"scene graph: relations[{t}] {role} {name!r} is not among the objects "
+                        f"{sorted(set(index))}"
+                    )
+            triples.append((index[s], p, index[o]))
+        return cls(tuple(nodes), tuple(triples))
+
+
+def _check(fn, value, where: str) -> None:
+    try:
+        fn(value, where=where)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+
+
+def load_scene_graph(path) -> SceneGraph:
+    """Read a scene graph JSON file (either form)."""
+    from ..errors import read_json_file
+
+    data = read_json_file(path, what="scene graph")
+    try:
+        return SceneGraph.from_json(data)
+    except InputError as exc:
+        raise InputError(f"{path}: {exc}") from None

@@ -1,0 +1,409 @@
+"""The core of ``run_refine.py``: read a target EXR, refine a layout of its scene graph until the
+renders match, and write the results (layout JSON, EXR renders, a PNG sheet, metrics.json).
+
+:func:`refine_target` is a keyword-argument function that tests and the benchmark call
+directly; ``run_refine.py`` at the repository root is only its command line. The Mitsuba
+variant must already be set by the caller (the CLI's ``main`` or a test fixture).
+
+Every input is validated before anything is written, and outputs go to a temporary folder
+beside ``out`` that is moved into place at the end, so a failure leaves no partial results.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from ..graph import vocab
+from ..errors import InputError
+from ..data.layout import Layout
+from .loop import RefineResult, RefineSettings, image_metrics, refine, target_points
+from ..graph.scene_graph import SceneGraph, load_scene_graph
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+DEFAULT_TARGET = REPO_ROOT / "scenes" / "targets" / "default.exr"
+DEFAULT_CHECKPOINT = REPO_ROOT / "scenes" / "checkpoints" / "sln.pt"
+DEFAULT_OUT = REPO_ROOT / "out" / "refine"
+OUTPUT_FILES = ("refined_layout.json", "initial_layout.json", "initial.exr", "refined.exr",
+                "sheet.png", "metrics.json")
+
+
+@dataclass(frozen=True)
+class RefineRun:
+    """What :func:`refine_target` did.
+
+    Members:
+        out: the output folder. files: the files written there (names of OUTPUT_FILES).
+        metrics: the content of metrics.json. result: the in-memory RefineResult.
+    """
+
+    out: Path
+    files: tuple[str, ...]
+    metrics: dict
+    result: RefineResult
+
+
+# ------------------------------------------------------------------------------ validation
+def check_graph_matches_labels(graph: SceneGraph, labels: np.ndarray, *, source: str) -> None:
+    """Every object label in the target image must be a class of the graph (0 = room shell)."""
+    shown = set(int(v) for v in np.unique(labels)) - {0}
+    bad = sorted(v for v in shown if not 0 < v < len(vocab.OBJECT_CLASSES))
+    if bad:
+        raise InputError(f"{source}: label values {bad} are not class indices 1..."
+                         f"{len(vocab.OBJECT_CLASSES) - 1}; the EXR was made by another program")
+    classes = set(vocab.CLASS_INDEX[o.cls] for o in graph.objects)
+    missing = sorted(shown - classes)
+    if missing:
+        names = [vocab.OBJECT_CLASSES[v] for v in missing]
+        raise InputError(
+            f"{source}: the target shows classes {names} that the scene graph does not contain "
+            f"(graph classes: {sorted(set(o.cls for o in graph.objects))}); pass the graph the "
+            "target was made from with --graph"
+        )
+
+
+def load_generator(checkpoint: str | Path, device: str):
+    """LayoutGenerator.load with every failure turned into a one-line InputError."""
+    from ..generator.sampling import LayoutGenerator
+
+    path = Path(checkpoint)
+    if not path.is_file():
+        raise InputError(f"checkpoint {str(path)!r} does not exist; pass --checkpoint PATH "
+                         "(the shipped one is scenes/checkpoints/sln.pt)")
+    try:
+        gen = LayoutGenerator.load(path, device=device)
+    except InputError as exc:
+        raise InputError(f"checkpoint {str(path)!r}: {exc}") from None
+    except Exception as exc:  # torch.load of a foreign or truncated file raises many kinds
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise InputError(f"cannot load checkpoint {str(path)!r} ({first}); pass a checkpoint "
+                         "written by `python -m pipeline train`") from None
+    if getattr(gen, "kind", "sln") != "sln":
+        raise InputError(f"checkpoint {str(path)!r} is a {gen.kind!r} model; refinement needs a "
+                         "3D-SLN checkpoint (scenes/checkpoints/sln.pt)")
+    return gen
+
+
+def _resample(target, resolution: int):
+    """Target depth/labels/instances at the render size and the matching camera.
+
+    The render keeps the target camera's field of view and aspect; its longer side becomes
+    ``resolution``. Images are resampled nearest-neighbour (labels must stay labels).
+    """
+    cam = target.camera
+    h, w = np.asarray(target.depth).shape
+    scale = resolution / max(h, w)
+    nh, nw = max(1, round(h * scale)), max(1, round(w * scale))
+    if (nh, nw) == (h, w):
+        return np.asarray(target.depth, np.float32), np.asarray(target.labels, np.int64), \
+            np.asarray(target.instances, np.int64), cam
+
+    def near(a, dtype):
+        t = torch.as_tensor(np.asarray(a).astype(np.float64))[None, None]
+        return F.interpolate(t, size=(nh, nw), mode="nearest")[0, 0].numpy().astype(dtype)
+
+    cam = dataclasses.replace(cam, width=nw, height=nh)
+    return near(target.depth, np.float32), near(target.labels, np.int64), \
+        near(target.instances, np.int64), cam
+
+
+# --------------------------------------------------------------------------------- metrics
+def layout_metrics(layout: Layout, graph: SceneGraph, ground_truth: Layout | None) -> dict:
+    """Scene-graph accuracy (with and without room edges) and 3D IoU against ground truth."""
+    from ..eval.metrics import mean_iou_3d, scene_graph_accuracy
+
+    acc = scene_graph_accuracy(layout, graph)
+    out = {
+        "scene_graph_accuracy": _num(acc.accuracy),
+        "scene_graph_accuracy_with_room": _num(acc.accuracy_with_room),
+        "iou_3d": None,
+    }
+    if ground_truth is not None and ground_truth.classes == layout.classes:
+        out["iou_3d"] = _num(mean_iou_3d(layout, ground_truth))
+    return out
+
+
+def _num(x: float):
+    return None if x is None or not math.isfinite(x) else round(float(x), 6)
+
+
+def _improvement(before, after, higher_is_better: bool):
+    if before is None or after is None or before == 0:
+        return None
+    change = (after - before) / abs(before)
+    return round(100 * (change if higher_is_better else -change), 3)
+
+
+def run_metrics(result: RefineResult, graph, tdepth, tlabels, ground_truth) -> dict:
+    before = {**{k: _num(v) for k, v in image_metrics(result.initial_views, tdepth, tlabels).items()},
+              **layout_metrics(result.initial, graph, ground_truth)}
+    after = {**{k: _num(v) for k, v in image_metrics(result.refined_views, tdepth, tlabels).items()},
+             **layout_metrics(result.refined, graph, ground_truth)}
+    higher = {"iou_3d", "scene_graph_accuracy", "scene_graph_accuracy_with_room", "pixel_accuracy"}
+    extra = {}
+    if result.unrepaired is not None:  # --repair-relations: the layout before the repair too
+        extra["after_unrepaired_layout"] = layout_metrics(result.unrepaired, graph, ground_truth)
+    return {
+        "before": before,
+        "after": after,
+        **extra,
+        "improvement_percent": {k: _improvement(before[k], after[k], k in higher) for k in before},
+        "loss": {"initial": _num(float(result.losses[result.best_attempt, 0])),
+                 "final": _num(float(result.attempts[result.best_attempt].best_loss)),
+                 "final_step": result.attempts[result.best_attempt].best_step,
+                 "last_step": _num(float(result.losses[result.best_attempt, -1])),
+                 "per_attempt_final": [_num(float(a.best_loss)) for a in result.attempts]},
+        "best_attempt": result.best_attempt,
+        "seconds_per_step": _num(result.seconds_per_step),
+        "seconds_refine": _num(result.seconds_total),
+    }
+
+
+# ---------------------------------------------------------------------------------- sheet
+def _label_image(labels: np.ndarray) -> np.ndarray:
+    """(H, W) class indices -> (H, W, 3) colours (the top-down plots' class colours); 0 (room
+    shell) is dark grey."""
+    from matplotlib.colors import to_rgb
+
+    from ..render.plot import CLASS_COLOURS
+
+    colours = np.array([(0.25, 0.25, 0.25)] +
+                       [to_rgb(CLASS_COLOURS[c]) for c in vocab.OBJECT_CLASSES[1:]])
+    return colours[np.clip(labels, 0, len(colours) - 1)]
+
+
+def _topdown(ax, layout: Layout | None, title: str) -> None:
+    from ..render.plot import plot_layout
+
+    if layout is None:
+        ax.set_title(title, fontsize=9)
+        ax.text(0.5, 0.5, "no ground truth\nin the target", ha="center", va="center",
+                transform=ax.transAxes, fontsize=8)
+        ax.set_axis_off()
+        return
+    plot_layout(layout, ax, title, legend=False)
+    ax.title.set_fontsize(9)
+
+
+def write_sheet(path: Path, tdepth, tlabels, result: RefineResult, metrics: dict,
+                ground_truth: Layout | None) -> None:
+    """PNG: rows semantics | depth | top-down; columns target | initial | refined."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Patch
+
+    init, ref = result.initial_views, result.refined_views
+    depths = [np.asarray(tdepth), init.depth.numpy(), ref.depth.numpy()]
+    labels = [np.asarray(tlabels), np.asarray(init.labels), np.asarray(ref.labels)]
+    vmax = float(max(np.percentile(d, 99.5) for d in depths))
+    fig = Figure(figsize=(9.5, 9.8), dpi=110)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(3, 3)
+    b, a = metrics["before"], metrics["after"]
+    titles = ["target", "initial (prior sample)", f"refined (attempt {result.best_attempt + 1})"]
+    for j in range(3):
+        axes[0, j].imshow(_label_image(labels[j]), interpolation="nearest")
+        axes[0, j].set_title(titles[j] + " - semantics", fontsize=9)
+        im = axes[1, j].imshow(depths[j], cmap="viridis", vmin=0, vmax=vmax, interpolation="nearest")
+        axes[1, j].set_title("depth (m)", fontsize=9)
+        for r in (0, 1):
+            axes[r, j].set_xticks([])
+            axes[r, j].set_yticks([])
+    cax = axes[1, 2].inset_axes([1.03, 0.0, 0.05, 1.0])  # beside the last depth panel
+    fig.colorbar(im, cax=cax)
+    cax.tick_params(labelsize=7)
+    fmt = lambda v: "n/a" if v is None else f"{v:.3f}"  # noqa: E731
+    _topdown(axes[2, 0], ground_truth, "ground truth (top-down)")
+    _topdown(axes[2, 1], result.initial,
+             f"initial: IoU {fmt(b['iou_3d'])}, SG acc {fmt(b['scene_graph_accuracy'])}")
+    _topdown(axes[2, 2], result.refined,
+             f"refined: IoU {fmt(a['iou_3d'])}, SG acc {fmt(a['scene_graph_accuracy'])}")
+    present = sorted(set(np.unique(labels[0]).tolist()) | set(np.unique(labels[1]).tolist()) | set(np.unique(labels[2]).tolist()))
+    colours = _label_image(np.array(present))
+    handles = [Patch(color=colours[i], label=vocab.OBJECT_CLASSES[k] if k else "room shell")
+               for i, k in enumerate(present)]
+    fig.legend(handles=handles, loc="lower center", ncol=min(7, len(handles)), fontsize=7,
+               frameon=False, bbox_to_anchor=(0.5, 0.0))
+    fig.suptitle(
+        f"depth MSE {fmt(b['depth_mse'])} -> {fmt(a['depth_mse'])}   semantic CE "
+        f"{fmt(b['semantic_ce'])} -> {fmt(a['semantic_ce'])}   3D IoU {fmt(b['iou_3d'])} -> "
+        f"{fmt(a['iou_3d'])}", fontsize=10)
+    fig.subplots_adjust(left=0.06, right=0.92, top=0.93, bottom=0.11, wspace=0.12, hspace=0.25)
+    fig.savefig(path)
+
+
+# ------------------------------------------------------------------------------------ core
+@dataclass(frozen=True)
+class RefineInputs:
+    """A validated target, ready to refine.
+
+    Members:
+        target_path: the EXR. target: its TargetImage. graph: the scene graph used (the
+        header's or ``--graph``'s). ground_truth: the header's layout when its objects are the
+        graph's (else None: no 3D IoU). room_size: (3,) metres. depth (H, W), labels (H, W):
+        the target at the render resolution; camera: the render camera.
+    """
+
+    target_path: Path
+    target: Any
+    graph: SceneGraph
+    graph_source: str
+    ground_truth: Layout | None
+    room_size: tuple[float, float, float]
+    depth: np.ndarray
+    labels: np.ndarray
+    camera: Any
+
+
+def load_inputs(target_path, graph_path=None, *, resolution: int = 128) -> RefineInputs:
+    """Read and check a target EXR (and optional graph); InputError on any problem."""
+    from ..render.exr import read_target
+
+    target_path = Path(target_path) if target_path is not None else DEFAULT_TARGET
+    if not target_path.is_file():
+        raise InputError(f"target {str(target_path)!r} does not exist; pass a target EXR "
+                         "(see README, 'Refinement')")
+    target = read_target(target_path)  # validated; InputError on a bad file
+    if graph_path is not None:
+        graph = load_scene_graph(graph_path)
+    elif target.graph is not None:
+        graph = target.graph
+    else:
+        raise InputError(f"target {str(target_path)!r} has no scene graph in its header; pass one "
+                         "with --graph GRAPH.json")
+    check_graph_matches_labels(graph, np.asarray(target.labels), source=str(target_path))
+    ground_truth = target.layout
+    if ground_truth is not None and ground_truth.classes != [o.cls for o in graph.objects]:
+        ground_truth = None  # another graph: objects cannot be matched by node; no 3D IoU
+    depth, labels, _, camera = _resample(target, resolution)
+    return RefineInputs(target_path, target, graph,
+                        str(graph_path) if graph_path is not None else "from the target",
+                        ground_truth, tuple(float(v) for v in target.room_size), depth, labels,
+                        camera)
+
+
+def refine_inputs(inputs: RefineInputs, generator, settings: RefineSettings
+                  ) -> tuple[RefineResult, dict]:
+    """Refine one validated target; returns the result and its before/after metrics."""
+    from ..render.renderer import LayoutParams, LayoutRenderer, RenderSettings
+
+    if settings.init == "posterior" and inputs.ground_truth is None:
+        raise InputError(f"{inputs.target_path}: init='posterior' (the paper's protocol) needs "
+                         "the ground-truth layout in the target's header")
+    classes = [o.cls for o in inputs.graph.objects]
+    render_settings = RenderSettings(spp=settings.spp, silhouette_spp=settings.silhouette_spp,
+                                     integrator=settings.integrator,
+                                     seed=settings.seed,
+                                     semantic_temperature=settings.semantic_temperature)
+
+    def make_renderer(sizes):
+        return LayoutRenderer(inputs.room_size, classes, inputs.camera, render_settings,
+                              sizes=sizes)
+
+    points = None
+    if settings.point_weight > 0 or settings.point_warmup_steps > 0:
+        points = target_points(inputs.depth, inputs.labels, inputs.camera, seed=settings.seed)
+    result = refine(generator, inputs.graph, inputs.depth, inputs.labels, make_renderer,
+                    LayoutParams, settings, room_size=inputs.room_size,
+                    ground_truth=inputs.ground_truth, points=points)
+    return result, run_metrics(result, inputs.graph, inputs.depth, inputs.labels,
+                               inputs.ground_truth)
+
+
+def refine_target(target_path: str | Path | None = None, graph_path: str | Path | None = None,
+                  checkpoint: str | Path | None = None, steps: int = 60, attempts: int = 6,
+                  resolution: int = 128, spp: int | None = None, seed: int = 0,
+                  variant: str = "llvm_ad_rgb", device: str = "cpu",
+                  out: str | Path | None = None, progress: bool = True,
+                  settings: RefineSettings | None = None) -> RefineRun:
+    """Refine the target's scene graph to match its depth and semantics; write the outputs.
+
+    Args:
+        target_path: a target EXR (``pipeline.exr`` format); None: the shipped
+            ``scenes/targets/default.exr``.
+        graph_path: a scene graph JSON overriding the one in the EXR header.
+        checkpoint: a 3D-SLN checkpoint; None: ``scenes/checkpoints/sln.pt``.
+        steps, attempts, resolution, spp, seed: see :class:`pipeline.refine.RefineSettings`
+            (``spp=None`` keeps its default). ``settings`` gives every other knob; the explicit
+            arguments override its fields.
+        variant: the Mitsuba variant, which the caller must already have set (recorded).
+        device: torch device of the generator.
+        out: output folder (None: ``out/refine``); its files of the same names are replaced.
+    Raises:
+        InputError: any bad input (nothing is written then).
+    """
+    import mitsuba as mi
+
+    from ..render.exr import write_target
+
+    t0 = time.perf_counter()
+    if mi.variant() != variant:
+        raise InputError(f"the active Mitsuba variant is {mi.variant()!r}, not {variant!r}; "
+                         "set it with mi.set_variant before calling refine_target")
+    base = settings or RefineSettings()
+    settings = dataclasses.replace(
+        base, steps=steps, attempts=attempts, resolution=resolution, seed=seed,
+        progress=progress, **({} if spp is None else {"spp": spp}))
+    out = Path(out) if out is not None else DEFAULT_OUT
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {str(out)!r} is a file; pass a folder")
+    inputs = load_inputs(target_path, graph_path, resolution=settings.resolution)
+    checkpoint = Path(checkpoint) if checkpoint is not None else DEFAULT_CHECKPOINT
+    gen = load_generator(checkpoint, device)
+    result, metrics = refine_inputs(inputs, gen, settings)
+    metrics.update({
+        "target": str(inputs.target_path), "graph": inputs.graph_source,
+        "checkpoint": str(checkpoint),
+        "settings": {k: (list(v) if isinstance(v, tuple) else v)
+                     for k, v in dataclasses.asdict(settings).items() if k != "progress"},
+        "variant": variant, "device": device, "num_objects": inputs.graph.num_objects,
+        "num_relations": len(inputs.graph.relations),
+    })
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    try:
+        (tmp / "refined_layout.json").write_text(json.dumps(result.refined.to_json(), indent=1))
+        (tmp / "initial_layout.json").write_text(json.dumps(result.initial.to_json(), indent=1))
+        for name, views, lay in (("initial", result.initial_views, result.initial),
+                                 ("refined", result.refined_views, result.refined)):
+            write_target(tmp / f"{name}.exr",
+                         _target_image(views, inputs.graph, inputs.room_size, lay))
+        write_sheet(tmp / "sheet.png", inputs.depth, inputs.labels, result, metrics,
+                    inputs.ground_truth)
+        metrics["seconds_total"] = _num(time.perf_counter() - t0)
+        (tmp / "metrics.json").write_text(json.dumps(metrics, indent=1))
+        _move_into_place(tmp, out)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return RefineRun(out, OUTPUT_FILES, metrics, result)
+
+
+def _target_image(views, graph, room_size, layout):
+    from ..render.exr import TargetImage
+
+    return TargetImage.from_views(views, graph, room_size, layout)
+
+
+def _move_into_place(tmp: Path, out: Path) -> None:
+    """Move the finished outputs into ``out``: a rename when it does not exist yet, else a
+    per-file replace (other files in ``out`` are left alone)."""
+    for f in tmp.iterdir():  # mkstemp/mkdtemp make owner-only files; outputs are ordinary
+        os.chmod(f, 0o644)
+    os.chmod(tmp, 0o755)
+    if not out.exists():
+        os.replace(tmp, out)
+        return
+    for name in OUTPUT_FILES:
+        os.replace(tmp / name, out / name)

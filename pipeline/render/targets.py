@@ -1,0 +1,94 @@
+"""Refinement targets: render a known layout to a target EXR (depth, labels, instances, camera,
+scene graph and the ground-truth layout in the header).
+
+Used to make the shipped default target (``scenes/targets/default.exr``), the benchmark's
+held-out targets and the tests' targets. Held-out targets come from the *test* split of
+:mod:`pipeline.dataset`, never seen in training; the scene graph of each is a training-style
+graph (every "on" edge, one random partner per object) drawn with a seeded generator.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..data.layout import Layout
+from ..graph.scene_graph import SceneGraph
+
+DEFAULT_TARGET_ROOM = 0  # test-split room of the shipped default target
+TARGET_SPP = 64  # targets are clean: many samples per pixel
+
+
+def target_graph(layout: Layout, seed: int) -> SceneGraph:
+    """The training-style scene graph of ``layout`` (attributes "none"), seeded."""
+    from ..data.relations import sample_training_graph
+
+    return sample_training_graph(layout, np.random.default_rng(seed))
+
+
+def make_target(layout: Layout, graph: SceneGraph | None = None, *, resolution: int = 128,
+                spp: int = TARGET_SPP, seed: int = 0, camera=None):
+    """Render ``layout`` into a :class:`pipeline.exr.TargetImage` holding its ground truth.
+
+    Args:
+        layout: the known layout. graph: its scene graph (None: :func:`target_graph`).
+        resolution: image side; camera: None for ``Camera.for_room(room, resolution)``.
+    """
+    from .camera import Camera
+    from .exr import TargetImage
+    from .renderer import RenderSettings, render_layout
+
+    graph = graph if graph is not None else target_graph(layout, seed)
+    camera = camera if camera is not None else Camera.for_room(layout.room_size, resolution)
+    views = render_layout(layout, camera, RenderSettings(spp=spp, seed=seed))
+    return TargetImage.from_views(views, graph, layout.room_size, layout)
+
+
+def held_out_layouts(n: int, start: int = 0) -> list[Layout]:
+    """Test-split rooms ``start .. start + n - 1`` (the same rooms whatever n)."""
+    from ..data.dataset import load_split
+
+    return load_split("test", start + n)[start:start + n]
+
+
+def write_held_out_targets(out_dir: str | Path, n: int, *, resolution: int = 128,
+                           spp: int = TARGET_SPP, seed: int = 0, start: int = 0) -> list[Path]:
+    """Render test rooms ``start..start+n-1`` to ``out_dir/target_XXXX.exr``; graph seed
+    ``seed + room index``. Returns the paths."""
+    from .exr import write_target
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for i, layout in enumerate(held_out_layouts(n, start), start=start):
+        path = out_dir / f"target_{i:04d}.exr"
+        write_target(path, make_target(layout, resolution=resolution, spp=spp, seed=seed + i))
+        paths.append(path)
+    return paths
+
+
+DEFAULT_TARGET_PATH = Path(__file__).resolve().parents[2] / "scenes" / "targets" / "default.exr"
+
+
+def write_default_target(path: str | Path = DEFAULT_TARGET_PATH, *, resolution: int = 128,
+                         spp: int = TARGET_SPP, seed: int = 0) -> Path:
+    """(Re-)create the shipped default target: test-split room DEFAULT_TARGET_ROOM."""
+    import os
+    import tempfile
+
+    from .exr import write_target
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    layout = held_out_layouts(1, DEFAULT_TARGET_ROOM)[0]
+    target = make_target(layout, resolution=resolution, spp=spp, seed=seed + DEFAULT_TARGET_ROOM)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".exr")
+    os.close(fd)
+    try:
+        write_target(tmp, target)
+        os.chmod(tmp, 0o644)  # a shipped file: readable by all, like the rest of the checkout
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
