@@ -23,7 +23,7 @@ def main(argv=None) -> int:
     p.add_argument("--batch-sizes", type=int, nargs="+", default=[1000, 2500, 5000])
     p.add_argument("--precisions", nargs="+", default=["float32", "bfloat16"])
     args = p.parse_args(argv)
-    from pipeline.apps.generation import load_generator
+    from pipeline.generator.sampling import load_generator
     from pipeline.apps.pictures import center_heatmaps
     from pipeline.graph.text import text_to_graph
 

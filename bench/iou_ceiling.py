@@ -23,9 +23,10 @@ def iou_ceiling(target_dir, *, min_coverage: float = 0.002, checkpoint=None, see
     from pipeline.refine import loop as R
     from pipeline.render.exr import read_target
     from pipeline.eval.metrics import BIN_RADIANS, box_iou_3d
-    from pipeline.refine.run import DEFAULT_CHECKPOINT, load_generator
+    from pipeline.generator.checkpoint import DEFAULT_CHECKPOINT
+    from pipeline.generator.sampling import load_generator
 
-    gen = load_generator(checkpoint or DEFAULT_CHECKPOINT, "cpu")
+    gen = load_generator(checkpoint or DEFAULT_CHECKPOINT, "cpu", kind="sln")
     files = sorted(Path(target_dir).glob("*.exr"))
     visible, prior, ceiling = [], [], []
     for f in files:

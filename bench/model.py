@@ -88,7 +88,8 @@ def bench_training(kind: str, layouts, cutoffs, steps: int, precision: str) -> f
 
 
 def main(argv=None) -> int:
-    from pipeline.generator.sampling import DEFAULT_CHECKPOINT, LayoutGenerator
+    from pipeline.generator.checkpoint import DEFAULT_CHECKPOINT
+    from pipeline.generator.sampling import LayoutGenerator
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--checkpoint", default=str(DEFAULT_CHECKPOINT))

@@ -71,9 +71,9 @@ def _init_worker(variant: str, checkpoint: str, threads: int) -> None:
     mi.set_variant(variant)
     dr.set_thread_count(threads)
     torch.set_num_threads(threads)
-    from pipeline.refine.run import load_generator
+    from pipeline.generator.sampling import load_generator
 
-    _WORKER["generator"] = load_generator(checkpoint, "cpu")
+    _WORKER["generator"] = load_generator(checkpoint, "cpu", kind="sln")
 
 
 def _run_job(job: dict) -> dict:
@@ -204,7 +204,9 @@ def run_benchmark(*, targets: str | Path | None = None, n: int | None = None, st
 
     from pipeline.errors import InputError
     from pipeline.refine.loop import RefineSettings
-    from pipeline.refine.run import DEFAULT_CHECKPOINT, load_generator, load_inputs
+    from pipeline.generator.checkpoint import DEFAULT_CHECKPOINT
+    from pipeline.generator.sampling import load_generator
+    from pipeline.refine.run import load_inputs
 
     t_start = time.perf_counter()
     unknown = [v for v in variants if v not in VARIANTS]
@@ -216,7 +218,7 @@ def run_benchmark(*, targets: str | Path | None = None, n: int | None = None, st
         raise InputError(f"--workers and --threads must be >= 1, got {workers}, {threads}")
     out = Path(out)
     checkpoint = str(checkpoint or DEFAULT_CHECKPOINT)
-    load_generator(checkpoint, "cpu")  # fail early, in this process, on a bad checkpoint
+    load_generator(checkpoint, "cpu", kind="sln")  # fail early, in this process, on a bad checkpoint
     if n is not None:
         from pipeline.render.targets import write_held_out_targets
 

@@ -580,12 +580,6 @@ def test_cli_sample_is_seeded_and_takes_cutoffs(layout_file, tmp_path):
     assert SceneGraph.from_json(json.loads(out)) == want
 
 
-def test_cli_without_dataset_module_leaves_attributes_none(layout_file, monkeypatch):
-    monkeypatch.setitem(sys.modules, "pipeline.data.dataset", None)  # import fails
-    code, out, err = run_cli(["relations", str(layout_file), "--sample"])
-    assert code == 0 and "pipeline.dataset.attribute_cutoffs is unavailable" in err
-    assert all(o["attribute"] == "none" for o in json.loads(out)["objects"])
-
 
 def test_cli_uses_dataset_cutoffs_and_survives_their_failure(layout_file, monkeypatch):
     import types

@@ -47,9 +47,10 @@ from ..generator.baselines import GroundTruthLayouts, LayoutMethod, PerturbedLay
 from ..errors import InputError
 from ..data.layout import Layout, load_layout
 from ..graph.scene_graph import SceneGraph
+from ..generator.checkpoint import CHECKPOINT_DIR
 
 RESULTS_FORMAT = "sln-evaluation/1"
-DEFAULT_CHECKPOINT_DIR = Path(__file__).resolve().parents[2] / "scenes" / "checkpoints"
+DEFAULT_CHECKPOINT_DIR = CHECKPOINT_DIR
 METHOD_NAMES = ("Ground truth", "Random", "Perturbed", "GCN", "GCN+noise", "3D-SLN")
 
 # Table 1 of the paper (CVPR 2020, on SUNCG): accuracy %, L1, STD size, STD position,

@@ -29,6 +29,7 @@ import numpy as np
 from ..graph import vocab
 from ..render.camera import Camera
 from ..errors import InputError
+from ..io import atomic_dir, atomic_file, write_bytes
 from ..data.layout import Layout
 
 # Linear-RGB albedo per class: woods, fabrics, metal greys; chosen so that neighbouring classes
@@ -170,7 +171,6 @@ def layout_to_glb(layout: Layout, path: str | Path, settings: ExportSettings | N
     import trimesh
     from trimesh.visual.material import PBRMaterial
 
-    from ..commands._output import staged_file
 
     scene = trimesh.Scene()
     for item in scene_meshes(layout, settings):
@@ -184,8 +184,7 @@ def layout_to_glb(layout: Layout, path: str | Path, settings: ExportSettings | N
         mesh.visual = trimesh.visual.TextureVisuals(material=mat)
         scene.add_geometry(mesh, node_name=item.name, geom_name=item.name)
     path = Path(path)
-    with staged_file(path) as tmp:
-        tmp.write_bytes(scene.export(file_type="glb"))
+    write_bytes(path, scene.export(file_type="glb"))
     return path
 
 
@@ -259,33 +258,21 @@ def layout_to_mitsuba_xml(layout: Layout, path: str | Path, *, camera: Camera | 
     Args:
         camera: the sensor; default the refinement camera for the room at ``resolution``.
     """
-    import os
-    import shutil
-    import tempfile
-
     settings = settings or ExportSettings()
     camera = camera or Camera.for_room(layout.room_size, resolution)
     path = Path(path)
     if path.suffix.lower() != ".xml":
         raise InputError(f"--xml {str(path)!r} must end in .xml")
-    path.parent.mkdir(parents=True, exist_ok=True)
     mesh_dir_name = f"{path.stem}_meshes"
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.stem}.", dir=path.parent))
-    try:
-        (tmp / mesh_dir_name).mkdir()
+    # the mesh folder is replaced first, then the XML that names its files
+    with atomic_file(path) as xml, atomic_dir(path.parent / mesh_dir_name, overwrite=True,
+                                               what="mesh folder") as mesh_dir:
         files = []
         for item in scene_meshes(layout, settings, closed=settings.closed_room):
-            rel = f"{mesh_dir_name}/{item.name}.ply"
-            (tmp / rel).write_bytes(item.mesh.export(file_type="ply", encoding="binary"))
-            files.append((item, rel))
-        (tmp / path.name).write_text(mitsuba_scene_xml(layout, files, camera, settings))
-        final_dir = path.parent / mesh_dir_name
-        if final_dir.exists():
-            shutil.rmtree(final_dir)
-        os.replace(tmp / mesh_dir_name, final_dir)
-        os.replace(tmp / path.name, path)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+            (mesh_dir / f"{item.name}.ply").write_bytes(
+                item.mesh.export(file_type="ply", encoding="binary"))
+            files.append((item, f"{mesh_dir_name}/{item.name}.ply"))
+        xml.write_text(mitsuba_scene_xml(layout, files, camera, settings))
     return path
 
 

@@ -1,12 +1,14 @@
-"""Scene graph -> N layouts written to a folder (the core of ``generate`` and ``exemplar``).
+"""Scene graph -> N layouts written to a folder: the one core of ``sample``, ``generate`` and
+``exemplar``.
 
-Output folder::
+Output folder of ``generate`` and ``exemplar`` (``sln sample`` writes only the layouts and the
+sheet, see :func:`sample_to_folder`)::
 
     graph.json           the scene graph (sln-scene-graph/1)
-    graph.txt            the graph in English (pipeline.text.graph_to_text; parses back to it)
+    graph.txt            the graph in English (pipeline.graph.text.graph_to_text; parses back)
     text.txt             the description and the parser's notes (only with text input)
     layout_000.json ...  the N sampled layouts (sln-layout/1)
-    sheet.png            top-down views of all N (pipeline.plot.save_layout_sheet)
+    sheet.png            top-down views of all N (pipeline.render.plot.save_layout_sheet)
     summary.json         seed, checkpoint, room size, per-layout share of satisfied relations
 
 Everything is written to a temp folder beside the output and moved into place at the end.
@@ -16,16 +18,18 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
-from ..errors import InputError
 from ..data.layout import Layout
-from ..graph.scene_graph import SceneGraph
+from ..errors import InputError
+from ..generator.checkpoint import DEFAULT_CHECKPOINT
+from ..generator.sampling import load_generator
+from ..graph.scene_graph import SceneGraph, load_scene_graph
+from ..io import atomic_dir
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_CHECKPOINT = REPO_ROOT / "scenes" / "checkpoints" / "sln.pt"
+PRIORS = ("fitted", "normal", "zero")
 
 
 @dataclass(frozen=True)
@@ -43,24 +47,6 @@ class GenerationResult:
     layouts: tuple[Layout, ...]
     satisfied: tuple[float, ...]
     out: Path
-
-
-def load_generator(checkpoint: str | Path | None = None, device: str = "cpu"):
-    """``LayoutGenerator.load`` with a missing or foreign file turned into an InputError."""
-    from ..generator.sampling import LayoutGenerator
-
-    path = Path(checkpoint) if checkpoint is not None else DEFAULT_CHECKPOINT
-    if not path.is_file():
-        raise InputError(f"checkpoint {str(path)!r} does not exist; pass --checkpoint PATH "
-                         "(the shipped one is scenes/checkpoints/sln.pt)")
-    try:
-        return LayoutGenerator.load(path, device=device)
-    except InputError as exc:
-        raise InputError(f"checkpoint {str(path)!r}: {exc}") from None
-    except Exception as exc:  # torch.load of a foreign or truncated file raises many kinds
-        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        raise InputError(f"cannot load checkpoint {str(path)!r} ({first}); pass a checkpoint "
-                         "written by `python -m pipeline train`") from None
 
 
 def check_room_size(room_size: Sequence[float] | None) -> tuple[float, float, float] | None:
@@ -97,6 +83,10 @@ def generate_to_dir(
     extra_sheets: dict[str, tuple[Sequence[Layout], Sequence[str]]] | None = None,
     overwrite: bool = False,
     generator=None,
+    device: str = "cpu",
+    details: bool = True,
+    sheet_titles: Callable[[Sequence[Layout], Sequence[float]], Sequence[str]] | None = None,
+    sheet_columns: int | None = None,
 ) -> GenerationResult:
     """Sample ``n`` layouts of ``graph`` (seeded) and write them with a top-down sheet.
 
@@ -105,25 +95,42 @@ def generate_to_dir(
         n: layouts to sample (>= 1). seed: sampling seed (same seed, same layouts).
         checkpoint: a 3D-SLN checkpoint (default scenes/checkpoints/sln.pt).
         room_size: (X, Y, Z) metres, or None to let the generator choose.
-        prior: "fitted" (the Gaussian fitted to training posteriors) or "normal" (N(0, I)).
+        prior: "fitted" (the Gaussian fitted to training posteriors), "normal" (N(0, I)) or
+            "zero" (the latent at zero).
         text, notes: the description and the parser's notes, written to text.txt.
         extra_files: more text files to write, name -> content (the exemplar's input graph).
         extra_sheets: more top-down PNGs, name -> (layouts, titles) (the exemplar's fit).
         generator: an already loaded LayoutGenerator (tests, and callers sampling many graphs).
+        device: torch device of a generator loaded here.
+        details: also write graph.json, graph.txt, text.txt and summary.json (False: only the
+            layouts and the sheet, as ``sln sample``).
+        sheet_titles: ``(layouts, shares) -> titles`` of the sheet's panels (default: seed and
+            share of satisfied relations). sheet_columns: its columns (default ``min(3, n)``).
     """
-    from ..render import plot
-    from ..commands._output import staged_dir
     from ..graph.text import graph_to_text
+    from ..render import plot
 
     if not isinstance(n, int) or n < 1:
         raise InputError(f"-n must be a positive integer, got {n!r}")
-    if prior not in ("fitted", "normal"):
-        raise InputError(f"--prior must be 'fitted' or 'normal', got {prior!r}")
+    if prior not in PRIORS:
+        raise InputError(f"--prior must be one of {', '.join(map(repr, PRIORS))}, got {prior!r}")
     size = check_room_size(room_size)
-    gen = generator if generator is not None else load_generator(checkpoint)
+    gen = generator if generator is not None else load_generator(checkpoint, device)
     layouts = tuple(gen.sample(graph, n, seed, prior=prior, room_size=size))
     shares = tuple(satisfied_share(lay, graph) for lay in layouts)
-    with staged_dir(out, overwrite=overwrite) as tmp:
+    with atomic_dir(out, overwrite=overwrite) as tmp:
+        for k, lay in enumerate(layouts):
+            (tmp / f"layout_{k:03d}.json").write_text(json.dumps(lay.to_json(), indent=1) + "\n",
+                                                       encoding="utf-8")
+        if sheet_titles is None:
+            titles = [f"#{k} seed {seed}" + ("" if np.isnan(s) else f", {s:.0%} relations hold")
+                      for k, s in enumerate(shares)]
+        else:
+            titles = list(sheet_titles(layouts, shares))
+        plot.save_layout_sheet(list(layouts), tmp / "sheet.png", titles=titles,
+                               ncols=sheet_columns if sheet_columns is not None else min(3, n))
+        if not details:
+            return GenerationResult(graph, layouts, shares, Path(out))
         (tmp / "graph.json").write_text(json.dumps(graph.to_json(), indent=1) + "\n")
         try:
             (tmp / "graph.txt").write_text(graph_to_text(graph) + "\n")
@@ -139,11 +146,6 @@ def generate_to_dir(
         for name, (lays, names) in (extra_sheets or {}).items():
             plot.save_layout_sheet(list(lays), tmp / name, titles=list(names),
                                    ncols=min(3, len(lays)))
-        for k, lay in enumerate(layouts):
-            (tmp / f"layout_{k:03d}.json").write_text(json.dumps(lay.to_json(), indent=1) + "\n")
-        titles = [f"#{k} seed {seed}" + ("" if np.isnan(s) else f", {s:.0%} relations hold")
-                  for k, s in enumerate(shares)]
-        plot.save_layout_sheet(list(layouts), tmp / "sheet.png", titles=titles, ncols=min(3, n))
         summary = {
             "seed": seed, "n": n, "prior": prior,
             "checkpoint": str(checkpoint if checkpoint is not None else DEFAULT_CHECKPOINT),
@@ -154,3 +156,26 @@ def generate_to_dir(
         }
         (tmp / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     return GenerationResult(graph, layouts, shares, Path(out))
+
+
+def sample_to_folder(*, graph_path, n: int, seed: int, out, checkpoint=None,
+                     prior: str = "fitted", room_size=None, device: str = "cpu",
+                     overwrite: bool = False) -> list[Path]:
+    """Core of ``sln sample``: ``layout_000.json ...`` and ``sheet.png`` in ``out``.
+
+    :func:`generate_to_dir` without the graph, text and summary files, with the sheet titled
+    by seed and room size. Returns the written paths (the sheet last).
+    """
+    if not isinstance(n, int) or n < 1:
+        raise InputError(f"-n: need a positive number of layouts, got {n!r}")
+    graph = load_scene_graph(graph_path)
+
+    def titles(layouts, shares):
+        return [f"seed {seed} #{i} ({lay.room_size[0]:.1f}x{lay.room_size[1]:.1f} m)"
+                for i, lay in enumerate(layouts)]
+
+    result = generate_to_dir(graph, out, n=n, seed=seed, checkpoint=checkpoint,
+                             room_size=room_size, prior=prior, overwrite=overwrite,
+                             device=device, details=False, sheet_titles=titles, sheet_columns=2)
+    return [Path(out) / f"layout_{i:03d}.json" for i in range(len(result.layouts))] + \
+        [Path(out) / "sheet.png"]

@@ -31,6 +31,7 @@ import numpy as np
 import torch
 
 from ..errors import InputError
+from ..io import atomic_file
 from ..data.layout import Layout, clip_boxes_to_room, denormalize_boxes
 from ..graph.scene_graph import SceneGraph
 
@@ -56,10 +57,8 @@ def _figure(rows: int, cols: int, size: float = 3.0):
 
 
 def _save(fig, path: str | Path) -> Path:
-    from ..commands._output import staged_file
-
     path = Path(path)
-    with staged_file(path) as tmp:
+    with atomic_file(path) as tmp:
         fig.savefig(tmp, format=path.suffix.lstrip(".") or "png")
     return path
 
@@ -300,9 +299,7 @@ def render_rgb_image(layout: Layout, path: str | Path, *, resolution: int = 256,
         shutil.rmtree(work, ignore_errors=True)
     lum = image @ np.array([0.2126, 0.7152, 0.0722], np.float32)
     exposure = 0.8 / max(float(np.percentile(lum, 90)), 1e-6)
-    from ..commands._output import staged_file
-
     path = Path(path)
-    with staged_file(path) as tmp:
+    with atomic_file(path) as tmp:
         matplotlib.image.imsave(tmp, to_srgb8(image, exposure), format="png")
     return path, image

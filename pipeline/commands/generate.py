@@ -28,8 +28,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--checkpoint", help="3D-SLN checkpoint (default scenes/checkpoints/sln.pt)")
     parser.add_argument("--room-size", type=float, nargs=3, metavar=("X", "Y", "Z"),
                         help="room size in metres (default: the generator's choice)")
-    parser.add_argument("--prior", choices=("fitted", "normal"), default="fitted",
-                        help="latent prior (default: the Gaussian fitted to the training set)")
+    parser.add_argument("--prior", choices=("fitted", "normal", "zero"), default="fitted",
+                        help="latent prior: the Gaussian fitted to the training set (default), "
+                             "N(0, I), or the latent at zero")
     parser.add_argument("--print-graph", action="store_true",
                         help="print the parsed scene graph as JSON and stop")
     parser.add_argument("--print-text", action="store_true",

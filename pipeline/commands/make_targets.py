@@ -34,7 +34,11 @@ def run(args) -> int:
     if args.resolution < 8 or args.spp < 1:
         raise InputError(f"--resolution must be >= 8 and --spp >= 1, got {args.resolution}, "
                          f"{args.spp}")
-    mi.set_variant(args.variant)
+    try:
+        mi.set_variant(args.variant)
+    except Exception as exc:  # an unknown name, or no LLVM / CUDA library on this machine
+        raise InputError(f"--variant {args.variant!r} cannot be used here ({exc}); use one of "
+                         f"{mi.variants()}") from None
     if args.default:
         path = targets.write_default_target(resolution=args.resolution, spp=args.spp,
                                             seed=args.seed)

@@ -102,12 +102,16 @@ def run(args: argparse.Namespace) -> int:
         if args.variant not in mi.variants():
             raise InputError(f"--variant {args.variant!r} is not available; use one of "
                              f"{mi.variants()}")
-        mi.set_variant(args.variant)
+        try:
+            mi.set_variant(args.variant)
+        except Exception as exc:  # e.g. no LLVM / CUDA library on this machine
+            raise InputError(f"--variant {args.variant!r} cannot be used here ({exc})") from None
         path, _ = pictures.render_rgb_image(layout, args.out, resolution=args.resolution,
                                             spp=args.spp, seed=args.seed)
         print(f"wrote {path}")
         return 0
-    from ..apps.generation import check_room_size, load_generator
+    from ..apps.generation import check_room_size
+    from ..generator.sampling import load_generator
 
     gen = load_generator(args.checkpoint)
     size = check_room_size(args.room_size)

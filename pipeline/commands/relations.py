@@ -72,16 +72,12 @@ def load_cutoffs(path) -> AttributeCutoffs:
 
 def dataset_cutoffs() -> AttributeCutoffs | None:
     """The training split's cut-offs, or None with a note on stderr when they are unavailable."""
-    try:
-        from ..data.dataset import attribute_cutoffs
-    except ImportError as exc:
-        print(f"note: attributes left 'none': pipeline.dataset.attribute_cutoffs is unavailable "
-              f"({exc}); pass --cutoffs FILE", file=sys.stderr)
-        return None
+    from ..data.dataset import attribute_cutoffs  # only here: building the cache is slow
+
     try:
         return attribute_cutoffs()
     except Exception as exc:  # noqa: BLE001 -- the graph is still useful without attributes
-        print(f"note: attributes left 'none': pipeline.dataset.attribute_cutoffs() failed "
+        print(f"note: attributes left 'none': pipeline.data.dataset.attribute_cutoffs() failed "
               f"({type(exc).__name__}: {exc}); pass --cutoffs FILE", file=sys.stderr)
         return None
 

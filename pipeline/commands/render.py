@@ -8,14 +8,13 @@ available, else the objects without relations; the layout itself is stored as gr
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError, read_json_file
+from ..io import atomic_file
 
 HELP = "render a layout into a target EXR (depth, labels, camera, scene graph) and PNG previews"
 
@@ -36,15 +35,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def _scene_graph(layout):
-    """The full scene graph of a layout, or its objects alone if relations are unavailable."""
-    from ..graph.scene_graph import GraphObject, SceneGraph
+    """The full scene graph of a layout (stored in the target's header)."""
+    from ..data.relations import full_scene_graph
 
-    try:
-        from ..data.relations import full_scene_graph
-    except ModuleNotFoundError as exc:
-        if exc.name != f"{__package__.rsplit('.', 1)[0]}.relations":
-            raise
-        return SceneGraph(tuple(GraphObject(o.cls, o.attribute) for o in layout.objects), ())
     return full_scene_graph(layout)
 
 
@@ -87,21 +80,12 @@ def render_target(*, layout, output: str | Path, resolution: int = 128, spp: int
     paths = {"exr": output,
              "depth_png": output.with_name(f"{output.stem}_depth.png"),
              "semantics_png": output.with_name(f"{output.stem}_semantics.png")}
-    output.parent.mkdir(parents=True, exist_ok=True)
-    temps = {}
-    try:
-        for key, image in (("depth_png", colorize_depth(target.depth)),
-                           ("semantics_png", colorize_labels(target.labels))):
-            fd, tmp = tempfile.mkstemp(prefix=f".{paths[key].stem}.", suffix=".png", dir=output.parent)
-            os.close(fd)
-            temps[key] = Path(tmp)
-            imsave(tmp, _upscale(image), format="png")
-        write_target(output, target)  # atomic by itself
-        for key, tmp in temps.items():
-            os.replace(tmp, paths[key])
-    finally:
-        for tmp in temps.values():
-            tmp.unlink(missing_ok=True)
+    # the PNGs appear only once the EXR is written (each file atomic, pipeline.io)
+    with atomic_file(paths["depth_png"]) as depth_png, \
+            atomic_file(paths["semantics_png"]) as semantics_png:
+        imsave(depth_png, _upscale(colorize_depth(target.depth)), format="png")
+        imsave(semantics_png, _upscale(colorize_labels(target.labels)), format="png")
+        write_target(output, target)
     return paths
 
 

@@ -1,4 +1,8 @@
-"""``sln sample``: draw layouts of a scene graph from a trained checkpoint."""
+"""``sln sample``: draw layouts of a scene graph file from a trained checkpoint.
+
+The same core as ``sln generate --graph`` (:func:`pipeline.apps.generation.generate_to_dir`),
+writing only the layouts and the sheet.
+"""
 from __future__ import annotations
 
 import argparse
@@ -14,7 +18,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--checkpoint", default=None,
                         help="checkpoint (default scenes/checkpoints/sln.pt)")
     parser.add_argument("--prior", choices=("fitted", "normal", "zero"), default="fitted",
-                        help="latent prior: fitted Gaussian (default, as the authors) or N(0, I)")
+                        help="latent prior: the Gaussian fitted to the training set (default, as "
+                             "the authors), N(0, I), or the latent at zero")
     parser.add_argument("--room-size", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
                         help="room size in metres (default: drawn from the training rooms)")
     parser.add_argument("--device", default="cpu", help="torch device (default cpu)")
@@ -22,7 +27,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..generator.sampling import sample_to_folder
+    from ..apps.generation import sample_to_folder
 
     paths = sample_to_folder(graph_path=args.graph, n=args.n, seed=args.seed, out=args.out,
                              checkpoint=args.checkpoint, prior=args.prior,

@@ -47,7 +47,8 @@ def run(args: argparse.Namespace) -> int:
     import torch
 
     from ..errors import InputError
-    from ..generator.train import REPO_ROOT, TrainSettings, train
+    from ..generator.checkpoint import CHECKPOINT_DIR
+    from ..generator.train import TrainSettings, train
 
     if args.threads is not None:
         if args.threads < 1:
@@ -61,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
                              val_graphs=args.val_graphs, fit_rooms=args.fit_rooms,
                              save_every_minutes=args.save_every_minutes,
                              kl_weight=args.kl_weight, kl_warmup_fraction=args.kl_warmup)
-    out = Path(args.out) if args.out else REPO_ROOT / "scenes" / "checkpoints" / f"{args.model}.pt"
+    out = Path(args.out) if args.out else CHECKPOINT_DIR / f"{args.model}.pt"
     train_layouts = None
     if args.train_rooms is not None:
         from ..data import dataset

@@ -30,7 +30,6 @@ import gzip
 import io
 import json
 import os
-import tempfile
 import time
 from collections import Counter
 from dataclasses import dataclass
@@ -42,6 +41,8 @@ import numpy as np
 from . import procedural
 from ..graph import vocab
 from ..errors import InputError
+from ..io import write_bytes
+from ..resources import CHECKOUT
 from .layout import Layout
 
 DATASET_FORMAT = "sln-dataset/1"
@@ -61,9 +62,8 @@ def default_cache_dir() -> Path:
     env = os.environ.get("SLN_DATA_DIR")
     if env:
         return Path(env).expanduser()
-    repo = Path(__file__).resolve().parents[2]
-    if (repo / "pyproject.toml").is_file():
-        return repo / "data"
+    if CHECKOUT is not None:
+        return CHECKOUT / "data"
     return Path.home() / ".cache" / "sln-mitsuba"
 
 
@@ -82,19 +82,6 @@ def split_dir(split: str, *, seed: int | None = None, cache_dir=None) -> Path:
 
 
 # ------------------------------------------------------------------------------ file I/O
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.chmod(tmp, 0o644)  # mkstemp makes 0600; data files are for everyone to read
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _header(split: str, seed: int, count: int, settings: procedural.GeneratorSettings) -> dict:
     return {"format": DATASET_FORMAT, "split": split, "seed": int(seed), "count": int(count),
             "generator": procedural.GENERATOR_VERSION, "settings": settings.to_json()}
@@ -107,7 +94,7 @@ def write_layout_lines(path, header: dict, lines: Sequence[str]) -> None:
     with gzip.GzipFile(fileobj=buf, mode="wb", compresslevel=6, mtime=0) as gz:
         gz.write((json.dumps(header, separators=(",", ":")) + "\n").encode())
         gz.write(("\n".join(lines) + ("\n" if lines else "")).encode())
-    _atomic_write_bytes(Path(path), buf.getvalue())
+    write_bytes(Path(path), buf.getvalue())
 
 
 def read_layout_lines(path, n: int | None = None) -> tuple[dict, list[str]]:
@@ -253,8 +240,8 @@ def write_split(out_dir, split: str, n: int | None = None, *, seed: int | None =
                         "workers": workers}
         stats_s = time.perf_counter() - t0
         st["timing"]["stats_s"] = round(stats_s, 3)
-        _atomic_write_bytes(directory / STATS_JSON, (json.dumps(st, indent=1) + "\n").encode())
-        _atomic_write_bytes(directory / STATS_MD, stats_markdown(st).encode())
+        write_bytes(directory / STATS_JSON, (json.dumps(st, indent=1) + "\n").encode())
+        write_bytes(directory / STATS_MD, stats_markdown(st).encode())
     stats_s = time.perf_counter() - t0
     return SplitFiles(directory, directory / LAYOUTS_FILE, directory / STATS_JSON,
                       directory / STATS_MD, n, generated, gen_s, stats_s, st)

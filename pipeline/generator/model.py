@@ -503,6 +503,3 @@ def fit_boxes_to_room(boxes: np.ndarray, angle_bins: np.ndarray, room_size) -> n
     centre, half = (b[:, :3] + b[:, 3:]) / 2, (b[:, 3:] - b[:, :3]) / 2 * scale
     return np.concatenate([centre - half, centre + half], 1)
 
-
-def count_parameters(module: nn.Module) -> int:
-    return sum(p.numel() for p in module.parameters())

@@ -1,7 +1,7 @@
 """Sampling layouts from a trained checkpoint: :class:`LayoutGenerator`.
 
 ``LayoutGenerator.load(path)`` rebuilds the network from a self-describing checkpoint
-(:mod:`pipeline.train`) after checking that its vocabulary is this code's. Then:
+(:mod:`.checkpoint`) after checking that its vocabulary is this code's. Then:
 
 * ``sample(graph, n, seed)`` -> n :class:`~pipeline.layout.Layout` (one batched forward pass);
 * ``prior_sample(graph, n, seed)`` -> latents ``(n, O, 64)``;
@@ -13,7 +13,7 @@
 Priors: ``"fitted"`` (default, as the authors): the Gaussian with the mean and full covariance of
 the encoder means over training rooms, stored in the checkpoint; ``"normal"``: N(0, I);
 ``"zero"``: the latent at zero. For a GCN checkpoint the "fitted" prior is the point mass at zero
-noise (the deterministic GCN) and ``"normal"`` is GCN+noise (see :mod:`pipeline.model`).
+noise (the deterministic GCN) and ``"normal"`` is GCN+noise (see :mod:`.model`).
 
 Room size: given (metres, applies to all samples) or, when None, drawn per sample from the
 training room sizes stored in the checkpoint, with the same seed. The network always works in
@@ -32,17 +32,16 @@ from typing import Sequence
 import numpy as np
 import torch
 
-from ..graph import vocab
-from ..errors import InputError
 from ..data.layout import Layout, denormalize_boxes
-from .model import GraphBatch, LayoutModel, collate, fit_boxes_to_room, sanitize_boxes
+from ..errors import InputError
+from ..graph import vocab
 from ..graph.scene_graph import SceneGraph
 from ..post.repair import post_process_boxes
-from .train import (autocast, covariance_factor, load_checkpoint_file, model_from_checkpoint,
-                    sample_prior)
+from .checkpoint import DEFAULT_CHECKPOINT, load_checkpoint_file, model_from_checkpoint
+from .model import GraphBatch, LayoutModel, collate, fit_boxes_to_room, sanitize_boxes
+from .prior import autocast, covariance_factor, sample_prior
 
 PRIORS = ("fitted", "normal", "zero")
-DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[2] / "scenes" / "checkpoints" / "sln.pt"
 
 
 def _as_graph(graph) -> SceneGraph:
@@ -255,76 +254,29 @@ class LayoutGenerator:
         return self.sample_batch([graph] * steps, z, [size] * steps)
 
 
-# ----------------------------------------------------------------------------- folder output
-def sample_to_folder(*, graph_path, n: int, seed: int, out, checkpoint=None,
-                     prior: str = "fitted", room_size=None, device: str = "cpu",
-                     overwrite: bool = False) -> list[Path]:
-    """Core of ``sln sample``: ``layout_000.json ...`` and ``sheet.png`` in ``out``.
+def load_generator(checkpoint: str | Path | None = None, device: str | torch.device = "cpu", *,
+                   kind: str | None = None) -> LayoutGenerator:
+    """:meth:`LayoutGenerator.load` with every failure turned into a one-line InputError.
 
-    Everything is written into a temporary folder first, so a failure leaves nothing behind.
-    Returns the written paths (the sheet last).
+    Args:
+        checkpoint: the checkpoint file (default: the shipped ``scenes/checkpoints/sln.pt``).
+        device: torch device of the network.
+        kind: ``"sln"`` or ``"gcn"`` to require that model (refinement needs ``"sln"``).
     """
-    import json
-
-    from ..commands._output import staged_dir
-    from ..graph.scene_graph import load_scene_graph
-
-    if not isinstance(n, int) or n < 1:
-        raise InputError(f"-n: need a positive number of layouts, got {n!r}")
-    graph = load_scene_graph(graph_path)
-    gen = LayoutGenerator.load(checkpoint if checkpoint is not None else DEFAULT_CHECKPOINT,
-                               device=device)
-    layouts = gen.sample(graph, n, seed, prior=prior, room_size=room_size)
-    names = []
-    with staged_dir(out, overwrite=overwrite) as tmp:
-        for i, lay in enumerate(layouts):
-            name = f"layout_{i:03d}.json"
-            (tmp / name).write_text(json.dumps(lay.to_json(), indent=1) + "\n", encoding="utf-8")
-            names.append(name)
-        titles = [f"seed {seed} #{i} ({lay.room_size[0]:.1f}x{lay.room_size[1]:.1f} m)"
-                  for i, lay in enumerate(layouts)]
-        save_sheet(layouts, tmp / "sheet.png", titles)
-        names.append("sheet.png")
-    return [Path(out) / name for name in names]
-
-
-def save_sheet(layouts: Sequence[Layout], path, titles=None) -> None:
-    """Top-down sheet of layouts: :func:`pipeline.plot.save_layout_sheet` when available."""
+    path = Path(checkpoint) if checkpoint is not None else DEFAULT_CHECKPOINT
+    if not path.is_file():
+        raise InputError(f"checkpoint {str(path)!r} does not exist; pass --checkpoint PATH "
+                         "(the shipped one is scenes/checkpoints/sln.pt)")
     try:
-        from ..render.plot import save_layout_sheet
-    except ImportError:
-        save_layout_sheet = None
-    if save_layout_sheet is not None:
-        save_layout_sheet(list(layouts), path, titles=titles)
-        return
-    _minimal_sheet(layouts, path, titles)
-
-
-def _minimal_sheet(layouts, path, titles=None) -> None:
-    """Fallback top-down drawing (rotated footprints, class names) with matplotlib's Agg."""
-    from matplotlib.figure import Figure
-    from matplotlib.patches import Polygon, Rectangle
-
-    from ..data.layout import footprint_corners
-
-    n = len(layouts)
-    cols = min(3, n)
-    rows = math.ceil(n / cols)
-    fig = Figure(figsize=(4 * cols, 4 * rows))
-    for i, lay in enumerate(layouts):
-        ax = fig.add_subplot(rows, cols, i + 1)
-        ax.add_patch(Rectangle((0, 0), lay.room_size[0], lay.room_size[1], fill=False, lw=2))
-        corners = footprint_corners(lay.boxes, lay.angle_bins)
-        order = np.argsort(-lay.boxes[:, 5])  # tall objects first so small ones stay visible
-        for k in order:
-            ax.add_patch(Polygon(corners[k], closed=True, alpha=0.5,
-                                 color=f"C{vocab.CLASS_INDEX[lay.objects[k].cls] % 10}"))
-            c = corners[k].mean(0)
-            ax.text(c[0], c[1], lay.objects[k].cls, fontsize=6, ha="center", va="center")
-        ax.set_xlim(-0.2, lay.room_size[0] + 0.2)
-        ax.set_ylim(-0.2, lay.room_size[1] + 0.2)
-        ax.set_aspect("equal")
-        if titles:
-            ax.set_title(titles[i], fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
+        gen = LayoutGenerator.load(path, device=device)
+    except InputError as exc:
+        raise InputError(f"checkpoint {str(path)!r}: {exc}") from None
+    except Exception as exc:  # torch.load of a foreign or truncated file raises many kinds
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise InputError(f"cannot load checkpoint {str(path)!r} ({first}); pass a checkpoint "
+                         "written by `python -m pipeline train`") from None
+    if kind is not None and gen.kind != kind:
+        name = {"sln": "3D-SLN", "gcn": "GCN"}.get(kind, kind)
+        raise InputError(f"checkpoint {str(path)!r} is a {gen.kind!r} model; this needs a "
+                         f"{name} checkpoint (scenes/checkpoints/{kind}.pt)")
+    return gen

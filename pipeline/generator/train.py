@@ -1,10 +1,12 @@
-"""Training of 3D-SLN and the GCN ablation, validation, and self-describing checkpoints.
+"""Training of 3D-SLN and the GCN ablation, and validation.
+
+The checkpoint format (save, load) is :mod:`.checkpoint`; the latent priors :mod:`.prior`.
 
 Every time a training room is fetched, a fresh scene graph is drawn from its ground-truth layout
-(:func:`pipeline.relations.sample_training_graph`: every "on" pair, one random partner per
+(:func:`pipeline.data.relations.sample_training_graph`: every "on" pair, one random partner per
 object, random attributes from the training split's cut-offs), exactly as the paper's data
 augmentation. The loss is ``L1(box) + NLL(angle) + kl_weight * KL`` over object nodes (the room
-node is conditioning only, see :mod:`pipeline.model`), optimized with Adam.
+node is conditioning only, see :mod:`pipeline.generator.model`), optimized with Adam.
 
 Randomness is stateless per iteration: iteration ``k`` draws its rooms, graphs and latent noise
 from generators seeded with ``(seed, k)``, so a run resumed from a state file continues exactly as
@@ -23,18 +25,15 @@ Files written:
   cut-offs, the training room sizes (for drawing a room size at sampling time), the fitted
   prior (mean and full covariance of the encoder means over training rooms), the git commit,
   iterations, wall time, validation accuracy and the training settings. Loaded by
-  :meth:`pipeline.sampling.LayoutGenerator.load`.
+  :meth:`pipeline.generator.sampling.LayoutGenerator.load`.
 * the **state** (``state``, default ``runs/<name>.state.pt``): float32 weights, optimizer state,
   iteration and elapsed time; ``--resume`` takes it.
 """
 from __future__ import annotations
 
-import contextlib
 import datetime as _dt
 import math
-import os
 import subprocess
-import tempfile
 import time
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
@@ -46,11 +45,13 @@ import torch
 from ..graph import vocab
 from ..errors import InputError
 from ..data.layout import Layout, denormalize_boxes
+from ..resources import WORK_ROOT
+from .checkpoint import CHECKPOINT_FORMAT, atomic_save, load_checkpoint_file, model_from_checkpoint
 from .model import GraphBatch, LayoutModel, SLNConfig, collate, fit_boxes_to_room, sanitize_boxes
+from .prior import autocast, covariance_factor, sample_prior
 
-CHECKPOINT_FORMAT = "sln-checkpoint/1"
 STATE_FORMAT = "sln-train-state/1"
-REPO_ROOT = Path(__file__).resolve().parents[2]
+REPO_ROOT = WORK_ROOT  # git commit lookup; default folder of training states (runs/)
 MAX_STORED_ROOM_SIZES = 4096
 PRECISIONS = ("float32", "bfloat16")
 
@@ -195,34 +196,6 @@ def validation_graphs(layouts: Sequence[Layout], n: int, seed: int, cutoffs=None
                                             cutoffs=cutoffs) for lay in chosen], chosen
 
 
-def autocast(precision: str, device) -> contextlib.AbstractContextManager:
-    if precision == "bfloat16":
-        return torch.autocast(device_type=torch.device(device).type, dtype=torch.bfloat16)
-    return contextlib.nullcontext()
-
-
-def sample_prior(n_nodes: int, latent_dim: int, generator: torch.Generator, prior: str,
-                 mean: torch.Tensor | None = None, cov_factor: torch.Tensor | None = None,
-                 device="cpu") -> torch.Tensor:
-    """(n_nodes, latent_dim) latents: N(0, I), the fitted Gaussian, or zeros."""
-    if prior == "zero":
-        return torch.zeros(n_nodes, latent_dim, device=device)
-    eps = torch.randn(n_nodes, latent_dim, generator=generator, dtype=torch.float64)
-    if prior == "fitted":
-        if mean is None or cov_factor is None:
-            raise ValueError("prior 'fitted' needs the fitted mean and covariance factor")
-        eps = mean.double() + eps @ cov_factor.double().T
-    elif prior != "normal":
-        raise InputError(f"prior: unknown prior {prior!r}; use 'fitted', 'normal' or 'zero'")
-    return eps.to(device=device, dtype=torch.float32)
-
-
-def covariance_factor(cov: torch.Tensor) -> torch.Tensor:
-    """A matrix ``L`` with ``L @ L.T == cov`` for a symmetric PSD ``cov`` (zero allowed)."""
-    w, v = torch.linalg.eigh(cov.double())
-    return (v * w.clamp(min=0).sqrt()).to(torch.float64)
-
-
 @torch.no_grad()
 def decode_layouts(model: LayoutModel, batch: GraphBatch, graphs, z: torch.Tensor,
                    precision: str = "float32") -> tuple[list[Layout], list[np.ndarray]]:
@@ -364,52 +337,6 @@ def build_checkpoint(model: LayoutModel, *, prior: dict, room_sizes: torch.Tenso
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "torch_version": str(torch.__version__),
     }
-
-
-def atomic_save(obj, path: Path) -> None:
-    """torch.save to a temporary file beside ``path``, then rename (no partial files)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        torch.save(obj, tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600 files; give the usual permissions
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-
-
-def model_from_checkpoint(ckpt: dict, *, source: str) -> LayoutModel:
-    """Rebuild the float32 model from a checkpoint dict (vocabulary checked)."""
-    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
-        raise InputError(f"{source}: not an sln-mitsuba checkpoint (format "
-                         f"{ckpt.get('format') if isinstance(ckpt, dict) else None!r}, expected "
-                         f"{CHECKPOINT_FORMAT!r})")
-    try:
-        vocab.check_vocabulary(ckpt.get("vocabulary") or {}, source=source)
-    except ValueError as exc:
-        raise InputError(str(exc)) from None
-    cfg = SLNConfig.from_dict(ckpt["model_kwargs"])
-    model = LayoutModel(cfg)
-    state = {k: (v.float() if v.is_floating_point() else v) for k, v in ckpt["state_dict"].items()}
-    model.load_state_dict(state)
-    return model
-
-
-def load_checkpoint_file(path, *, what: str = "checkpoint") -> dict:
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{what} file {str(path)!r} does not exist; check the path "
-                         "(train one with `python -m pipeline train`)")
-    try:
-        return torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # corrupt or foreign file: report it as bad input
-        raise InputError(f"cannot read {what} {str(path)!r}: {exc}") from None
 
 
 # ---------------------------------------------------------------------------------- train

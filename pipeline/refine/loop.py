@@ -1,10 +1,10 @@
-"""Layout refinement by differentiable rendering (paper section 3.2), with the reference's weak
-spots fixed (``shared/REFERENCE.md`` 6-9).
+"""Layout refinement by differentiable rendering (paper section 3.2), with the reference
+implementation's weak spots (numbered 6-9 below) fixed.
 
 Pipeline of one refinement attempt::
 
     z (O, 64) --decoder--> boxes_norm (O, 6), angle_logits (O, 24)
-      --params_from_decoded--> LayoutParams (centres, sizes in metres, circular soft yaw)
+      --decoded_params--> LayoutParams (centres, sizes in metres, circular soft yaw)
       --LayoutRenderer--> RenderedViews (depth (H, W), soft semantics (C, H, W))
       --refinement_loss vs the target--> scalar --backward--> Adam step on z (+ decoder copy)
 

@@ -13,9 +13,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
-import shutil
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,16 +22,19 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from ..graph import vocab
-from ..errors import InputError
 from ..data.layout import Layout
-from .loop import RefineResult, RefineSettings, image_metrics, refine, target_points
+from ..errors import InputError
+from ..generator.checkpoint import DEFAULT_CHECKPOINT
+from ..generator.sampling import load_generator
+from ..graph import vocab
 from ..graph.scene_graph import SceneGraph, load_scene_graph
+from ..io import atomic_dir
+from ..render.targets import DEFAULT_TARGET_PATH
+from ..resources import WORK_ROOT
+from .loop import RefineResult, RefineSettings, image_metrics, refine, target_points
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_TARGET = REPO_ROOT / "scenes" / "targets" / "default.exr"
-DEFAULT_CHECKPOINT = REPO_ROOT / "scenes" / "checkpoints" / "sln.pt"
-DEFAULT_OUT = REPO_ROOT / "out" / "refine"
+DEFAULT_TARGET = DEFAULT_TARGET_PATH
+DEFAULT_OUT = WORK_ROOT / "out" / "refine"
 OUTPUT_FILES = ("refined_layout.json", "initial_layout.json", "initial.exr", "refined.exr",
                 "sheet.png", "metrics.json")
 
@@ -71,28 +71,6 @@ def check_graph_matches_labels(graph: SceneGraph, labels: np.ndarray, *, source:
             f"(graph classes: {sorted(set(o.cls for o in graph.objects))}); pass the graph the "
             "target was made from with --graph"
         )
-
-
-def load_generator(checkpoint: str | Path, device: str):
-    """LayoutGenerator.load with every failure turned into a one-line InputError."""
-    from ..generator.sampling import LayoutGenerator
-
-    path = Path(checkpoint)
-    if not path.is_file():
-        raise InputError(f"checkpoint {str(path)!r} does not exist; pass --checkpoint PATH "
-                         "(the shipped one is scenes/checkpoints/sln.pt)")
-    try:
-        gen = LayoutGenerator.load(path, device=device)
-    except InputError as exc:
-        raise InputError(f"checkpoint {str(path)!r}: {exc}") from None
-    except Exception as exc:  # torch.load of a foreign or truncated file raises many kinds
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise InputError(f"cannot load checkpoint {str(path)!r} ({first}); pass a checkpoint "
-                         "written by `python -m pipeline train`") from None
-    if getattr(gen, "kind", "sln") != "sln":
-        raise InputError(f"checkpoint {str(path)!r} is a {gen.kind!r} model; refinement needs a "
-                         "3D-SLN checkpoint (scenes/checkpoints/sln.pt)")
-    return gen
 
 
 def _resample(target, resolution: int):
@@ -360,7 +338,7 @@ def refine_target(target_path: str | Path | None = None, graph_path: str | Path 
         raise InputError(f"--out {str(out)!r} is a file; pass a folder")
     inputs = load_inputs(target_path, graph_path, resolution=settings.resolution)
     checkpoint = Path(checkpoint) if checkpoint is not None else DEFAULT_CHECKPOINT
-    gen = load_generator(checkpoint, device)
+    gen = load_generator(checkpoint, device, kind="sln")
     result, metrics = refine_inputs(inputs, gen, settings)
     metrics.update({
         "target": str(inputs.target_path), "graph": inputs.graph_source,
@@ -371,9 +349,7 @@ def refine_target(target_path: str | Path | None = None, graph_path: str | Path 
         "num_relations": len(inputs.graph.relations),
     })
 
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    try:
+    with atomic_dir(out, merge=True) as tmp:  # replaces only these files in an existing out
         (tmp / "refined_layout.json").write_text(json.dumps(result.refined.to_json(), indent=1))
         (tmp / "initial_layout.json").write_text(json.dumps(result.initial.to_json(), indent=1))
         for name, views, lay in (("initial", result.initial_views, result.initial),
@@ -384,9 +360,6 @@ def refine_target(target_path: str | Path | None = None, graph_path: str | Path 
                     inputs.ground_truth)
         metrics["seconds_total"] = _num(time.perf_counter() - t0)
         (tmp / "metrics.json").write_text(json.dumps(metrics, indent=1))
-        _move_into_place(tmp, out)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
     return RefineRun(out, OUTPUT_FILES, metrics, result)
 
 
@@ -395,15 +368,3 @@ def _target_image(views, graph, room_size, layout):
 
     return TargetImage.from_views(views, graph, room_size, layout)
 
-
-def _move_into_place(tmp: Path, out: Path) -> None:
-    """Move the finished outputs into ``out``: a rename when it does not exist yet, else a
-    per-file replace (other files in ``out`` are left alone)."""
-    for f in tmp.iterdir():  # mkstemp/mkdtemp make owner-only files; outputs are ordinary
-        os.chmod(f, 0o644)
-    os.chmod(tmp, 0o755)
-    if not out.exists():
-        os.replace(tmp, out)
-        return
-    for name in OUTPUT_FILES:
-        os.replace(tmp / name, out / name)

@@ -37,8 +37,6 @@ negative depth, labels outside the vocabulary, unparseable JSON, inconsistent ca
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -48,6 +46,7 @@ import numpy as np
 from ..graph import vocab
 from .camera import Camera
 from ..errors import InputError
+from ..io import atomic_file
 from ..data.layout import Layout
 from ..graph.scene_graph import SceneGraph
 
@@ -65,11 +64,6 @@ _PALETTE = np.array([
     (57, 59, 121), (99, 121, 57), (140, 109, 49), (132, 60, 57), (123, 65, 115), (82, 84, 163),
 ], dtype=np.uint8)
 assert len(_PALETTE) == len(vocab.OBJECT_CLASSES)
-
-
-def class_colors() -> np.ndarray:
-    """(C, 3) uint8 sRGB colour per class index."""
-    return _PALETTE.copy()
 
 
 def colorize_labels(labels: np.ndarray) -> np.ndarray:
@@ -226,16 +220,9 @@ def write_target(path: str | Path, target: TargetImage) -> Path:
     }
     if target.instances is not None:
         channels["instance"] = np.ascontiguousarray(target.instances, dtype=np.uint32)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".exr", dir=path.parent)
-    os.close(fd)
-    try:
+    with atomic_file(path) as tmp:
         with OpenEXR.File(header, channels) as f:
-            f.write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+            f.write(str(tmp))
     return path
 
 

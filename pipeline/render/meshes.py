@@ -12,7 +12,7 @@ Canonical pose (what is stored): front faces ``-Y``, ``Z`` up, vertices fitted t
 ``[-0.5, 0.5]^3`` (the bounding box of each mesh is exactly that cube). Each mesh also records the
 size in metres it was designed at (``reference_size``), whose proportions drive retrieval.
 
-Generate the committed files with ``python -m pipeline.meshes`` (writes ``scenes/meshes/*.ply``
+Generate the committed files with ``python -m pipeline.render.meshes`` (writes ``scenes/meshes/*.ply``
 and ``scenes/meshes/index.json``). Retrieval as in section 3.2 of the paper:
 :meth:`MeshLibrary.retrieve` picks, within the object's class, the mesh whose box proportions
 are closest to the object's box (distance between scale-free log sizes), and the renderer fits
@@ -33,9 +33,10 @@ import numpy as np
 
 from ..graph import vocab
 from ..errors import InputError
+from ..resources import shipped
 
 MESH_INDEX_FORMAT = "sln-mesh-index/1"
-DEFAULT_MESH_DIR = Path(__file__).resolve().parents[2] / "scenes" / "meshes"
+DEFAULT_MESH_DIR = shipped("meshes")
 
 
 # ============================================================================ data + retrieval

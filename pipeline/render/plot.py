@@ -14,8 +14,6 @@ changes the caller's matplotlib state.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Sequence
 
@@ -23,6 +21,7 @@ import numpy as np
 
 from ..graph import vocab
 from ..errors import InputError
+from ..io import atomic_file
 from ..data.layout import Layout, footprint_corners
 
 # One fixed colour per class (index = class index - 1), chosen to keep neighbours distinct.
@@ -128,15 +127,8 @@ def save_layout_sheet(layouts: Sequence[Layout], path, titles: Sequence[str] | N
         ax = fig.add_subplot(nrows, ncols, k + 1)
         plot_layout(layout, ax, None if titles is None else titles[k])
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".png", dir=path.parent)
-    os.close(fd)
-    try:
+    with atomic_file(path) as tmp:
         fig.savefig(tmp, dpi=dpi, format="png")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return path
 
 

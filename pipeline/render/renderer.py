@@ -10,7 +10,7 @@ Pipeline (one :class:`LayoutRenderer` per room and object list; it owns one Mits
       -> RenderedViews: depth (H,W) metres from the camera, semantics (C,H,W) soft class
          probabilities, labels (H,W) and instances (H,W) from a pixel-centre label pass.
 
-How each part is computed, and why (measured; see ``shared/RENDERING_NOTES.md``,
+How each part is computed, and why (measured; see
 ``bench/render.py`` and ``tests/test_render.py``):
 
 * Primal image: Mitsuba's ``aov`` integrator with the ``position`` and ``uv`` AOVs (texture

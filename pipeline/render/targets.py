@@ -3,7 +3,7 @@ scene graph and the ground-truth layout in the header).
 
 Used to make the shipped default target (``scenes/targets/default.exr``), the benchmark's
 held-out targets and the tests' targets. Held-out targets come from the *test* split of
-:mod:`pipeline.dataset`, never seen in training; the scene graph of each is a training-style
+:mod:`pipeline.data.dataset`, never seen in training; the scene graph of each is a training-style
 graph (every "on" edge, one random partner per object) drawn with a seeded generator.
 """
 from __future__ import annotations
@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..data.layout import Layout
+from ..resources import shipped
 from ..graph.scene_graph import SceneGraph
 
 DEFAULT_TARGET_ROOM = 0  # test-split room of the shipped default target
@@ -67,28 +68,15 @@ def write_held_out_targets(out_dir: str | Path, n: int, *, resolution: int = 128
     return paths
 
 
-DEFAULT_TARGET_PATH = Path(__file__).resolve().parents[2] / "scenes" / "targets" / "default.exr"
+DEFAULT_TARGET_PATH = shipped("targets", "default.exr")
 
 
 def write_default_target(path: str | Path = DEFAULT_TARGET_PATH, *, resolution: int = 128,
                          spp: int = TARGET_SPP, seed: int = 0) -> Path:
     """(Re-)create the shipped default target: test-split room DEFAULT_TARGET_ROOM."""
-    import os
-    import tempfile
-
     from .exr import write_target
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     layout = held_out_layouts(1, DEFAULT_TARGET_ROOM)[0]
     target = make_target(layout, resolution=resolution, spp=spp, seed=seed + DEFAULT_TARGET_ROOM)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".exr")
-    os.close(fd)
-    try:
-        write_target(tmp, target)
-        os.chmod(tmp, 0o644)  # a shipped file: readable by all, like the rest of the checkout
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    return write_target(path, target)  # atomic, mode 0644 (pipeline.io)
