@@ -10,7 +10,8 @@ from app_helpers import bedroom, tiny_generator
 
 from pipeline.render.camera import Camera
 from pipeline.errors import InputError
-from pipeline.apps.exemplar import (backproject, exemplar_graph, fit_box, fit_views,
+from pipeline.render.camera import backproject
+from pipeline.apps.exemplar import (exemplar_graph, fit_box, fit_views,
     graph_agreement, run_exemplar)
 from pipeline.data.layout import Layout, LayoutObject
 from pipeline.data.relations import full_scene_graph

@@ -43,7 +43,7 @@ from typing import Sequence
 import numpy as np
 
 from ..graph import vocab
-from ..render.camera import Camera
+from ..render.camera import Camera, backproject
 from ..errors import InputError
 from ..data.layout import Layout, clip_boxes_to_room, footprint_bounds, footprint_corners
 from ..graph.scene_graph import SceneGraph
@@ -104,23 +104,6 @@ class ExemplarFit:
     pixels: tuple[int, ...]
     notes: tuple[str, ...] = field(default_factory=tuple)
     source: tuple[int, ...] = field(default_factory=tuple)
-
-
-def backproject(depth: np.ndarray, camera: Camera) -> np.ndarray:
-    """(H, W) distances from the camera centre -> (H, W, 3) world points (room frame)."""
-    depth = np.asarray(depth, np.float64)
-    h, w = depth.shape
-    if (h, w) != (camera.height, camera.width):
-        raise InputError(f"exemplar: depth is {w}x{h} pixels but the camera is "
-                         f"{camera.width}x{camera.height}; the EXR header does not match its image")
-    f = camera.focal_px
-    u = (np.arange(w) + 0.5 - w / 2) / f
-    v = (np.arange(h) + 0.5 - h / 2) / f
-    rays = np.stack(np.broadcast_arrays(u[None, :], v[:, None], np.ones((h, w))), -1)  # (H,W,3)
-    rays /= np.linalg.norm(rays, axis=-1, keepdims=True)
-    right, down, forward = camera.basis()
-    world_dirs = rays @ np.stack([right, down, forward])  # (H, W, 3)
-    return np.asarray(camera.origin) + depth[..., None] * world_dirs
 
 
 def _clean_outline(depth: np.ndarray, mask: np.ndarray, tolerance: float = 0.0) -> np.ndarray:

@@ -362,7 +362,7 @@ def target_points(depth, labels, camera, *, max_points: int = 2048, seed: int = 
     is anti-aliased, a mix of the object and what lies behind it. At most ``max_points`` points
     are kept, a seeded uniform subset.
     """
-    from ..apps.exemplar import backproject
+    from ..render.camera import backproject
 
     labels = np.asarray(labels, np.int64)
     world = backproject(np.asarray(depth, np.float64), camera)  # (H, W, 3)

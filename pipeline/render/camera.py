@@ -232,3 +232,20 @@ class Camera:
             origin=data["origin"], target=data["target"], up=data.get("up", (0.0, 0.0, 1.0)),
             fov_deg=data["fov_deg"], width=data["width"], height=data["height"],
         )
+
+
+def backproject(depth: np.ndarray, camera: Camera) -> np.ndarray:
+    """(H, W) distances from the camera centre -> (H, W, 3) world points (room frame)."""
+    depth = np.asarray(depth, np.float64)
+    h, w = depth.shape
+    if (h, w) != (camera.height, camera.width):
+        raise InputError(f"backproject: depth is {w}x{h} pixels but the camera is "
+                         f"{camera.width}x{camera.height}; the EXR header does not match its image")
+    f = camera.focal_px
+    u = (np.arange(w) + 0.5 - w / 2) / f
+    v = (np.arange(h) + 0.5 - h / 2) / f
+    rays = np.stack(np.broadcast_arrays(u[None, :], v[:, None], np.ones((h, w))), -1)  # (H,W,3)
+    rays /= np.linalg.norm(rays, axis=-1, keepdims=True)
+    right, down, forward = camera.basis()
+    world_dirs = rays @ np.stack([right, down, forward])  # (H, W, 3)
+    return np.asarray(camera.origin) + depth[..., None] * world_dirs
