@@ -1,6 +1,7 @@
 """A built wheel carries the shipped data: ``sln sample`` and ``sln render`` work from outside
 the repository with nothing but the installed files (issue 12)."""
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -21,8 +22,15 @@ def test_wheel_installs_and_runs_outside_the_repository(tmp_path):
     dist, site, work = tmp_path / "dist", tmp_path / "site", tmp_path / "work"
     work.mkdir()
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "SLN_DATA_DIR")}
+    # build from a clean copy: no stale build/ folder, and the checkout stays untouched
+    src = tmp_path / "src"
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info")
+    for name in ("pipeline", "bench", "scenes"):
+        shutil.copytree(ROOT / name, src / name, ignore=ignore)
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy2(ROOT / name, src / name)
     _run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation",
-          "-w", str(dist), str(ROOT)], tmp_path, env)
+          "-w", str(dist), str(src)], tmp_path, env)
     wheel, = dist.glob("sln_mitsuba-*.whl")
     _run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(site),
           str(wheel)], tmp_path, env)
