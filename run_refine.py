@@ -21,7 +21,7 @@ import argparse
 import sys
 
 from pipeline.errors import InputError
-from pipeline.refine.loop import RefineSettings
+from pipeline.refine.settings import RefineSettings
 
 
 # With no TARGET (the README's first command) the run must finish in under a minute on two

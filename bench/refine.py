@@ -78,7 +78,7 @@ def _init_worker(variant: str, checkpoint: str, threads: int) -> None:
 
 def _run_job(job: dict) -> dict:
     """Refine one target under one variant; returns a flat row of numbers."""
-    from pipeline.refine.loop import RefineSettings
+    from pipeline.refine.settings import RefineSettings
     from pipeline.refine.run import load_inputs, refine_inputs
 
     settings = RefineSettings(**job["settings"])
@@ -158,7 +158,7 @@ def results_markdown(summary: dict, meta: dict) -> str:
 def scaling_sweep(targets: list[Path], generator, *, resolutions=(64, 128, 256), steps: int = 6,
                   spp: int = 4, seed: int = 0) -> list[dict]:
     """Seconds per step (median over steps 2.., one attempt) per resolution and target size."""
-    from pipeline.refine.loop import RefineSettings
+    from pipeline.refine.settings import RefineSettings
     from pipeline.refine.run import load_inputs, refine_inputs
 
     by_count = {}
@@ -203,7 +203,7 @@ def run_benchmark(*, targets: str | Path | None = None, n: int | None = None, st
     from tqdm.auto import tqdm
 
     from pipeline.errors import InputError
-    from pipeline.refine.loop import RefineSettings
+    from pipeline.refine.settings import RefineSettings
     from pipeline.generator.checkpoint import DEFAULT_CHECKPOINT
     from pipeline.generator.sampling import load_generator
     from pipeline.refine.run import load_inputs

@@ -19,9 +19,10 @@ def _one_torch_thread():
     yield
     torch.set_num_threads(before)
 
-from pipeline.refine.loop import (RefineSettings, circular_soft_argmax, class_conditioned_depth,
-    depth_loss, multiscale_pool, one_hot_labels, refinement_loss, semantic_ce, size_l1,
-    boxes_to_metric)
+from pipeline.refine.losses import (circular_soft_argmax, class_conditioned_depth, depth_loss,
+    multiscale_pool, one_hot_labels, refinement_loss, semantic_ce, size_l1)
+from pipeline.refine.loop import boxes_to_metric
+from pipeline.refine.settings import RefineSettings
 
 
 # ----------------------------------------------------------------------------- loss pieces
@@ -147,7 +148,7 @@ def test_refinement_loss_gradient_matches_finite_differences():
 
 
 def test_point_box_distance_hand_cases():
-    from pipeline.refine.loop import point_box_distance2
+    from pipeline.refine.points import point_box_distance2
 
     centers = torch.tensor([[0.0, 0.0, 0.0]])
     sizes = torch.tensor([[2.0, 1.0, 1.0]])
@@ -164,7 +165,7 @@ def test_point_box_distance_hand_cases():
 
 
 def test_point_box_terms_zero_at_cover_and_gradient_matches_finite_differences():
-    from pipeline.refine.loop import TargetPoints, point_box_terms
+    from pipeline.refine.points import TargetPoints, point_box_terms
 
     pts = TargetPoints(torch.tensor([[0.0, 0.0, 0.2], [0.3, 0.1, 0.1], [2.0, 2.0, 0.3]]),
                        torch.tensor([5, 5, 7]))
@@ -199,7 +200,7 @@ def test_target_points_lie_on_their_objects(mitsuba_variant):
     from pipeline.graph import vocab
     from pipeline.render.camera import Camera
     from pipeline.data.layout import Layout
-    from pipeline.refine.loop import point_box_distance2, target_points
+    from pipeline.refine.points import point_box_distance2, target_points
     from pipeline.render.renderer import LayoutParams, RenderSettings, render_layout
 
     layout = Layout.from_arrays((4.0, 4.0, 2.6), ["double_bed", "wardrobe"],
@@ -366,7 +367,7 @@ def test_refine_latent_only_and_posterior_protocol():
 def _points_of(layout, per_object=40, seed=0):
     """Points spread through each box of a layout, with its class: a stand-in for a target's
     lifted pixels."""
-    from pipeline.refine.loop import TargetPoints
+    from pipeline.refine.points import TargetPoints
 
     rng = np.random.default_rng(seed)
     pts, cls = [], []

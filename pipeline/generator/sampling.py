@@ -34,7 +34,6 @@ import torch
 
 from ..data.layout import Layout, denormalize_boxes
 from ..errors import InputError
-from ..graph import vocab
 from ..graph.scene_graph import SceneGraph
 from ..post.repair import post_process_boxes
 from .checkpoint import DEFAULT_CHECKPOINT, load_checkpoint_file, model_from_checkpoint

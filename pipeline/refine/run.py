@@ -31,7 +31,10 @@ from ..graph.scene_graph import SceneGraph, load_scene_graph
 from ..io import atomic_dir
 from ..render.targets import DEFAULT_TARGET_PATH
 from ..resources import WORK_ROOT
-from .loop import RefineResult, RefineSettings, image_metrics, refine, target_points
+from .losses import image_metrics
+from .loop import RefineResult, refine
+from .points import target_points
+from .settings import RefineSettings
 
 DEFAULT_TARGET = DEFAULT_TARGET_PATH
 DEFAULT_OUT = WORK_ROOT / "out" / "refine"

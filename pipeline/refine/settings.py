@@ -1,0 +1,171 @@
+"""The settings of a refinement run: :class:`RefineSettings`, validated on construction."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+
+
+OPTIMIZE_CHOICES = ("latent", "latent+decoder")
+INIT_CHOICES = ("prior", "posterior")
+MASK_CHOICES = ("straight_through", "hard", "soft")
+
+
+# ------------------------------------------------------------------------------------ settings
+@dataclass(frozen=True)
+class RefineSettings:
+    """Settings of :func:`refine`.
+
+    Members:
+        steps: optimizer steps per attempt (paper: 60).
+        attempts: independent starts; the best final loss wins (paper: 6).
+        resolution: rendered image side in pixels (the target is resampled to it if needed).
+        spp: samples per pixel of each render. spp 8 was no better overall (quick settings,
+            3D IoU change: +28.6% vs +13.9% at spp 4 on test rooms 40-47, but +8.5% vs +16.8%
+            on rooms 20-39), so the cheaper 4 stays.
+        silhouette_spp: edge samples per pixel of the projective gradient pass
+            (``RenderSettings.silhouette_spp``); None = ``spp``. The edge pass is most of a
+            step's cost (bench/render.py).
+        integrator: ``"projective"`` (silhouette-correct gradients) or ``"aov"`` (interior-only
+            gradients; the benchmark's baseline).
+        lr_latent: Adam learning rate of the latent codes.
+        lr_decoder: Adam learning rate of the decoder copy (``optimize="latent+decoder"``).
+        alpha, beta, gamma: weights of size L1, class-conditioned depth L2, semantic CE.
+            The defaults (learning rates included) were picked on 4 held-out test rooms
+            (10-13), 30 steps x 2 attempts at 64^2, an interim checkpoint: mean 3D IoU
+            0.103 -> 0.127, class-conditioned depth MSE 0.296 -> 0.056, semantic CE 3.08 -> 2.00;
+            with lr 0.05 / 1e-4 and alpha 0.1, gamma 0.1 the IoU fell (0.103 -> 0.047).
+        pool_scales: average-pooling kernel sizes (1 = full resolution) of the image terms.
+        optimize: ``"latent"`` or ``"latent+decoder"``.
+        init: ``"prior"`` (z from the prior given the graph only; the fair default) or
+            ``"posterior"`` (the paper's protocol: z from the encoder's posterior of the
+            ground-truth layout; needs it).
+        prior: the prior ``LayoutGenerator.prior_sample`` draws from (``"fitted"``/``"normal"``).
+        yaw_temperature: softmax temperature of the circular soft-argmax.
+        min_size_m: floor of decoded box sides, so a box never inverts.
+        semantic_temperature: the renderer's soft-semantics temperature
+            (``RenderSettings.semantic_temperature``). Measured: at the renderer's default 0.1
+            the per-pixel softmax is so sharp that the semantic gradients are dominated by
+            noise (sign-random against finite differences); at 3.0 they agree.
+        lr_final_fraction: the learning rates decay (cosine) to this fraction at the last step.
+        warmup_steps: the learning rates ramp up linearly over this many first steps.
+        delta: weight of an extra plain per-pixel depth MSE term (multi-scale pooled too); 0 is
+            the paper's loss.
+        keep_best_step: an attempt's result is its lowest-loss iterate (start and final layout
+            included), not necessarily the last one; the attempts then compete by that loss.
+        candidate_mask: class weights of the candidate's class-conditioned depth maps:
+            ``"hard"`` (the one-hot of its own labels: the paper's definition on both images;
+            depth gradients, silhouettes included, move the objects, the semantic term moves the
+            masks), ``"straight_through"`` (that value with the soft semantics' gradient) or
+            ``"soft"``; see :func:`candidate_class_weights`. Measured on perturbed true layouts
+            (4 rooms, 40 steps, 64^2): mean 3D IoU 0.444 -> 0.505 hard, -> 0.394
+            straight-through, -> 0.403 soft (soft weights also move the minimum away from the
+            true layout: loss 15.6 at the ground truth of a 16-object room, temperature 3).
+        repair_relations: post-process the winning layout like sampled ones (relation repair,
+            settling onto supports, :func:`pipeline.repair.repair_layout`) and render it again
+            for the "after" images. Refinement trades some relations for the image match; on 8
+            test rooms (20-27, 30 x 3 at 64^2) the repair took scene-graph accuracy from 0.784
+            to 0.993 at a 3 % lower mean 3D IoU (0.287 -> 0.278). Off by default (the
+            benchmark's numbers are without it).
+        metric_semantic_temperature: temperature of the soft semantics that the reported
+            semantic CE (``image_metrics``) is computed from: the renderer's default 0.1, sharp,
+            so a render that matches the target scores near 0 (0.10-0.23 at the ground truth of
+            64^2 test rooms, from anti-aliased edges). At the optimization's temperature (3.0)
+            the ground truth itself scores about 1.2, which caps any method's CE improvement
+            near 40 %; that CE is reported too (``semantic_ce_optim``).
+        point_weight: weight of the 3D point term (:func:`point_box_terms`: the target's
+            object pixels lifted to 3D by its depth must lie in boxes of their class, and every
+            box of a class the target shows must reach one of its points); 0 = the paper's loss.
+            It needs the ``points`` argument of :func:`refine`.
+        point_warmup_steps: Adam steps on the latent codes alone, before the rendering steps,
+            against the size term and the 3D point term only (:func:`point_warmup`: no render;
+            all attempts in one batched decoder pass, a few ms a step). They move objects metres
+            towards where the target shows their class, which image gradients alone cannot do
+            from a far start. The decoder weights stay fixed here: letting them move too (lr
+            1e-3) pulled boxes to the points at the cost of the scene graph (8 test rooms,
+            64^2, 30 x 3: scene-graph accuracy 0.79 -> 0.48, 3D IoU 0.18 -> 0.14).
+        point_warmup_lr: Adam learning rate of those steps.
+
+            Measured on those 8 rooms (test 20-27; final mean 3D IoU / depth-MSE improvement /
+            scene-graph accuracy): paper's loss alone 0.180 / 88 % / 0.79; + point term
+            (weight 5) 0.231 / 93 % / 0.81; + 50 latent warm-up steps 0.244 / 88 % / 0.85 (weight
+            0); both, 100 warm-up steps (the defaults) 0.282 / 87 % / 0.80.
+        seed: seeds prior samples and render noise; same seed, same result.
+        progress: show a tqdm bar (step, attempt, loss).
+    """
+
+    steps: int = 60
+    attempts: int = 6
+    resolution: int = 128
+    spp: int = 4
+    silhouette_spp: int | None = None
+    integrator: str = "projective"
+    lr_latent: float = 0.02
+    lr_decoder: float = 3e-5
+    alpha: float = 1.0
+    beta: float = 1.0
+    gamma: float = 0.5
+    pool_scales: tuple[int, ...] = (1, 2, 4, 8)
+    optimize: str = "latent+decoder"
+    init: str = "prior"
+    prior: str = "fitted"
+    yaw_temperature: float = 1.0
+    min_size_m: float = 0.05
+    semantic_temperature: float = 3.0
+    lr_final_fraction: float = 0.1
+    warmup_steps: int = 5
+    delta: float = 0.0
+    keep_best_step: bool = True
+    candidate_mask: str = "hard"
+    repair_relations: bool = False
+    metric_semantic_temperature: float = 0.1
+    point_weight: float = 5.0
+    point_warmup_steps: int = 100
+    point_warmup_lr: float = 0.05
+    seed: int = 0
+    progress: bool = True
+
+    def __post_init__(self):
+        object.__setattr__(self, "pool_scales", tuple(int(s) for s in self.pool_scales))
+        self.validate()
+
+    def validate(self) -> None:
+        if self.silhouette_spp is not None and (not isinstance(self.silhouette_spp, (int, np.integer))
+                                                or self.silhouette_spp < 1):
+            raise InputError(f"refine settings: silhouette_spp must be None or an integer >= 1, "
+                             f"got {self.silhouette_spp!r}")
+        for name in ("steps", "attempts", "resolution", "spp", "point_warmup_steps"):
+            value = getattr(self, name)
+            low = 0 if name in ("steps", "point_warmup_steps") else 1
+            if not isinstance(value, (int, np.integer)) or value < low:
+                raise InputError(f"refine settings: {name} must be an integer >= {low}, got {value!r}")
+        if self.optimize not in OPTIMIZE_CHOICES:
+            raise InputError(
+                f"refine settings: optimize {self.optimize!r} is unknown; use one of {OPTIMIZE_CHOICES}"
+            )
+        if self.init not in INIT_CHOICES:
+            raise InputError(f"refine settings: init {self.init!r} is unknown; use one of {INIT_CHOICES}")
+        if self.candidate_mask not in MASK_CHOICES:
+            raise InputError(f"refine settings: candidate_mask {self.candidate_mask!r} is unknown; "
+                             f"use one of {MASK_CHOICES}")
+        if not self.pool_scales or any(s < 1 for s in self.pool_scales):
+            raise InputError(
+                f"refine settings: pool_scales must be positive integers, got {list(self.pool_scales)}"
+            )
+        if max(self.pool_scales) > self.resolution:
+            raise InputError(
+                f"refine settings: pool scale {max(self.pool_scales)} exceeds the resolution "
+                f"{self.resolution}; use smaller scales"
+            )
+        for name in ("lr_latent", "lr_decoder", "alpha", "beta", "gamma", "yaw_temperature",
+                     "min_size_m", "semantic_temperature", "lr_final_fraction", "delta",
+                     "point_weight", "point_warmup_lr",
+                     "metric_semantic_temperature"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value < 0 or (
+                    name in ("yaw_temperature", "semantic_temperature",
+                             "metric_semantic_temperature") and value == 0):
+                raise InputError(f"refine settings: {name} must be a finite number >= 0, got {value!r}")
