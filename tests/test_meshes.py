@@ -8,8 +8,9 @@ import pytest
 
 from pipeline.graph import vocab
 from pipeline.errors import InputError
+from pipeline.render.mesh_catalogue import write_library
 from pipeline.render.meshes import (DEFAULT_MESH_DIR, MeshLibrary, merge_meshes,
-    proportion_distance, room_shell, write_library)
+    proportion_distance, room_shell)
 
 
 @pytest.fixture(scope="module")

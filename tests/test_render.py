@@ -117,7 +117,7 @@ def test_gradients_match_finite_differences(mitsuba_variant, scene):
 @pytest.mark.slow
 def test_contact_with_the_floor_keeps_its_edge_term(mitsuba_variant):
     """A box standing on the floor: d/dz must match the one-sided (upward) difference; without
-    the 1 mm inset the floor contact edge would lose its term (RENDERING_NOTES)."""
+    the 1 mm inset the floor contact edge would lose its term."""
     scene = (["cabinet"], [[2.0, 2.2, 0.45]], [[1.0, 0.45, 0.9]], [0.2])
     from pipeline.render.renderer import LayoutParams, LayoutRenderer, RenderSettings
 

@@ -41,7 +41,7 @@ Choices, and how they read the paper:
   attempt started from.
 * **Rotation**: circular soft-argmax (weak spot 8): ``yaw = atan2(sum_k p_k sin(theta_k),
   sum_k p_k cos(theta_k))`` with ``theta_k = k * 15 deg``; bins 23 and 0 are neighbours.
-* **Gradients**: one render per backward (RENDERING_NOTES: several renders with changed scene
+* **Gradients**: one render per backward (measured: several renders with changed scene
   parameters in one autograd graph give wrong gradients).
 * **Attempts**: ``attempts`` independent starts (different prior samples). Each attempt's result
   is its lowest-loss iterate (``keep_best_step``; the start and the final layout, one extra
