@@ -30,24 +30,10 @@ from ..graph import vocab
 from ..render.camera import Camera
 from ..errors import InputError
 from ..io import atomic_dir, atomic_file, write_bytes
+from ..render.palette import CLASS_ALBEDO
 from ..data.layout import Layout
 
-# Linear-RGB albedo per class: woods, fabrics, metal greys; chosen so that neighbouring classes
-# in a bedroom (bed / nightstand / lamp) read apart in a render.
-CLASS_COLORS: dict[str, tuple[float, float, float]] = {
-    "armchair": (0.45, 0.18, 0.12), "bookshelf": (0.40, 0.25, 0.13),
-    "cabinet": (0.55, 0.42, 0.28), "ceiling_lamp": (0.90, 0.88, 0.80),
-    "chair": (0.30, 0.20, 0.12), "children_cabinet": (0.70, 0.55, 0.25),
-    "coffee_table": (0.35, 0.22, 0.12), "desk": (0.50, 0.34, 0.20),
-    "double_bed": (0.62, 0.60, 0.72), "dressing_chair": (0.60, 0.45, 0.50),
-    "dressing_table": (0.72, 0.66, 0.58), "kids_bed": (0.40, 0.62, 0.80),
-    "nightstand": (0.42, 0.28, 0.16), "pendant_lamp": (0.85, 0.80, 0.60),
-    "shelf": (0.60, 0.48, 0.34), "single_bed": (0.55, 0.66, 0.58),
-    "sofa": (0.20, 0.32, 0.45), "stool": (0.55, 0.35, 0.20), "table": (0.48, 0.33, 0.20),
-    "tv_stand": (0.25, 0.25, 0.27), "wardrobe": (0.66, 0.56, 0.44),
-    "table_lamp": (0.90, 0.82, 0.55), "television": (0.05, 0.05, 0.06),
-    "rug": (0.55, 0.20, 0.18), "plant": (0.15, 0.45, 0.15),
-}
+CLASS_COLORS = CLASS_ALBEDO  # the export's name for the albedos of pipeline.render.palette
 FLOOR_COLOR = (0.32, 0.22, 0.14)
 WALL_COLOR = (0.80, 0.78, 0.74)
 WALL_THICKNESS_M = 0.05

@@ -157,7 +157,7 @@ def _label_image(labels: np.ndarray) -> np.ndarray:
     shell) is dark grey."""
     from matplotlib.colors import to_rgb
 
-    from ..render.plot import CLASS_COLOURS
+    from ..render.palette import CLASS_COLOURS
 
     colours = np.array([(0.25, 0.25, 0.25)] +
                        [to_rgb(CLASS_COLOURS[c]) for c in vocab.OBJECT_CLASSES[1:]])

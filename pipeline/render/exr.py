@@ -47,6 +47,7 @@ from ..graph import vocab
 from .camera import Camera
 from ..errors import InputError
 from ..io import atomic_file
+from .palette import LABEL_COLOURS
 from ..data.layout import Layout
 from ..graph.scene_graph import SceneGraph
 
@@ -55,21 +56,12 @@ REQUIRED_ATTRIBUTES = ("sln.format", "sln.camera", "sln.roomSize", "sln.vocabula
 COMMENT = ("sln-mitsuba render target: Z = distance from camera (m), label = class index "
            "(sln.vocabulary, 0 = room shell), instance = object index + 1, RGB = preview")
 
-# One colour per class (sRGB 0..255), index = class index; 0 is the room shell.
-_PALETTE = np.array([
-    (200, 200, 200), (31, 119, 180), (174, 199, 232), (255, 127, 14), (255, 187, 120),
-    (44, 160, 44), (152, 223, 138), (214, 39, 40), (255, 152, 150), (148, 103, 189),
-    (197, 176, 213), (140, 86, 75), (196, 156, 148), (227, 119, 194), (247, 182, 210),
-    (127, 127, 127), (188, 189, 34), (219, 219, 141), (23, 190, 207), (158, 218, 229),
-    (57, 59, 121), (99, 121, 57), (140, 109, 49), (132, 60, 57), (123, 65, 115), (82, 84, 163),
-], dtype=np.uint8)
-assert len(_PALETTE) == len(vocab.OBJECT_CLASSES)
 
 
 def colorize_labels(labels: np.ndarray) -> np.ndarray:
     """(H, W) class indices -> (H, W, 3) uint8 sRGB."""
     labels = np.asarray(labels)
-    return _PALETTE[np.clip(labels, 0, len(_PALETTE) - 1)]
+    return LABEL_COLOURS[np.clip(labels, 0, len(LABEL_COLOURS) - 1)]
 
 
 def colorize_depth(depth: np.ndarray, max_depth: float | None = None) -> np.ndarray:

@@ -22,16 +22,9 @@ import numpy as np
 from ..graph import vocab
 from ..errors import InputError
 from ..io import atomic_file
+from .palette import CLASS_COLOURS
 from ..data.layout import Layout, footprint_corners
 
-# One fixed colour per class (index = class index - 1), chosen to keep neighbours distinct.
-_PALETTE = (
-    "#8c564b", "#1f77b4", "#9467bd", "#ffd92f", "#17becf", "#e377c2", "#bcbd22", "#2ca02c",
-    "#d62728", "#f7b6d2", "#ff7f0e", "#ff9896", "#aec7e8", "#fdbf6f", "#98df8a", "#c49c94",
-    "#6b6ecf", "#dbdb8d", "#7f7f7f", "#393b79", "#637939", "#e7ba52", "#000000", "#c7c7c7",
-    "#31a354",
-)
-CLASS_COLOURS = {c: _PALETTE[i % len(_PALETTE)] for i, c in enumerate(vocab.OBJECT_CLASSES[1:])}
 
 _HANGING = {"ceiling_lamp", "pendant_lamp"}
 
