@@ -12,7 +12,7 @@ cores. Outputs (see README,
 "Refinement"): refined_layout.json, initial_layout.json, initial.exr, refined.exr, sheet.png,
 metrics.json. Bad input: one line on stderr, exit status 2, nothing written.
 
-This file is only the command line; the work is :func:`pipeline.refine_run.refine_target`.
+This file is only the command line; the work is :func:`pipeline.refine.run.refine_target`.
 The Mitsuba variant and the torch device are chosen here and nowhere else.
 """
 from __future__ import annotations

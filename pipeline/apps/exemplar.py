@@ -1,7 +1,7 @@
 """Exemplar-based generation (paper section 5.3): example -> scene graph -> new layouts.
 
 The example is a layout JSON or a target EXR (depth + labels, + instances when present, and the
-camera and room size in its header, :mod:`pipeline.exr`). For an EXR:
+camera and room size in its header, :mod:`pipeline.render.exr`). For an EXR:
 
 1. **Objects.** With an instance image, one object per instance id (its class is the majority
    label of its pixels). Without one, one object per 8-connected component of each class in
@@ -10,7 +10,7 @@ camera and room size in its header, :mod:`pipeline.exr`). For an EXR:
    note.
 2. **Back-projection.** Each pixel's depth is its distance from the camera centre; the point
    is ``origin + depth * ray / |ray|`` with the ray through the pixel centre
-   (:class:`pipeline.camera.Camera` conventions). Anti-aliased depth at an object's outline
+   (:class:`pipeline.render.camera.Camera` conventions). Anti-aliased depth at an object's outline
    mixes object and background, so outline pixels much farther than the object's nearest
    interior pixel take that pixel's depth.
 3. **Box fit on the floor plane.** The yaw is the 15-degree bin (0..75 degrees) whose rotated
@@ -30,7 +30,7 @@ Measured (``python -m bench.exemplar_roundtrip``): over 8 procedural rooms rende
 rendered layout for 93.5 % of object pairs (92.5 % at 256 x 256); most misses are "touching"
 vs "left of"-style calls within a few centimetres, and objects the camera sees only in part.
 
-Then :func:`pipeline.generation.generate_to_dir` samples new layouts of that graph.
+Then :func:`pipeline.apps.generation.generate_to_dir` samples new layouts of that graph.
 """
 from __future__ import annotations
 
@@ -354,7 +354,7 @@ def run_exemplar(input_path: str | Path, out: str | Path, *, n: int = 6, seed: i
                  overwrite: bool = False, generator=None, settings: FitSettings | None = None):
     """Core of ``python -m pipeline exemplar``: fit the example, then sample ``n`` layouts.
 
-    Writes the folder of :func:`pipeline.generation.generate_to_dir` plus ``exemplar.json``
+    Writes the folder of :func:`pipeline.apps.generation.generate_to_dir` plus ``exemplar.json``
     (the fitted or given layout), ``exemplar.png`` (its top-down view) and
     ``exemplar_notes.txt`` when fitting dropped or merged
     anything. The room size defaults to the example's. Returns (ExemplarFit, GenerationResult).

@@ -1,6 +1,6 @@
 """Export a layout as a glTF binary scene (GLB, trimesh) or a Mitsuba 3 scene XML.
 
-Both exports place the furniture meshes of :mod:`pipeline.meshes` (the ones the refinement
+Both exports place the furniture meshes of :mod:`pipeline.render.meshes` (the ones the refinement
 renders) and a room shell: the floor and the left, right and back walls. In the GLB the near
 ``y = 0`` wall and the ceiling are left out so that viewers can look in; the Mitsuba scene has
 them (the camera stands inside, in front of the near wall) unless ``closed_room=False``.
@@ -12,7 +12,7 @@ them (the camera stands inside, in front of the near wall) unless ``closed_room=
 * **Mitsuba XML** (:func:`layout_to_mitsuba_xml`): ``scene.xml`` plus one PLY per object
   beside it (``meshes/<name>.ply``, room frame, metres), a diffuse BSDF per class, a
   rectangular area light below the ceiling, a weak constant fill light, a ``path`` integrator
-  and the refinement camera (:meth:`pipeline.camera.Camera.for_room` unless another is given).
+  and the refinement camera (:meth:`pipeline.render.camera.Camera.for_room` unless another is given).
   ``mitsuba scene.xml`` or ``mi.load_file`` renders it.
 
 Library code: no Mitsuba variant is chosen here (the caller sets one before ``mi.load_file``).
@@ -86,7 +86,7 @@ def object_names(layout: Layout) -> list[str]:
 
 def placed_object_meshes(layout: Layout, library=None) -> list[NamedMesh]:
     """Every object's furniture mesh (retrieved by box proportions from
-    :class:`pipeline.meshes.MeshLibrary`, as the renderer does), fitted to its box and rotated by
+    :class:`pipeline.render.meshes.MeshLibrary`, as the renderer does), fitted to its box and rotated by
     its yaw, in the room frame."""
     import trimesh
 

@@ -13,10 +13,10 @@
   mean +- 3 standard deviations, others fixed (paper Fig. 6 uses dimensions 11 and 62 of the
   bed; by default we sweep the two dimensions our model uses most, :func:`active_dims`).
 * :func:`render_rgb_image`: a path-traced RGB image of a layout: the Mitsuba XML export
-  (:mod:`pipeline.export`: a diffuse material per class, a ceiling area light, the refinement
+  (:mod:`pipeline.apps.export`: a diffuse material per class, a ceiling area light, the refinement
   camera) rendered by Mitsuba's ``path`` integrator; the caller sets the Mitsuba variant.
 
-All functions take a loaded :class:`pipeline.sampling.LayoutGenerator` (or a layout) and a seed;
+All functions take a loaded :class:`pipeline.generator.sampling.LayoutGenerator` (or a layout) and a seed;
 same seed, same picture. Figures use matplotlib's Agg canvas (no global pyplot state).
 """
 from __future__ import annotations
@@ -121,7 +121,7 @@ def center_heatmaps(graph: SceneGraph, gen, *, n: int = 20000, seed: int = 0,
     on the shipped checkpoint it moved centres by 5 mm (median; 95th percentile 1.7 cm) against
     float32, far below a heatmap bin; 20,000 samples took 20 s of CPU instead of 28 s
     (``python -m bench.heatmap``, settling included). Boxes get ``sample``'s post-processing
-    except its relation repair (:mod:`pipeline.repair`, a per-layout loop of about 1.5 ms):
+    except its relation repair (:mod:`pipeline.post.repair`, a per-layout loop of about 1.5 ms):
     a heatmap shows where the decoder puts objects.
     """
     import copy

@@ -1,7 +1,7 @@
 """``python -m pipeline exemplar INPUT -n 6 --out DIR``: new layouts sharing an example's graph.
 
 INPUT is a layout JSON (its full scene graph is used) or a target EXR (objects are fitted from
-depth + labels + instances, see :mod:`pipeline.exemplar`). DIR gets the files of
+depth + labels + instances, see :mod:`pipeline.apps.exemplar`). DIR gets the files of
 ``generate`` plus ``exemplar.json`` and ``exemplar.png`` (the fitted layout). ``--print-graph``
 only prints the graph.
 """

@@ -1,7 +1,7 @@
 """``python -m pipeline export LAYOUT.json [--glb out.glb] [--xml out.xml]``.
 
 GLB: furniture meshes named ``<class>_<k>`` plus the floor and three walls, glTF Y-up (see
-:mod:`pipeline.export`). XML: a Mitsuba 3 scene with PLY meshes in ``<stem>_meshes/`` beside it,
+:mod:`pipeline.apps.export`). XML: a Mitsuba 3 scene with PLY meshes in ``<stem>_meshes/`` beside it,
 per-class materials, a ceiling area light and the refinement camera; render it with
 ``mitsuba out.xml`` or ``mi.load_file``.
 """

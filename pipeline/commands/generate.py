@@ -1,8 +1,8 @@
 """``python -m pipeline generate (--text "..." | --graph GRAPH.json) -n 6 --seed 0 --out DIR``.
 
-Parses the description (pipeline.text) or reads the graph (JSON or word form), samples N layouts
+Parses the description (pipeline.graph.text) or reads the graph (JSON or word form), samples N layouts
 with the 3D-SLN generator and writes them, the graph and a top-down sheet to DIR
-(see pipeline.generation). ``--print-graph`` only parses and prints the graph.
+(see pipeline.apps.generation). ``--print-graph`` only parses and prints the graph.
 """
 from __future__ import annotations
 

@@ -6,7 +6,7 @@
     pictures sweep   (--text T | --graph G) [--object K] [--dims 11 62] --out sweep.png
     pictures rgb     LAYOUT.json [--resolution 256] [--spp 128] --out render.png
 
-See :mod:`pipeline.pictures`. ``rgb`` path-traces with Mitsuba (``--variant``, default
+See :mod:`pipeline.apps.pictures`. ``rgb`` path-traces with Mitsuba (``--variant``, default
 ``llvm_ad_rgb``); the others need a checkpoint (``--checkpoint``, default the shipped sln.pt).
 """
 from __future__ import annotations

@@ -31,7 +31,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cutoffs", metavar="JSON",
                         help="attribute cut-offs for --sample: an sln-attribute-cutoffs/1 file or a "
                              "dataset stats file holding 'attribute_cutoffs' (default: the training "
-                             "split's, from pipeline.dataset)")
+                             "split's, from pipeline.data.dataset)")
     parser.add_argument("--no-attributes", action="store_true",
                         help="with --sample, leave every attribute 'none'")
     parser.add_argument("--on-tolerance", type=float, default=RelationSettings.on_tolerance_m,

@@ -1,8 +1,8 @@
 """``sln render LAYOUT.json -o target.exr``: render a layout into a self-contained target EXR.
 
-Writes the EXR (format in :mod:`pipeline.exr`) and two PNG previews beside it,
+Writes the EXR (format in :mod:`pipeline.render.exr`) and two PNG previews beside it,
 ``<name>_depth.png`` and ``<name>_semantics.png``. The scene graph stored in the target is the
-layout's full scene graph (:func:`pipeline.relations.full_scene_graph`) when that module is
+layout's full scene graph (:func:`pipeline.data.relations.full_scene_graph`) when that module is
 available, else the objects without relations; the layout itself is stored as ground truth.
 """
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 Splits (:data:`SPLIT_SIZES`, :data:`SPLIT_SEEDS`): ``train`` 50,000 rooms, ``val`` and ``test``
 1,000 rooms each, each with its own fixed seed. Room ``i`` of a split is
-:func:`pipeline.procedural.generate_room` of :func:`pipeline.procedural.room_seed`
+:func:`pipeline.data.procedural.generate_room` of :func:`pipeline.data.procedural.room_seed`
 ``(seed, i)``, so it is the same whatever ``n`` is asked for; a cache holding fewer rooms than
 asked is extended, never regenerated.
 
@@ -213,7 +213,7 @@ def write_split(out_dir, split: str, n: int | None = None, *, seed: int | None =
         split: "train", "val" or "test" (picks the default seed and size).
         n: number of rooms (default: the split's size).
         seed: split seed (default: the split's fixed seed).
-        settings: generator settings (default: :data:`pipeline.procedural.DEFAULT_SETTINGS`).
+        settings: generator settings (default: :data:`pipeline.data.procedural.DEFAULT_SETTINGS`).
         workers: generator processes.
         stats: also compute and write the statistics files.
     """
@@ -268,7 +268,7 @@ def load_split(split: str, n: int | None = None, *, cache_dir=None) -> list[Layo
 def load_stats(split: str = "train", cache_dir=None) -> dict:
     """Statistics of a whole split (computed, with the split, on first use).
 
-    Includes ``"attribute_cutoffs"`` (the JSON of :class:`pipeline.relations.AttributeCutoffs`).
+    Includes ``"attribute_cutoffs"`` (the JSON of :class:`pipeline.data.relations.AttributeCutoffs`).
     """
     _check_split(split)
     directory = split_dir(split, cache_dir=cache_dir)
@@ -289,7 +289,7 @@ def load_stats(split: str = "train", cache_dir=None) -> dict:
 
 
 def attribute_cutoffs(cache_dir=None):
-    """The training split's attribute cut-offs (:class:`pipeline.relations.AttributeCutoffs`)."""
+    """The training split's attribute cut-offs (:class:`pipeline.data.relations.AttributeCutoffs`)."""
     from .relations import AttributeCutoffs
 
     return AttributeCutoffs.from_json(load_stats("train", cache_dir)["attribute_cutoffs"])
@@ -306,7 +306,7 @@ def _summary(values: np.ndarray, digits: int = 3) -> dict:
 
 class _Objects:
     """All objects of many rooms as one duck-typed "layout" (``boxes`` (M, 6), ``classes``):
-    what :func:`pipeline.relations.compute_attribute_cutoffs` reads, without building a
+    what :func:`pipeline.data.relations.compute_attribute_cutoffs` reads, without building a
     650,000-object Layout."""
 
     def __init__(self, boxes: np.ndarray, classes: list[str]):
@@ -352,9 +352,9 @@ def compute_stats(layouts: Sequence[Layout], *, split: str = "custom", seed: int
                   settings: procedural.GeneratorSettings | None = None) -> dict:
     """Statistics of a list of layouts (see the module docstring for what they hold).
 
-    Relation frequencies use :func:`pipeline.relations.sample_training_graph` with
+    Relation frequencies use :func:`pipeline.data.relations.sample_training_graph` with
     ``TRAINING_GRAPH_PARTNERS`` partners per object and the rng ``default_rng([seed, i, 1])``
-    for room ``i`` (deterministic), and :func:`pipeline.relations.relation_matrix` for all pairs.
+    for room ``i`` (deterministic), and :func:`pipeline.data.relations.relation_matrix` for all pairs.
     """
     if not layouts:
         raise InputError("dataset statistics: no layouts given")

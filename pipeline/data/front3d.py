@@ -19,7 +19,7 @@ key                    shape        meaning (ATISS, **y up**: x, z span the floo
 **Class list.** ATISS's ``class_labels`` is the sorted list of the dataset's object types
 followed by ``"start"`` and ``"end"`` (``ThreedFront.class_labels``); the preprocessing writes it
 to ``dataset_stats.txt``. For the bedroom filter that is the 21 classes of
-:data:`pipeline.vocab.FRONT_BEDROOM_CLASSES` in alphabetical order, then start and end: C = 23
+:data:`pipeline.graph.vocab.FRONT_BEDROOM_CLASSES` in alphabetical order, then start and end: C = 23
 (:data:`ATISS_BEDROOM_CLASSES`). A different filter or version gives a different list: pass it
 (``class_labels=``, or :func:`read_class_labels` of that ``dataset_stats.txt``). Rows labelled
 start/end are skipped, names outside our vocabulary are mapped by ``class_map`` or skipped (or
@@ -67,7 +67,7 @@ class Front3DRoom:
     """One converted room.
 
     Members:
-        layout: the room as our :class:`~pipeline.layout.Layout` (objects in file order,
+        layout: the room as our :class:`~pipeline.data.layout.Layout` (objects in file order,
             skipped rows left out).
         scene_id: the npz ``scene_id`` (or the folder name when absent).
         source_rows: (O,) the npz row of each layout object.

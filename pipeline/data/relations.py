@@ -29,7 +29,7 @@ Likewise ``front touching`` means the subject is behind the object with its fron
 side that faces the default camera) against it.
 
 **Rotation.** A footprint is the axis-aligned xy bounding rectangle of the object's rotated
-footprint (:func:`pipeline.layout.footprint_bounds`). For yaws that are multiples of 90 degrees
+footprint (:func:`pipeline.data.layout.footprint_bounds`). For yaws that are multiples of 90 degrees
 (almost all furniture: it follows the walls) this is exact; for the other bins it is a slightly
 larger rectangle. We chose it over exact polygon intersection because it is what "strict
 footprint containment" of the table can be applied to, it is cheap to vectorize over all pairs
@@ -54,7 +54,7 @@ Geometric comparisons tolerate ``GEOMETRY_EPS_M`` (1 nm) of floating-point round
 objects that share an edge exactly are neither overlapping nor nested.
 
 Attributes (Table 2): per class cut-offs on height ``H`` and volume ``V`` computed over a set of
-layouts (the training split, see :mod:`pipeline.dataset`). The paper writes "tall = top 30%,
+layouts (the training split, see :mod:`pipeline.data.dataset`). The paper writes "tall = top 30%,
 short = bottom 70%"; we use symmetric tails instead: tall/large when at or above the 70th
 percentile, short/small when at or below the 30th, none in between. With "bottom 70%", short and
 small would be the state of most objects and carry almost no information (README, "Relations and
@@ -123,7 +123,7 @@ def relation_matrix(
         boxes: (O, 6) boxes in metres. angle_bins: (O,) yaw bins.
         settings: thresholds (defaults: :class:`RelationSettings`).
     Returns:
-        (O, O) int64: entry ``[i, j]`` is the index (:data:`pipeline.vocab.PREDICATES`) of the
+        (O, O) int64: entry ``[i, j]`` is the index (:data:`pipeline.graph.vocab.PREDICATES`) of the
         predicate of subject ``i`` and object ``j``; -1 on the diagonal.
     """
     s = settings or _DEFAULT_SETTINGS

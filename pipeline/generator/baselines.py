@@ -5,7 +5,7 @@ into S proposals, returned as :class:`Proposals`: the raw boxes the method propo
 leave the room) and the delivered boxes a user receives (for the baselines the same boxes
 translated back into the room, as ``Layout.from_arrays(clip_to_room=True)`` does; for a trained
 generator the layouts of its own ``sample``, after its post-processing).
-:mod:`pipeline.evaluate` says which metric uses which.
+:mod:`pipeline.apps.evaluate` says which metric uses which.
 
 * :class:`RandomLayouts` (paper: "Random"): ground-truth sizes; angle bins uniform in 0..23;
   each box centre uniform on every axis over the positions where the box, at its drawn
@@ -15,9 +15,9 @@ generator the layouts of its own ``sample``, after its post-processing).
   room-normalized centre on all three axes, and the angle bin plus round(N(0, 3)) taken modulo
   24. The paper says "a variance of 0.1" but its STD (position) column reads 0.100, so 0.1 is
   used as the standard deviation. The rotation noise wraps around (bin -1 is bin 23).
-* :class:`GeneratorLayouts`: a trained :class:`pipeline.sampling.LayoutGenerator` (3D-SLN with
+* :class:`GeneratorLayouts`: a trained :class:`pipeline.generator.sampling.LayoutGenerator` (3D-SLN with
   its fitted prior; the GCN checkpoint with zero in its noise slot for "GCN" and N(0, 1) noise
-  for "GCN+noise", see :mod:`pipeline.model`). The graph and the ground-truth room size are all it
+  for "GCN+noise", see :mod:`pipeline.generator.model`). The graph and the ground-truth room size are all it
   sees.
 
 All methods are seeded: same graph, same reference, same seed, same proposals.
@@ -44,7 +44,7 @@ class Proposals:
         raw_boxes: (S, O, 6) boxes in metres as proposed (possibly partly outside the room).
         angle_bins: (S, O) int64 yaw bins.
         delivered_boxes: (S, O, 6) what a user receives: for the baselines the raw boxes
-            translated into the room (:func:`pipeline.layout.clip_boxes_to_room`); for a
+            translated into the room (:func:`pipeline.data.layout.clip_boxes_to_room`); for a
             generator the boxes of the layouts its ``sample`` returns (its post-processing:
             shrink to fit, repair near-miss relations, settle objects onto their supports,
             clip). Kept as arrays, not
@@ -229,11 +229,11 @@ class GroundTruthLayouts:
 # --------------------------------------------------------------------------------- models
 @dataclass(frozen=True)
 class GeneratorLayouts:
-    """A trained :class:`pipeline.sampling.LayoutGenerator` as an evaluation method.
+    """A trained :class:`pipeline.generator.sampling.LayoutGenerator` as an evaluation method.
 
     The graphs of a call are decoded together (``n`` latents per graph, one batched forward
     pass), at the reference layouts' room sizes. The raw boxes are the decoder's boxes after
-    :func:`pipeline.model.sanitize_boxes` (sorted corners, minimum side) and before any other
+    :func:`pipeline.generator.model.sanitize_boxes` (sorted corners, minimum side) and before any other
     post-processing; the delivered boxes are those of ``generator.to_layout``, i.e. of the
     layouts ``generator.sample`` returns for the same seed.
 

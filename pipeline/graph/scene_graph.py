@@ -43,7 +43,7 @@ class SceneGraph:
     Members:
         objects: the O object nodes (room node excluded).
         relations: T triples ``(subject, predicate, object)`` with indices into ``objects`` and
-            predicate names from :data:`pipeline.vocab.PREDICATES` (never ``__in_room__``).
+            predicate names from :data:`pipeline.graph.vocab.PREDICATES` (never ``__in_room__``).
     """
 
     objects: tuple[GraphObject, ...]

@@ -27,7 +27,7 @@ def boxes_to_metric(boxes_norm: torch.Tensor, room_size: Sequence[float], min_si
     """Room-normalized boxes (..., O, 6) [min xyz, max xyz] -> centres, sizes (..., O, 3), metres.
 
     A box whose max lies below its min is read with its sides swapped (as
-    ``pipeline.model.sanitize_boxes`` does for sampling); sides are floored at ``min_size_m``
+    ``pipeline.generator.model.sanitize_boxes`` does for sampling); sides are floored at ``min_size_m``
     (no box ever inverts) and capped at the room's size.
     """
     room = torch.as_tensor(np.asarray(room_size, dtype=np.float64), dtype=boxes_norm.dtype,

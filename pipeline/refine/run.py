@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,8 +30,8 @@ from ..graph.scene_graph import SceneGraph, load_scene_graph
 from ..io import atomic_dir
 from ..render.targets import DEFAULT_TARGET_PATH
 from ..resources import WORK_ROOT
-from .losses import image_metrics
 from .loop import RefineResult, refine
+from .report import _num, run_metrics, write_sheet
 from .points import target_points
 from .settings import RefineSettings
 
@@ -97,131 +96,6 @@ def _resample(target, resolution: int):
     cam = dataclasses.replace(cam, width=nw, height=nh)
     return near(target.depth, np.float32), near(target.labels, np.int64), \
         near(target.instances, np.int64), cam
-
-
-# --------------------------------------------------------------------------------- metrics
-def layout_metrics(layout: Layout, graph: SceneGraph, ground_truth: Layout | None) -> dict:
-    """Scene-graph accuracy (with and without room edges) and 3D IoU against ground truth."""
-    from ..eval.metrics import mean_iou_3d, scene_graph_accuracy
-
-    acc = scene_graph_accuracy(layout, graph)
-    out = {
-        "scene_graph_accuracy": _num(acc.accuracy),
-        "scene_graph_accuracy_with_room": _num(acc.accuracy_with_room),
-        "iou_3d": None,
-    }
-    if ground_truth is not None and ground_truth.classes == layout.classes:
-        out["iou_3d"] = _num(mean_iou_3d(layout, ground_truth))
-    return out
-
-
-def _num(x: float):
-    return None if x is None or not math.isfinite(x) else round(float(x), 6)
-
-
-def _improvement(before, after, higher_is_better: bool):
-    if before is None or after is None or before == 0:
-        return None
-    change = (after - before) / abs(before)
-    return round(100 * (change if higher_is_better else -change), 3)
-
-
-def run_metrics(result: RefineResult, graph, tdepth, tlabels, ground_truth) -> dict:
-    before = {**{k: _num(v) for k, v in image_metrics(result.initial_views, tdepth, tlabels).items()},
-              **layout_metrics(result.initial, graph, ground_truth)}
-    after = {**{k: _num(v) for k, v in image_metrics(result.refined_views, tdepth, tlabels).items()},
-             **layout_metrics(result.refined, graph, ground_truth)}
-    higher = {"iou_3d", "scene_graph_accuracy", "scene_graph_accuracy_with_room", "pixel_accuracy"}
-    extra = {}
-    if result.unrepaired is not None:  # --repair-relations: the layout before the repair too
-        extra["after_unrepaired_layout"] = layout_metrics(result.unrepaired, graph, ground_truth)
-    return {
-        "before": before,
-        "after": after,
-        **extra,
-        "improvement_percent": {k: _improvement(before[k], after[k], k in higher) for k in before},
-        "loss": {"initial": _num(float(result.losses[result.best_attempt, 0])),
-                 "final": _num(float(result.attempts[result.best_attempt].best_loss)),
-                 "final_step": result.attempts[result.best_attempt].best_step,
-                 "last_step": _num(float(result.losses[result.best_attempt, -1])),
-                 "per_attempt_final": [_num(float(a.best_loss)) for a in result.attempts]},
-        "best_attempt": result.best_attempt,
-        "seconds_per_step": _num(result.seconds_per_step),
-        "seconds_refine": _num(result.seconds_total),
-    }
-
-
-# ---------------------------------------------------------------------------------- sheet
-def _label_image(labels: np.ndarray) -> np.ndarray:
-    """(H, W) class indices -> (H, W, 3) colours (the top-down plots' class colours); 0 (room
-    shell) is dark grey."""
-    from matplotlib.colors import to_rgb
-
-    from ..render.palette import CLASS_COLOURS
-
-    colours = np.array([(0.25, 0.25, 0.25)] +
-                       [to_rgb(CLASS_COLOURS[c]) for c in vocab.OBJECT_CLASSES[1:]])
-    return colours[np.clip(labels, 0, len(colours) - 1)]
-
-
-def _topdown(ax, layout: Layout | None, title: str) -> None:
-    from ..render.plot import plot_layout
-
-    if layout is None:
-        ax.set_title(title, fontsize=9)
-        ax.text(0.5, 0.5, "no ground truth\nin the target", ha="center", va="center",
-                transform=ax.transAxes, fontsize=8)
-        ax.set_axis_off()
-        return
-    plot_layout(layout, ax, title, legend=False)
-    ax.title.set_fontsize(9)
-
-
-def write_sheet(path: Path, tdepth, tlabels, result: RefineResult, metrics: dict,
-                ground_truth: Layout | None) -> None:
-    """PNG: rows semantics | depth | top-down; columns target | initial | refined."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    from matplotlib.patches import Patch
-
-    init, ref = result.initial_views, result.refined_views
-    depths = [np.asarray(tdepth), init.depth.numpy(), ref.depth.numpy()]
-    labels = [np.asarray(tlabels), np.asarray(init.labels), np.asarray(ref.labels)]
-    vmax = float(max(np.percentile(d, 99.5) for d in depths))
-    fig = Figure(figsize=(9.5, 9.8), dpi=110)
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(3, 3)
-    b, a = metrics["before"], metrics["after"]
-    titles = ["target", "initial (prior sample)", f"refined (attempt {result.best_attempt + 1})"]
-    for j in range(3):
-        axes[0, j].imshow(_label_image(labels[j]), interpolation="nearest")
-        axes[0, j].set_title(titles[j] + " - semantics", fontsize=9)
-        im = axes[1, j].imshow(depths[j], cmap="viridis", vmin=0, vmax=vmax, interpolation="nearest")
-        axes[1, j].set_title("depth (m)", fontsize=9)
-        for r in (0, 1):
-            axes[r, j].set_xticks([])
-            axes[r, j].set_yticks([])
-    cax = axes[1, 2].inset_axes([1.03, 0.0, 0.05, 1.0])  # beside the last depth panel
-    fig.colorbar(im, cax=cax)
-    cax.tick_params(labelsize=7)
-    fmt = lambda v: "n/a" if v is None else f"{v:.3f}"  # noqa: E731
-    _topdown(axes[2, 0], ground_truth, "ground truth (top-down)")
-    _topdown(axes[2, 1], result.initial,
-             f"initial: IoU {fmt(b['iou_3d'])}, SG acc {fmt(b['scene_graph_accuracy'])}")
-    _topdown(axes[2, 2], result.refined,
-             f"refined: IoU {fmt(a['iou_3d'])}, SG acc {fmt(a['scene_graph_accuracy'])}")
-    present = sorted(set(np.unique(labels[0]).tolist()) | set(np.unique(labels[1]).tolist()) | set(np.unique(labels[2]).tolist()))
-    colours = _label_image(np.array(present))
-    handles = [Patch(color=colours[i], label=vocab.OBJECT_CLASSES[k] if k else "room shell")
-               for i, k in enumerate(present)]
-    fig.legend(handles=handles, loc="lower center", ncol=min(7, len(handles)), fontsize=7,
-               frameon=False, bbox_to_anchor=(0.5, 0.0))
-    fig.suptitle(
-        f"depth MSE {fmt(b['depth_mse'])} -> {fmt(a['depth_mse'])}   semantic CE "
-        f"{fmt(b['semantic_ce'])} -> {fmt(a['semantic_ce'])}   3D IoU {fmt(b['iou_3d'])} -> "
-        f"{fmt(a['iou_3d'])}", fontsize=10)
-    fig.subplots_adjust(left=0.06, right=0.92, top=0.93, bottom=0.11, wspace=0.12, hspace=0.25)
-    fig.savefig(path)
 
 
 # ------------------------------------------------------------------------------------ core
@@ -311,11 +185,11 @@ def refine_target(target_path: str | Path | None = None, graph_path: str | Path 
     """Refine the target's scene graph to match its depth and semantics; write the outputs.
 
     Args:
-        target_path: a target EXR (``pipeline.exr`` format); None: the shipped
+        target_path: a target EXR (``pipeline.render.exr`` format); None: the shipped
             ``scenes/targets/default.exr``.
         graph_path: a scene graph JSON overriding the one in the EXR header.
         checkpoint: a 3D-SLN checkpoint; None: ``scenes/checkpoints/sln.pt``.
-        steps, attempts, resolution, spp, seed: see :class:`pipeline.refine.RefineSettings`
+        steps, attempts, resolution, spp, seed: see :class:`pipeline.refine.settings.RefineSettings`
             (``spp=None`` keeps its default). ``settings`` gives every other knob; the explicit
             arguments override its fields.
         variant: the Mitsuba variant, which the caller must already have set (recorded).

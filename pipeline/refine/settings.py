@@ -65,7 +65,7 @@ class RefineSettings:
             straight-through, -> 0.403 soft (soft weights also move the minimum away from the
             true layout: loss 15.6 at the ground truth of a 16-object room, temperature 3).
         repair_relations: post-process the winning layout like sampled ones (relation repair,
-            settling onto supports, :func:`pipeline.repair.repair_layout`) and render it again
+            settling onto supports, :func:`pipeline.post.repair.repair_layout`) and render it again
             for the "after" images. Refinement trades some relations for the image match; on 8
             test rooms (20-27, 30 x 3 at 64^2) the repair took scene-graph accuracy from 0.784
             to 0.993 at a 3 % lower mean 3D IoU (0.287 -> 0.278). Off by default (the

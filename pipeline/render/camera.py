@@ -9,7 +9,7 @@ strip of ceiling in a 4 x 3.6 x 2.7 m room.
 Coordinate conventions of the matrices (documented once here, used by the renderer and the
 target EXR):
 
-* **world**: the room frame of :mod:`pipeline.layout` (metres, Z up, origin at the room's min
+* **world**: the room frame of :mod:`pipeline.data.layout` (metres, Z up, origin at the room's min
   corner).
 * **camera** (:meth:`Camera.world_to_camera`, OpenCV convention): x to the right of the image,
   y down the image, z along the viewing direction (points in front of the camera have z > 0).
@@ -18,7 +18,7 @@ target EXR):
   ``u = j + 0.5, v = i + 0.5`` and the image spans ``[0, W] x [0, H]``.
 
 The EXR header additionally stores OpenEXR's standard ``worldToCamera`` (x right, y *up*,
-z forward, row-vector convention) and ``worldToNDC``; see :mod:`pipeline.exr`.
+z forward, row-vector convention) and ``worldToNDC``; see :mod:`pipeline.render.exr`.
 """
 from __future__ import annotations
 

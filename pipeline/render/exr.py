@@ -21,11 +21,11 @@ Header attributes (standard OpenEXR types where they exist):
                                ``(x / w, y / w)``, (0, 0) upper left, (1, 1) lower right
 ``sln.intrinsics``    M33d     K: camera (x right, y down, z forward) -> pixels (u right,
                                v down; pixel (i, j) centre at (j + 0.5, i + 0.5))
-``sln.camera``        string   JSON of :class:`pipeline.camera.Camera` (authoritative)
+``sln.camera``        string   JSON of :class:`pipeline.render.camera.Camera` (authoritative)
 ``sln.roomSize``      V3d      room size (X, Y, Z) in metres
-``sln.vocabulary``    string   JSON of :func:`pipeline.vocab.vocabulary_dict`
-``sln.sceneGraph``    string   JSON of the :class:`pipeline.scene_graph.SceneGraph`
-``sln.layout``        string   optional: JSON of the ground-truth :class:`pipeline.layout.Layout`
+``sln.vocabulary``    string   JSON of :func:`pipeline.graph.vocab.vocabulary_dict`
+``sln.sceneGraph``    string   JSON of the :class:`pipeline.graph.scene_graph.SceneGraph`
+``sln.layout``        string   optional: JSON of the ground-truth :class:`pipeline.data.layout.Layout`
 ``sln.format``        string   ``"sln-target/1"``
 ``comments``          string   OpenEXR standard: a one-line description of the above
 ===================== ======== ===========================================================
@@ -171,7 +171,7 @@ class TargetImage:
 
     @classmethod
     def from_views(cls, views, graph: SceneGraph, room_size, layout: Layout | None = None) -> "TargetImage":
-        """From :class:`pipeline.render.RenderedViews` (rendered with labels)."""
+        """From :class:`pipeline.render.renderer.RenderedViews` (rendered with labels)."""
         if views.labels is None:
             raise ValueError("target: the views were rendered without labels; render with labels=True")
         to_np = lambda t: None if t is None else t.detach().cpu().numpy()  # noqa: E731
@@ -255,7 +255,7 @@ def read_target(path: str | Path) -> TargetImage:
     if missing:
         raise InputError(
             f"{where}: missing header attribute(s) {missing}; write targets with "
-            "`python -m pipeline render` or pipeline.exr.write_target"
+            "`python -m pipeline render` or pipeline.render.exr.write_target"
         )
     fmt = header["sln.format"]
     fmt = fmt.decode() if isinstance(fmt, bytes) else fmt

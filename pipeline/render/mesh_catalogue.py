@@ -517,7 +517,7 @@ def write_library(out_dir: str | Path = DEFAULT_MESH_DIR) -> Path:
         "format": MESH_INDEX_FORMAT,
         "conventions": "canonical pose: front faces -Y, Z up, vertices fitted to the unit box "
                        "[-0.5, 0.5]^3 (bbox); reference_size = designed size in metres (w, d, h)",
-        "generator": "python -m pipeline.meshes",
+        "generator": "python -m pipeline.render.meshes",
         "meshes": entries,
     }
     path = out_dir / "index.json"
@@ -527,7 +527,7 @@ def write_library(out_dir: str | Path = DEFAULT_MESH_DIR) -> Path:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m pipeline.meshes",
+    parser = argparse.ArgumentParser(prog="python -m pipeline.render.meshes",
                                      description="Generate the procedural furniture meshes.")
     parser.add_argument("--out", default=str(DEFAULT_MESH_DIR), help="output folder (default: %(default)s)")
     args = parser.parse_args(argv)

@@ -95,7 +95,7 @@ class MeshLibrary:
         if cls not in self._meshes:
             raise InputError(
                 f"mesh library: no meshes for class {cls!r}; regenerate them with "
-                "`python -m pipeline.meshes`"
+                "`python -m pipeline.render.meshes`"
             )
         return self._meshes[cls]
 
@@ -122,7 +122,7 @@ def _load_library(directory: str) -> MeshLibrary:
     index_path = root / "index.json"
     if not index_path.exists():
         raise InputError(
-            f"mesh library: {index_path} does not exist; generate it with `python -m pipeline.meshes`"
+            f"mesh library: {index_path} does not exist; generate it with `python -m pipeline.render.meshes`"
         )
     index = json.loads(index_path.read_text(encoding="utf-8"))
     if index.get("format") != MESH_INDEX_FORMAT:

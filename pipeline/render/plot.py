@@ -1,6 +1,6 @@
 """Top-down pictures of layouts (matplotlib).
 
-Each object is drawn as its rotated footprint (:func:`pipeline.layout.footprint_corners`) in its
+Each object is drawn as its rotated footprint (:func:`pipeline.data.layout.footprint_corners`) in its
 class colour, with a short tick from the middle of its front edge pointing the way it faces
 (canonical front ``-Y``, turned by the yaw), so rotations are visible. Rugs are drawn first,
 floor furniture next, supported objects (lamps, TVs) on top, and hanging lamps last as dashed

@@ -29,7 +29,7 @@ def target_graph(layout: Layout, seed: int) -> SceneGraph:
 
 def make_target(layout: Layout, graph: SceneGraph | None = None, *, resolution: int = 128,
                 spp: int = TARGET_SPP, seed: int = 0, camera=None):
-    """Render ``layout`` into a :class:`pipeline.exr.TargetImage` holding its ground truth.
+    """Render ``layout`` into a :class:`pipeline.render.exr.TargetImage` holding its ground truth.
 
     Args:
         layout: the known layout. graph: its scene graph (None: :func:`target_graph`).

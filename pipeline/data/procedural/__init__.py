@@ -44,7 +44,7 @@ learned model:
   is supported (``on``) or hangs from the ceiling (top at the ceiling). Objects not meant to
   touch keep at least ``clearance_m`` (5 cm) apart, in 3D, so nothing interpenetrates except a
   supported object and its support (they share a plane) and the rug. Footprints are the
-  axis-aligned bounds of the rotated footprint, as in :mod:`pipeline.relations`.
+  axis-aligned bounds of the rotated footprint, as in :mod:`pipeline.data.relations`.
 
 Wall frames. Wall ``k`` has a frame ``(u, v)``: ``u`` runs along the wall, ``v`` is the distance
 into the room. An object with its back to wall ``k`` faces ``+v``: canonical front is ``-Y`` and
@@ -77,7 +77,7 @@ def generate_room(seed: int | np.random.Generator, settings: GeneratorSettings |
         seed: an integer (same integer, same room) or a numpy Generator (one draw is taken).
         settings: generator knobs; :data:`DEFAULT_SETTINGS` when None.
     Returns:
-        A validated :class:`~pipeline.layout.Layout` with ``min_objects .. max_objects``
+        A validated :class:`~pipeline.data.layout.Layout` with ``min_objects .. max_objects``
         objects.
     """
     s = settings if settings is not None else DEFAULT_SETTINGS

@@ -17,7 +17,7 @@ gives a double bed, two nightstands (one touching each side of the bed) and two 
   nightstand`` the one not named most recently; ``a second lamp`` is one more lamp; ``it`` is the head
   of a ``with``/``has`` clause inside one, else the most recently mentioned single object other
   than the clause's subject; ``them``/``they``/``each of them`` the most recent group.
-* **Relations** (subject A, object B), every predicate of :data:`pipeline.vocab.PREDICATES`:
+* **Relations** (subject A, object B), every predicate of :data:`pipeline.graph.vocab.PREDICATES`:
 
   ============================================  ===========================================
   phrase                                        triple
