@@ -527,7 +527,7 @@ def write_library(out_dir: str | Path = DEFAULT_MESH_DIR) -> Path:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m pipeline.render.meshes",
+    parser = argparse.ArgumentParser(prog="python -m pipeline.render.mesh_catalogue",
                                      description="Generate the procedural furniture meshes.")
     parser.add_argument("--out", default=str(DEFAULT_MESH_DIR), help="output folder (default: %(default)s)")
     args = parser.parse_args(argv)
