@@ -103,7 +103,7 @@ def test_committed_files_match_the_generator(tmp_path, library):
     fresh = MeshLibrary.load(tmp_path)
     committed = json.loads((DEFAULT_MESH_DIR / "index.json").read_text())
     regenerated = json.loads((tmp_path / "index.json").read_text())
-    assert committed == regenerated, "scenes/meshes is stale: run `python -m pipeline.meshes`"
+    assert committed == regenerated, "scenes/meshes is stale: run `python -m pipeline.render.mesh_catalogue`"
     for cls in library.classes:
         for a, b in zip(library.variants(cls), fresh.variants(cls), strict=True):
             np.testing.assert_array_equal(a.vertices, b.vertices)

@@ -46,6 +46,9 @@ def test_wheel_installs_and_runs_outside_the_repository(tmp_path):
                  "targets/default.exr", "graphs/bedroom.json", "layouts/bedroom_13.json"):
         assert (shipped / name).is_file(), name
     assert (site / "pipeline" / "py.typed").is_file()
+    packages = {p.parent.relative_to(ROOT) for p in (ROOT / "pipeline").rglob("__init__.py")}
+    missing = sorted(str(p) for p in packages if not (site / p / "__init__.py").is_file())
+    assert not missing, f"packages missing from [tool.setuptools] packages: {missing}"
 
     _run([sys.executable, "-m", "pipeline", "sample", str(shipped / "graphs" / "bedroom.json"),
           "-n", "1", "--seed", "0", "--out", str(work / "sampled")], work, env)

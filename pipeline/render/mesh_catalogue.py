@@ -517,7 +517,7 @@ def write_library(out_dir: str | Path = DEFAULT_MESH_DIR) -> Path:
         "format": MESH_INDEX_FORMAT,
         "conventions": "canonical pose: front faces -Y, Z up, vertices fitted to the unit box "
                        "[-0.5, 0.5]^3 (bbox); reference_size = designed size in metres (w, d, h)",
-        "generator": "python -m pipeline.render.meshes",
+        "generator": "python -m pipeline.render.mesh_catalogue",
         "meshes": entries,
     }
     path = out_dir / "index.json"

@@ -95,7 +95,7 @@ class MeshLibrary:
         if cls not in self._meshes:
             raise InputError(
                 f"mesh library: no meshes for class {cls!r}; regenerate them with "
-                "`python -m pipeline.render.meshes`"
+                "`python -m pipeline.render.mesh_catalogue`"
             )
         return self._meshes[cls]
 
@@ -122,7 +122,8 @@ def _load_library(directory: str) -> MeshLibrary:
     index_path = root / "index.json"
     if not index_path.exists():
         raise InputError(
-            f"mesh library: {index_path} does not exist; generate it with `python -m pipeline.render.meshes`"
+            f"mesh library: {index_path} does not exist; generate it with "
+            "`python -m pipeline.render.mesh_catalogue`"
         )
     index = json.loads(index_path.read_text(encoding="utf-8"))
     if index.get("format") != MESH_INDEX_FORMAT:
