@@ -1,0 +1,1 @@
+"""Stage: layout metrics (scene-graph accuracy, 3D IoU, L1, diversity, collisions)."""

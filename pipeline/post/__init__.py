@@ -1,0 +1,1 @@
+"""Stage: post-processing of generated layouts (relation repair, settling onto supports)."""

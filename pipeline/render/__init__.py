@@ -1,0 +1,1 @@
+"""Stage: meshes, camera, the differentiable Mitsuba renderer, target EXRs, palette and plots."""
