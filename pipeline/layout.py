@@ -201,6 +201,21 @@ class Layout:
         )
         return cls(tuple(room_size), objs)
 
+    @classmethod
+    def unchecked(cls, room_size, classes, boxes, angle_bins, attributes=None) -> "Layout":
+        """A layout built *without* validation: boxes may leave the room (a generator's raw
+        output). Only for reporting what a network emitted; everything else takes validated
+        layouts."""
+        boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 6)
+        bins = np.asarray(angle_bins, dtype=np.int64) % vocab.NUM_ANGLE_BINS
+        attributes = attributes if attributes is not None else ["none"] * len(classes)
+        objs = tuple(LayoutObject(c, tuple(b.tolist()), int(a), attr)
+                     for c, b, a, attr in zip(classes, boxes, bins, attributes, strict=True))
+        layout = object.__new__(cls)
+        object.__setattr__(layout, "room_size", tuple(float(v) for v in room_size))
+        object.__setattr__(layout, "objects", objs)
+        return layout
+
     # ---------------------------------------------------------------------------------- JSON
     def to_json(self) -> dict:
         return {

@@ -464,3 +464,81 @@ def collisions(
     vol = box_volume(boxes)
     hit = inter > min_fraction * np.minimum(vol[i], vol[j])
     return CollisionResult(np.stack([i[hit], j[hit]], 1).reshape(-1, 2), num_checked, n)
+
+
+# ------------------------------------------------------------------ physical plausibility
+def objects_in_collision(boxes: np.ndarray, angle_bins: np.ndarray, *,
+                         exempt: np.ndarray | None = None,
+                         min_fraction: float = MetricSettings.collision_fraction) -> np.ndarray:
+    """(O,) bool: objects in at least one colliding pair (:func:`collisions`).
+
+    The share of such objects is PhyScene's ``Col_obj``; a layout with any is a ``Col_scene``
+    hit.
+    """
+    hit = collisions(boxes, angle_bins, exempt=exempt, min_fraction=min_fraction)
+    out = np.zeros(len(np.asarray(boxes).reshape(-1, 6)), dtype=bool)
+    out[hit.pairs.reshape(-1)] = True
+    return out
+
+
+def graph_overlap_exempt(graph, free_classes: Sequence[str] = MetricSettings.collision_free_classes
+                         ) -> np.ndarray:
+    """(O, O) bool: pairs a scene graph allows to overlap (related by on / inside /
+    surrounding, either way, or involving a rug), for layouts that have no ground truth."""
+    n = graph.num_objects
+    exempt = np.zeros((n, n), dtype=bool)
+    for s, p, o in graph.relations:
+        if p in OVERLAP_PREDICATES:
+            exempt[s, o] = exempt[o, s] = True
+    free = np.isin(np.asarray([o.cls for o in graph.objects], dtype=object), list(free_classes))
+    exempt |= free[:, None] | free[None, :]
+    return exempt
+
+
+def sizes_plausible(classes: Sequence[str], boxes: np.ndarray, ranges: dict) -> np.ndarray:
+    """(O,) bool: width, depth and height all inside the class's range.
+
+    ``ranges``: :func:`pipeline.dataset.class_size_ranges` (``{class: {"low": [3], "high": [3]}}``);
+    a class missing from it is implausible (nothing like it was ever seen).
+    """
+    boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 6)
+    size = boxes[:, 3:] - boxes[:, :3]
+    out = np.zeros(len(boxes), dtype=bool)
+    for k, cls in enumerate(classes):
+        r = ranges.get(cls)
+        if r is not None:
+            out[k] = bool(np.all(size[k] >= np.asarray(r["low"]))
+                          and np.all(size[k] <= np.asarray(r["high"])))
+    return out
+
+
+def active_latent_dims(mu: np.ndarray, logvar: np.ndarray, threshold: float = 0.01) -> int:
+    """Latent dimensions whose KL to N(0, 1), averaged over objects, exceeds ``threshold`` nats.
+
+    mu, logvar: (M, D) posterior parameters of M objects.
+    """
+    mu, logvar = np.asarray(mu, np.float64), np.asarray(logvar, np.float64)
+    kl = -0.5 * (1 + logvar - mu ** 2 - np.exp(logvar))  # (M, D)
+    return int((kl.mean(0) > threshold).sum())
+
+
+def size_distribution_distance(sizes_a: dict, sizes_b: dict, min_count: int = 5) -> float:
+    """Mean over classes and axes of the 1-D Wasserstein distance between log sizes.
+
+    sizes_a, sizes_b: ``{class: (K, 3) metres}``; classes with fewer than ``min_count`` objects
+    on either side are skipped; weighted by the class's count in ``sizes_b`` (the reference).
+    In log units, so 0.1 means sizes off by about 10 %.
+    """
+    from scipy.stats import wasserstein_distance
+
+    total, weight = 0.0, 0
+    for cls, b in sizes_b.items():
+        a = sizes_a.get(cls)
+        b = np.asarray(b, np.float64).reshape(-1, 3)
+        if a is None or len(a) < min_count or len(b) < min_count:
+            continue
+        a = np.asarray(a, np.float64).reshape(-1, 3)
+        d = np.mean([wasserstein_distance(np.log(a[:, k]), np.log(b[:, k])) for k in range(3)])
+        total += d * len(b)
+        weight += len(b)
+    return total / weight if weight else float("nan")

@@ -69,6 +69,8 @@ from .layout import Layout
 from .scene_graph import SceneGraph
 
 MODEL_KINDS = ("sln", "gcn")
+BOX_CODINGS = ("room", "metric")
+MAX_LOG_SIZE_RATIO = 4.0  # metric coding: sizes stay within e^-4 .. e^4 of the class median
 
 
 @dataclass
@@ -93,6 +95,12 @@ class SLNConfig:
             node (6 m puts typical rooms near 0.5..1).
         min_box_side: smallest box side (room-normalized) that :func:`sanitize_boxes` lets
             through.
+        box_coding: what the box head predicts. ``"room"`` (the paper): the six room-normalized
+            numbers ``min xyz, max xyz``, so sizes scale with the room. ``"metric"``: the centre
+            in plan as a fraction of the room, the bottom as a fraction of the room height, and
+            the three sizes as ``log(size / class median size)`` in metres, so a double bed is
+            a double bed in any room (see :func:`params_to_boxes`). Either way
+            :meth:`LayoutModel.decode` returns room-normalized boxes.
     """
 
     kind: str = "sln"
@@ -111,8 +119,12 @@ class SLNConfig:
     head_hidden_dim: int = 256
     room_scale_m: float = 6.0
     min_box_side: float = 0.01
+    box_coding: str = "room"
 
     def __post_init__(self):
+        if self.box_coding not in BOX_CODINGS:
+            raise ValueError(f"SLNConfig.box_coding: unknown {self.box_coding!r}; use one of "
+                             f"{BOX_CODINGS}")
         if self.kind not in MODEL_KINDS:
             raise ValueError(f"SLNConfig.kind: unknown model kind {self.kind!r}; use one of {MODEL_KINDS}")
         if self.box_dim + self.angle_dim != self.latent_dim:
@@ -372,8 +384,39 @@ class _NodeEmbedding(nn.Module):
         return torch.cat([self.cls(batch.classes), self.attr(batch.attributes), slot], 1)
 
 
+def boxes_to_params(boxes: torch.Tensor, room: torch.Tensor, log_median: torch.Tensor) -> torch.Tensor:
+    """Room-normalized boxes (N, 6) -> metric-coding parameters (N, 6).
+
+    ``room``: (N, 3) room size in metres of each box's room; ``log_median``: (N, 3) log median
+    size (metres) of each box's class. Parameters: centre x / X, centre y / Y, bottom z / Z, and
+    ``log(size / median size)`` per axis.
+    """
+    lo, hi = boxes[:, :3], boxes[:, 3:]
+    size_m = ((hi - lo) * room).clamp(min=1e-4)
+    centre = (lo + hi) / 2
+    return torch.cat([centre[:, :2], lo[:, 2:3], torch.log(size_m) - log_median], 1)
+
+
+def params_to_boxes(params: torch.Tensor, room: torch.Tensor, log_median: torch.Tensor) -> torch.Tensor:
+    """Inverse of :func:`boxes_to_params`: (N, 6) parameters -> (N, 6) room-normalized boxes.
+
+    The log size ratios are clamped to +-``MAX_LOG_SIZE_RATIO`` so an untrained network cannot
+    overflow.
+    """
+    ratio = params[:, 3:].clamp(-MAX_LOG_SIZE_RATIO, MAX_LOG_SIZE_RATIO)
+    size_n = torch.exp(log_median + ratio) / room  # (N, 3) room-normalized sizes
+    half = size_n[:, :2] / 2
+    lo = torch.cat([params[:, :2] - half, params[:, 2:3]], 1)
+    hi = torch.cat([params[:, :2] + half, params[:, 2:3] + size_n[:, 2:3]], 1)
+    return torch.cat([lo, hi], 1)
+
+
 class Encoder(nn.Module):
-    """Posterior ``q(z | graph, layout)``: returns ``mu, logvar`` (N, latent_dim) per node."""
+    """Posterior ``q(z | graph, layout)``: returns ``mu, logvar`` (N, latent_dim) per node.
+
+    ``box_input``: (N, 6) what the encoder sees of each box (room-normalized boxes, or their
+    metric-coding parameters; see :meth:`LayoutModel.box_targets`).
+    """
 
     def __init__(self, cfg: SLNConfig):
         super().__init__()
@@ -384,10 +427,11 @@ class Encoder(nn.Module):
         self.mu = head(cfg.node_dim, cfg.head_hidden_dim, cfg.latent_dim)
         self.logvar = head(cfg.node_dim, cfg.head_hidden_dim, cfg.latent_dim)
 
-    def forward(self, batch: GraphBatch):
+    def forward(self, batch: GraphBatch, box_input: torch.Tensor | None = None):
         if batch.boxes is None or batch.angles is None:
             raise ValueError("Encoder: the batch has no layouts; collate(..., layouts=...) first")
-        slot = torch.cat([self.box(batch.boxes), self.angle(batch.angles)], 1)  # (N, 64)
+        box_input = batch.boxes if box_input is None else box_input
+        slot = torch.cat([self.box(box_input), self.angle(batch.angles)], 1)  # (N, 64)
         nodes = self.embed.nodes(batch, slot)  # (N, 128)
         preds = self.embed.pred(batch.triples[:, 1])  # (T, 128)
         nodes, _ = self.gconv(nodes, preds, batch.triples)
@@ -395,7 +439,11 @@ class Encoder(nn.Module):
 
 
 class Decoder(nn.Module):
-    """``p(layout | graph, z)``: returns boxes (N, 6) room-normalized, angle log-probs (N, 24)."""
+    """``p(layout | graph, z)``: returns box parameters (N, 6) and angle log-probs (N, 24).
+
+    The box parameters are room-normalized boxes (``box_coding="room"``) or the metric coding
+    (:func:`params_to_boxes` turns them into boxes).
+    """
 
     def __init__(self, cfg: SLNConfig):
         super().__init__()
@@ -412,64 +460,219 @@ class Decoder(nn.Module):
 
 
 @dataclass(frozen=True)
+class GeometryWeights:
+    """Weights of the differentiable plausibility terms in the training loss (0: off).
+
+    Each term (metres, see :mod:`pipeline.box_losses`) is applied to the boxes decoded from the
+    posterior sample and, with ``prior_samples``, also to boxes decoded from ``z ~ N(0, I)``,
+    which is what sampling later does and where the reconstruction term cannot reach.
+
+    Members:
+        relation: mean hinge of the graph's relations (the paper's rules).
+        collision: mean penetration depth of object pairs that do not overlap in the ground
+            truth (so a lamp on a night stand or a bed on a rug stays allowed).
+        room: mean distance by which boxes leave the room.
+        size: mean distance (in log size) outside the class's training size range.
+        prior_samples: also decode a prior sample per step and apply the terms to it.
+    """
+
+    relation: float = 1.0
+    collision: float = 1.0
+    room: float = 1.0
+    size: float = 1.0
+    prior_samples: bool = True
+
+    @property
+    def enabled(self) -> bool:
+        return any(w > 0 for w in (self.relation, self.collision, self.room, self.size))
+
+
+@dataclass(frozen=True)
 class LossTerms:
-    """Training losses (scalars): ``total = box + angle + kl_weight * kl``."""
+    """Training losses (scalars): ``total = box + angle + kl_weight * KL' + geometry``.
+
+    ``kl`` is the plain KL (summed over latent dimensions, averaged over objects); the total
+    uses its free-bits form when free bits are on. ``relation``, ``collision``, ``room`` and
+    ``size`` are the (unweighted) plausibility terms (0 when off), summed over the posterior
+    and prior decodes.
+    """
 
     total: torch.Tensor
     box: torch.Tensor
     angle: torch.Tensor
     kl: torch.Tensor
+    relation: torch.Tensor | None = None
+    collision: torch.Tensor | None = None
+    room: torch.Tensor | None = None
+    size: torch.Tensor | None = None
 
     def as_floats(self) -> dict[str, float]:
-        return {k: float(getattr(self, k).detach()) for k in ("total", "box", "angle", "kl")}
+        names = ("total", "box", "angle", "kl", "relation", "collision", "room", "size")
+        return {k: float(getattr(self, k).detach()) for k in names if getattr(self, k) is not None}
 
 
 class LayoutModel(nn.Module):
-    """3D-SLN (``cfg.kind == "sln"``) or the GCN ablation (``"gcn"``)."""
+    """3D-SLN (``cfg.kind == "sln"``) or the GCN ablation (``"gcn"``).
+
+    With ``cfg.box_coding == "metric"`` the model holds per-class size statistics as buffers
+    (saved in the state dict): ``size_log_median``, ``size_log_low``, ``size_log_high``, each
+    (num_classes, 3), log metres; :meth:`set_size_statistics` fills them from training data.
+    """
 
     def __init__(self, cfg: SLNConfig | None = None, **kwargs):
         super().__init__()
         self.cfg = cfg if cfg is not None else SLNConfig(**kwargs)
         self.encoder = Encoder(self.cfg) if self.cfg.kind == "sln" else None
         self.decoder = Decoder(self.cfg)
+        if self.cfg.box_coding == "metric":
+            c = self.cfg.num_classes
+            self.register_buffer("size_log_median", torch.zeros(c, 3))
+            self.register_buffer("size_log_low", torch.full((c, 3), -MAX_LOG_SIZE_RATIO))
+            self.register_buffer("size_log_high", torch.full((c, 3), MAX_LOG_SIZE_RATIO))
 
     @property
     def has_encoder(self) -> bool:
         return self.encoder is not None
 
+    @property
+    def metric(self) -> bool:
+        return self.cfg.box_coding == "metric"
+
+    def set_size_statistics(self, median: np.ndarray, low: np.ndarray, high: np.ndarray) -> None:
+        """Per-class sizes in metres, each (num_classes, 3): median, low and high of the range."""
+        if not self.metric:
+            raise ValueError("set_size_statistics: only the metric box coding uses them")
+        for name, v in (("size_log_median", median), ("size_log_low", low), ("size_log_high", high)):
+            t = torch.log(torch.as_tensor(np.asarray(v, np.float64)).clamp(min=1e-3)).float()
+            getattr(self, name).copy_(t.to(getattr(self, name).device))
+
+    def _node_rooms(self, batch: GraphBatch) -> torch.Tensor:
+        return batch.room_size[batch.node_to_graph]  # (N, 3)
+
+    def params_to_boxes(self, batch: GraphBatch, params: torch.Tensor) -> torch.Tensor:
+        """Decoder box parameters (N, 6) -> room-normalized boxes (N, 6)."""
+        if not self.metric:
+            return params
+        return params_to_boxes(params.float(), self._node_rooms(batch),
+                               self.size_log_median[batch.classes])
+
+    def box_targets(self, batch: GraphBatch) -> torch.Tensor:
+        """(N, 6) ground-truth box parameters (what the box head should predict)."""
+        if not self.metric:
+            return batch.boxes
+        return boxes_to_params(batch.boxes, self._node_rooms(batch),
+                               self.size_log_median[batch.classes])
+
     def encode(self, batch: GraphBatch):
         """(mu, logvar), each (N, latent_dim); rows of room nodes are meaningless."""
         if self.encoder is None:
             raise InputError("encode: a GCN checkpoint has no encoder; use a 3D-SLN checkpoint")
-        return self.encoder(batch)
+        return self.encoder(batch, self.box_targets(batch))
+
+    def decode_params(self, batch: GraphBatch, z: torch.Tensor):
+        """Raw decoder output: box parameters (N, 6) and angle log-probabilities (N, 24)."""
+        return self.decoder(batch, z)
 
     def decode(self, batch: GraphBatch, z: torch.Tensor):
         """boxes (N, 6) room-normalized, angle log-probabilities (N, 24)."""
-        return self.decoder(batch, z)
+        params, logp = self.decoder(batch, z)
+        return self.params_to_boxes(batch, params), logp
+
+    def _geometry(self, batch: GraphBatch, params: torch.Tensor, angle_logp: torch.Tensor,
+                  pairs: torch.Tensor, allowed: torch.Tensor):
+        """Plausibility terms of decoded parameters: (relation, collision, room, size)."""
+        from . import box_losses
+
+        obj = batch.object_mask
+        room = self._node_rooms(batch)
+        params = params.float()
+        if self.metric:
+            # The hinges move boxes, never resize them: shrinking furniture would satisfy
+            # relations and avoid collisions too, and the network learns that shortcut fast.
+            boxes_n = self.params_to_boxes(batch, torch.cat([params[:, :3],
+                                                             params[:, 3:].detach()], 1))
+        else:
+            b = self.params_to_boxes(batch, params)
+            centre, half = (b[:, :3] + b[:, 3:]) / 2, ((b[:, 3:] - b[:, :3]) / 2).detach()
+            boxes_n = torch.cat([centre - half, centre + half], 1)
+        boxes_m = boxes_n * torch.cat([room, room], 1)  # (N, 6) metres
+        bins = angle_logp.detach().argmax(1)
+        rel_t = batch.triples[batch.triples[:, 1] != vocab.PREDICATE_INDEX[vocab.IN_ROOM]]
+        relation = (box_losses.relation_violation(boxes_m, bins, rel_t).mean()
+                    if len(rel_t) else boxes_m.sum() * 0)
+        pen = box_losses.penetration(boxes_m, bins, pairs)
+        collision = (pen * ~allowed).sum() / max(1, int(obj.sum()))
+        room_term = box_losses.outside_room(boxes_m, bins, room)[obj].mean()
+        if self.metric:
+            logsize = params[:, 3:] + self.size_log_median[batch.classes]
+            size = (torch.relu(self.size_log_low[batch.classes] - logsize)
+                    + torch.relu(logsize - self.size_log_high[batch.classes])).sum(1)[obj].mean()
+        else:
+            size = boxes_m.sum() * 0
+        return relation, collision, room_term, size
 
     def loss(self, batch: GraphBatch, kl_weight: float = 0.1,
-             generator: torch.Generator | None = None) -> LossTerms:
-        """L1(box) + NLL(angle) + kl_weight * KL over object nodes (room nodes excluded).
+             generator: torch.Generator | None = None, *, free_bits: float = 0.0,
+             geometry: GeometryWeights | None = None) -> LossTerms:
+        """L1(box) + NLL(angle) + kl_weight * KL over object nodes (room nodes excluded), plus
+        the optional plausibility terms of ``geometry``.
 
         For ``sln`` z is drawn from the posterior (reparameterized); for ``gcn`` it is N(0, 1)
-        noise and the KL term is 0.
+        noise and the KL term is 0. ``free_bits`` (nats per latent dimension, 0: off): the KL of
+        each dimension, averaged over the batch's objects, enters the total as
+        ``max(KL_d, free_bits)``, so no dimension is pushed below it (against posterior collapse).
         """
         obj = batch.object_mask
         n = batch.classes.shape[0]
         eps = torch.randn(n, self.cfg.latent_dim, generator=generator,
                           device=batch.classes.device)  # (N, 64)
         if self.encoder is not None:
-            mu, logvar = self.encoder(batch)
+            mu, logvar = self.encoder(batch, self.box_targets(batch))
             z = mu + torch.exp(0.5 * logvar) * eps
             # Summed over the latent dimensions, averaged over objects (the authors' code).
-            kl = -0.5 * torch.sum((1 + logvar - mu.pow(2) - logvar.exp())[obj], 1).mean()
+            kl_d = (-0.5 * (1 + logvar - mu.pow(2) - logvar.exp())[obj]).mean(0)  # (64,)
+            kl = kl_d.sum()
+            kl_opt = torch.clamp(kl_d, min=free_bits).sum() if free_bits > 0 else kl
         else:
             z = eps
-            kl = torch.zeros((), device=eps.device)
-        boxes, angle_logp = self.decoder(batch, z)
-        box = F.l1_loss(boxes[obj], batch.boxes[obj])
+            kl = kl_opt = torch.zeros((), device=eps.device)
+        params, angle_logp = self.decoder(batch, z)
+        target = self.box_targets(batch)
+        box = F.l1_loss(params[obj].float(), target[obj])
         angle = F.nll_loss(angle_logp[obj], batch.angles[obj])
-        return LossTerms(box + angle + kl_weight * kl, box, angle, kl)
+        total = box + angle + kl_weight * kl_opt
+        if geometry is None or not geometry.enabled:
+            return LossTerms(total, box, angle, kl)
+
+        from . import box_losses
+
+        pairs = box_losses.same_graph_pairs(batch.num_objects, _graph_offsets(batch),
+                                            device=eps.device)
+        with torch.no_grad():  # pairs that overlap in the ground truth may overlap
+            room = self._node_rooms(batch)
+            gt_m = batch.boxes * torch.cat([room, room], 1)
+            allowed = box_losses.penetration(gt_m, batch.angles, pairs) > 0.01
+            rug = vocab.CLASS_INDEX.get("rug", -1)
+            allowed |= (batch.classes[pairs[:, 0]] == rug) | (batch.classes[pairs[:, 1]] == rug)
+        terms = list(self._geometry(batch, params, angle_logp, pairs, allowed))
+        if geometry.prior_samples:
+            z_prior = torch.randn(n, self.cfg.latent_dim, generator=generator, device=eps.device)
+            p_params, p_logp = self.decoder(batch, z_prior)
+            terms = [a + b for a, b in zip(terms, self._geometry(batch, p_params, p_logp, pairs,
+                                                                 allowed))]
+        relation, collision, room_t, size = terms
+        total = (total + geometry.relation * relation + geometry.collision * collision
+                 + geometry.room * room_t + geometry.size * size)
+        return LossTerms(total, box, angle, kl, relation, collision, room_t, size)
+
+
+def _graph_offsets(batch: GraphBatch) -> list[int]:
+    """Index of each graph's first node (each graph: its objects, then its room node)."""
+    offsets, start = [], 0
+    for n in batch.num_objects:
+        offsets.append(start)
+        start += n + 1
+    return offsets
 
 
 def sanitize_boxes(boxes: np.ndarray, min_side: float) -> np.ndarray:

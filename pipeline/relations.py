@@ -432,3 +432,21 @@ def sample_training_graph(
         attributes = ["none"] * n
     objects = tuple(GraphObject(o.cls, a) for o, a in zip(layout.objects, attributes))
     return SceneGraph(objects, tuple(relations))
+
+
+def random_sub_layout(layout: Layout, rng: np.random.Generator) -> Layout:
+    """A random subset of 2..O of the layout's objects, in their order, supports kept.
+
+    An object that stands on another keeps its support (a lamp is not left floating where the
+    night stand was).
+    """
+    n = layout.num_objects
+    k = int(rng.integers(2, n + 1))
+    keep = np.zeros(n, bool)
+    keep[rng.choice(n, size=k, replace=False)] = True
+    on = layout_relation_matrix(layout) == ON  # (O, O): i on j
+    for _ in range(3):  # supports of supports (lamp on a book on a stand) are rare but possible
+        keep |= (on & keep[:, None]).any(0)
+    idx = np.flatnonzero(keep)
+    objs = [layout.objects[i] for i in idx]
+    return Layout(layout.room_size, tuple(objs))

@@ -28,6 +28,7 @@ heights and rotations never). It is a post-process of :class:`pipeline.sampling.
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,12 +67,19 @@ class RepairSettings:
         gap_margin_m: a directional pair is separated until its footprints are this much
             farther apart than the touch margin.
         relations: the rules relations are judged by (touch margin, "on" tolerance).
+        resolve_collisions: also push apart (in plan, along the axis of least penetration)
+            pairs whose boxes interpenetrate although the graph does not stack them (a night
+            stand inside a wardrobe, a chair inside a desk); rugs and pairs the graph relates by
+            on / inside / surrounding, and objects of one support group, may overlap.
+        collision_margin_m: pushed-apart pairs end this far apart.
     """
 
     max_sweeps: int = 12
     sector_margin_m: float = 0.02
     gap_margin_m: float = 0.01
     relations: RelationSettings = RelationSettings()
+    resolve_collisions: bool = True
+    collision_margin_m: float = 0.01
 
 
 def _support_roots(graph: SceneGraph) -> np.ndarray:
@@ -104,14 +112,18 @@ def repair_relations(boxes: np.ndarray, angle_bins: np.ndarray, graph: SceneGrap
         raise ValueError(f"boxes must be ({graph.num_objects}, 6) for this graph, got {start.shape}")
     edges = [(a, vocab.PREDICATE_INDEX[p], _SECTORS[p], b)
              for a, p, b in graph.relations if p in _SECTORS]  # (subject, predicate, sector, object)
-    if not edges:
+    collide = s.resolve_collisions and graph.num_objects > 1
+    if not edges and not collide:
         return start
-    wanted = np.array([vocab.PREDICATE_INDEX[p] for _, p, _ in graph.relations])
-    pairs = np.array([(a, b) for a, _, b in graph.relations])
+    wanted = np.array([vocab.PREDICATE_INDEX[p] for _, p, _ in graph.relations], dtype=np.int64)
+    pairs = np.array([(a, b) for a, _, b in graph.relations], dtype=np.int64).reshape(-1, 2)
+
+    def held(b: np.ndarray) -> np.ndarray:
+        m = relation_matrix(b, bins, s.relations)
+        return m[pairs[:, 0], pairs[:, 1]] == wanted
 
     def satisfied(b: np.ndarray) -> int:
-        m = relation_matrix(b, bins, s.relations)
-        return int((m[pairs[:, 0], pairs[:, 1]] == wanted).sum())
+        return int(held(b).sum())
 
     lo, hi = footprint_bounds(start, bins)  # (O, 2) each
     centre = (lo + hi) / 2  # (O, 2) footprint centres: what the relation rules compare
@@ -130,6 +142,14 @@ def repair_relations(boxes: np.ndarray, angle_bins: np.ndarray, graph: SceneGrap
             group_lo[r] = np.max(half[mem] - (centre[mem] - centre[r]), axis=0)
             group_hi[r] = np.min(room - half[mem] - (centre[mem] - centre[r]), axis=0)
     margin = s.relations.touch_margin_m
+    if collide:
+        may_overlap = _may_overlap(graph, root)
+        iu, ju = np.triu_indices(graph.num_objects, 1)
+        keep = ~may_overlap[iu, ju]
+        iu, ju = iu[keep], ju[keep]
+        z_lo, z_hi = start[:, 2], start[:, 5]
+        z_overlap = np.minimum(z_hi[iu], z_hi[ju]) - np.maximum(z_lo[iu], z_lo[ju]) > 0.005
+        iu, ju = iu[z_overlap], ju[z_overlap]  # heights never change: only these can collide
 
     def move(i: int, delta: np.ndarray) -> None:
         r = root[i]
@@ -146,13 +166,35 @@ def repair_relations(boxes: np.ndarray, angle_bins: np.ndarray, graph: SceneGrap
         move(i, share * change)
         move(j, -(1 - share) * change)
 
+    def push_apart() -> int:
+        """One pass over interpenetrating pairs; returns how many it moved."""
+        if not collide or not len(iu):
+            return 0
+        moved = 0
+        for i, j in zip(iu.tolist(), ju.tolist()):
+            d = centre[i] - centre[j]
+            overlap = half[i] + half[j] - np.abs(d)  # (2,) footprint overlap per axis
+            if overlap[0] <= 0.005 or overlap[1] <= 0.005:
+                continue
+            k = int(np.argmin(overlap))  # the cheaper axis to separate along
+            sign = 1.0 if d[k] >= 0 else -1.0
+            if d[k] == 0:
+                sign = 1.0 if centre[i][k] < room[k] / 2 else -1.0
+            change = np.zeros(2)
+            change[k] = sign * (overlap[k] + s.collision_margin_m)
+            shift_pair(i, j, change)
+            moved += 1
+        return moved
+
     # Sweeps: judge with the exact rules on the current boxes, fix what fails.
     for _ in range(s.max_sweeps):
         current = _boxes_at(start, lo, hi, centre)
         m = relation_matrix(current, bins, s.relations)
         violated = [(i, sector, j) for i, pred, sector, j in edges if m[i, j] != pred]
         if not violated:
-            break
+            if not push_apart():
+                break
+            continue
         for i, (axis, touching), j in violated:
             if root[i] == root[j]:
                 continue  # one rigid group: settle decides their arrangement
@@ -185,8 +227,29 @@ def repair_relations(boxes: np.ndarray, angle_bins: np.ndarray, graph: SceneGrap
                 excess = abs(w) - (ext_p - s.gap_margin_m)
                 if excess > 0:
                     shift_pair(i, j, -np.sign(w) * excess * p)
+        push_apart()
     repaired = _boxes_at(start, lo, hi, centre)
-    return repaired if satisfied(repaired) >= satisfied(start) else start
+    before, after = held(start), held(repaired)
+    if collide:
+        # Keep the result only when it breaks no relation that held and is no worse overall;
+        # otherwise fall back to repairing the relations alone.
+        if np.all(after | ~before) and after.sum() >= before.sum():
+            return repaired
+        return repair_relations(start, bins, graph, room_size,
+                                dataclasses.replace(s, resolve_collisions=False))
+    return repaired if after.sum() >= before.sum() else start
+
+
+def _may_overlap(graph: SceneGraph, root: np.ndarray) -> np.ndarray:
+    """(O, O) bool: pairs allowed to interpenetrate (see :class:`RepairSettings`)."""
+    n = graph.num_objects
+    ok = root[:, None] == root[None, :]
+    for a, p, b in graph.relations:
+        if p in ("on", "inside", "surrounding"):
+            ok[a, b] = ok[b, a] = True
+    rug = np.array([o.cls == "rug" for o in graph.objects])
+    ok |= rug[:, None] | rug[None, :]
+    return ok | np.eye(n, dtype=bool)
 
 
 def _boxes_at(start: np.ndarray, lo: np.ndarray, hi: np.ndarray, centre: np.ndarray) -> np.ndarray:

@@ -154,6 +154,21 @@ class LayoutGenerator:
         return Layout.from_arrays(room_size, [o.cls for o in graph.objects], b, bins,
                                   [o.attribute for o in graph.objects], clip_to_room=True)
 
+    def to_raw_layout(self, graph: SceneGraph, boxes_norm, angle_logits, room_size) -> Layout:
+        """The decoder's own output as a Layout: denormalized, nothing else (no shrink, clip,
+        repair or settle; only a box the paper's coding emits inverted is sorted).
+
+        Such a layout may leave the room or interpenetrate; it is built without validation, so
+        read it back with care (commands that load layouts refuse boxes outside the room).
+        """
+        b = torch.as_tensor(boxes_norm).detach().float().cpu().numpy()
+        if self.model.cfg.box_coding == "room":
+            b = sanitize_boxes(b, 0.0)
+        bins = torch.as_tensor(angle_logits).detach().argmax(-1).cpu().numpy()
+        return Layout.unchecked(room_size, [o.cls for o in graph.objects],
+                                denormalize_boxes(b, room_size), bins,
+                                [o.attribute for o in graph.objects])
+
     # ---------------------------------------------------------------------------- API
     def prior_sample(self, graph, n: int, seed: int, *, prior: str = "fitted") -> torch.Tensor:
         """Latents ``(n, O, 64)`` from the prior, seeded."""
@@ -208,21 +223,25 @@ class LayoutGenerator:
 
     @torch.no_grad()
     def sample(self, graph, n: int, seed: int, *, prior: str = "fitted",
-               room_size=None) -> list[Layout]:
-        """``n`` layouts of ``graph``; same arguments, same layouts."""
+               room_size=None, raw: bool = False) -> list[Layout]:
+        """``n`` layouts of ``graph``; same arguments, same layouts.
+
+        ``raw``: the decoder's output only (:meth:`to_raw_layout`), no post-processing.
+        """
         graph = _as_graph(graph)
         z = self.prior_sample(graph, n, seed, prior=prior)  # (n, O, 64)
-        return self.sample_batch([graph] * n, z, self._room_sizes(n, seed, room_size))
+        return self.sample_batch([graph] * n, z, self._room_sizes(n, seed, room_size), raw=raw)
 
     @torch.no_grad()
     def sample_batch(self, graphs: Sequence[SceneGraph], z: torch.Tensor | Sequence[torch.Tensor],
-                     room_sizes: Sequence[Sequence[float]]) -> list[Layout]:
+                     room_sizes: Sequence[Sequence[float]], *, raw: bool = False) -> list[Layout]:
         """Decode many graphs in one pass: ``z`` is a list of ``(O_g, 64)`` (or stacked)."""
         graphs = [_as_graph(g) for g in graphs]
         sizes = [_check_room_size(r) for r in room_sizes]
         boxes, logp, batch = self.decode_batch(graphs, z, sizes)
         bg, lg = batch.split_objects(boxes), batch.split_objects(logp)
-        return [self.to_layout(g, b, a, r) for g, b, a, r in zip(graphs, bg, lg, sizes)]
+        make = self.to_raw_layout if raw else self.to_layout
+        return [make(g, b, a, r) for g, b, a, r in zip(graphs, bg, lg, sizes)]
 
     @torch.no_grad()
     def decode_batch(self, graphs: Sequence[SceneGraph], z, room_sizes):

@@ -46,7 +46,8 @@ import torch
 from . import vocab
 from .errors import InputError
 from .layout import Layout, denormalize_boxes
-from .model import GraphBatch, LayoutModel, SLNConfig, collate, fit_boxes_to_room, sanitize_boxes
+from .model import (GeometryWeights, GraphBatch, LayoutModel, SLNConfig, collate,
+                    fit_boxes_to_room, sanitize_boxes)
 
 CHECKPOINT_FORMAT = "sln-checkpoint/1"
 STATE_FORMAT = "sln-train-state/1"
@@ -87,6 +88,21 @@ class TrainSettings:
         val_seed: seeds the validation graphs and noise (fixed across runs so they compare).
         model_kwargs: overrides of :class:`~pipeline.model.SLNConfig` fields (None: the paper's
             sizes; tests use a narrow network).
+        box_coding: :attr:`pipeline.model.SLNConfig.box_coding` (``"metric"``: sizes in metres
+            per class, independent of the room; ``"room"``: the paper's room-normalized boxes).
+        subgraph_fraction: share of training rooms cut down to a random subset of 2..O of their
+            objects (objects that stand on a kept object's support keep it), so sparse user
+            graphs ("a bed and a night stand") are in the training distribution.
+        dense_fraction: share of training graphs that relate every pair (as ``sln relations``
+            and the exemplar path produce them); the others take 1..``max_partners`` random
+            partners per object (1 with probability 1/2).
+        max_partners: most random partners per object in the non-dense graphs.
+        free_bits: nats per latent dimension below which the KL term stops pushing (0: off).
+        geometry_weight: weight of the differentiable relation, non-penetration, in-room and
+            size-range hinges (:class:`pipeline.model.GeometryWeights`; 0: off).
+        geometry_prior_samples: apply those hinges also to a decode of ``z ~ N(0, I)``.
+        prior_posterior_variance: the fitted prior adds the mean posterior variance to the
+            covariance of the encoder means (see :func:`fit_prior`); False: the authors' prior.
     """
 
     model: str = "sln"
@@ -108,8 +124,28 @@ class TrainSettings:
     weights_dtype: str = "float16"
     val_seed: int = 20200601
     model_kwargs: dict | None = None
+    box_coding: str = "metric"
+    subgraph_fraction: float = 0.5
+    dense_fraction: float = 0.15
+    max_partners: int = 3
+    free_bits: float = 0.05
+    geometry_weight: float = 1.0
+    geometry_prior_samples: bool = True
+    prior_posterior_variance: bool = True
 
     def __post_init__(self):
+        for name in ("subgraph_fraction", "dense_fraction"):
+            v = getattr(self, name)
+            if not 0 <= v <= 1:
+                raise InputError(f"--{name.replace('_', '-')}: must be in 0..1, got {v!r}")
+        if self.subgraph_fraction + self.dense_fraction > 1:
+            pass  # independent draws: a sub-graph can be dense too
+        if not isinstance(self.max_partners, int) or self.max_partners < 1:
+            raise InputError(f"--max-partners: must be a positive integer, got {self.max_partners!r}")
+        if not (self.free_bits >= 0 and math.isfinite(self.free_bits)):
+            raise InputError(f"--free-bits: must be a number >= 0, got {self.free_bits!r}")
+        if not (self.geometry_weight >= 0 and math.isfinite(self.geometry_weight)):
+            raise InputError(f"--geometry-weight: must be a number >= 0, got {self.geometry_weight!r}")
         if self.model not in ("sln", "gcn"):
             raise InputError(f"--model: unknown model {self.model!r}; use 'sln' or 'gcn'")
         for name in ("iters", "batch_size", "fit_rooms"):
@@ -170,17 +206,30 @@ class TrainResult:
 # ----------------------------------------------------------------------------------- data
 def training_batch(
     layouts: Sequence[Layout], indices: Sequence[int], rng: np.random.Generator, *,
-    cutoffs=None, partners_per_object: int = 1, device="cpu",
+    cutoffs=None, partners_per_object: int = 1, device="cpu", subgraph_fraction: float = 0.0,
+    dense_fraction: float = 0.0, max_partners: int = 1,
 ) -> GraphBatch:
-    """Draw a fresh training graph for each chosen layout and collate them with their boxes."""
+    """Draw a fresh training graph for each chosen layout and collate them with their boxes.
+
+    With ``subgraph_fraction`` / ``dense_fraction`` / ``max_partners`` > 1 (see
+    :class:`TrainSettings`) rooms are cut to random subsets and graphs vary in density;
+    with the defaults this is the paper's sampling (``partners_per_object`` partners each).
+    """
     from . import relations
 
-    chosen = [layouts[int(i)] for i in indices]
-    graphs = [
-        relations.sample_training_graph(lay, rng, partners_per_object=partners_per_object,
-                                        cutoffs=cutoffs)
-        for lay in chosen
-    ]
+    chosen, graphs = [], []
+    for i in indices:
+        lay = layouts[int(i)]
+        if subgraph_fraction > 0 and lay.num_objects > 2 and rng.random() < subgraph_fraction:
+            lay = relations.random_sub_layout(lay, rng)
+        k = partners_per_object
+        if dense_fraction > 0 and rng.random() < dense_fraction:
+            k = max(1, lay.num_objects - 1)
+        elif max_partners > 1:
+            k = 1 if rng.random() < 0.5 else int(rng.integers(2, max_partners + 1))
+        chosen.append(lay)
+        graphs.append(relations.sample_training_graph(lay, rng, partners_per_object=k,
+                                                      cutoffs=cutoffs))
     return collate(graphs, [lay.room_size for lay in chosen], chosen, device=device)
 
 
@@ -284,8 +333,14 @@ def validate(model: LayoutModel, graphs, layouts, *, prior: str = "normal", seed
 @torch.no_grad()
 def fit_prior(model: LayoutModel, layouts: Sequence[Layout], n_rooms: int, seed: int, *,
               cutoffs=None, partners_per_object: int = 1, precision: str = "float32",
-              device="cpu", batch_size: int = 256) -> dict:
+              device="cpu", batch_size: int = 256, posterior_variance: bool = False) -> dict:
     """Mean (64,) and full covariance (64, 64) of the encoder means over training rooms.
+
+    With ``posterior_variance`` the covariance also gets the mean posterior variance on its
+    diagonal: the moment-matched Gaussian of the aggregate posterior (the mixture of the
+    posteriors of all training objects), not only of their means. The authors' prior (the
+    means only) is narrower than what the decoder saw in training, which shrinks the samples'
+    diversity.
 
     For a GCN (no encoder) the "fitted" prior is the point mass at zero noise: the
     deterministic GCN (see :mod:`pipeline.model`).
@@ -299,21 +354,26 @@ def fit_prior(model: LayoutModel, layouts: Sequence[Layout], n_rooms: int, seed:
     idx = rng.choice(len(layouts), size=n, replace=False)
     was_training = model.training
     model.eval()
-    mus = []
+    mus, variances = [], []
     try:
         for start in range(0, n, batch_size):
             batch = training_batch(layouts, idx[start:start + batch_size], rng, cutoffs=cutoffs,
                                    partners_per_object=partners_per_object, device=device)
             with autocast(precision, device):
-                mu, _ = model.encode(batch)
+                mu, logvar = model.encode(batch)
             mus.append(mu.float()[batch.object_mask].cpu().double())
+            variances.append(logvar.float()[batch.object_mask].exp().cpu().double())
     finally:
         model.train(was_training)
     mu = torch.cat(mus)  # (M, 64)
     mean = mu.mean(0)
     cov = torch.cov(mu.T)
+    note = "encoder means over training rooms"
+    if posterior_variance:
+        cov = cov + torch.diag(torch.cat(variances).mean(0))
+        note = "aggregate posterior over training rooms (covariance of the means + mean variance)"
     return {"mean": mean.float(), "cov": cov.float(), "num_rooms": int(n),
-            "num_objects": int(mu.shape[0]), "note": "encoder means over training rooms"}
+            "num_objects": int(mu.shape[0]), "note": note}
 
 
 # ---------------------------------------------------------------------------- checkpoints
@@ -338,7 +398,8 @@ def room_size_table(layouts: Sequence[Layout], seed: int = 0) -> torch.Tensor:
 def build_checkpoint(model: LayoutModel, *, prior: dict, room_sizes: torch.Tensor, cutoffs=None,
                      iterations: int = 0, wall_time_s: float = 0.0, validation: dict | None = None,
                      settings: TrainSettings | None = None, history: Sequence[dict] = (),
-                     weights_dtype: str = "float16") -> dict:
+                     weights_dtype: str = "float16", size_ranges: dict | None = None,
+                     command: str | None = None) -> dict:
     """The self-describing checkpoint dict (everything :class:`LayoutGenerator` needs)."""
     dt = getattr(torch, weights_dtype)
     state = {k: (v.detach().to("cpu", dt) if v.is_floating_point() else v.detach().cpu())
@@ -363,6 +424,8 @@ def build_checkpoint(model: LayoutModel, *, prior: dict, room_sizes: torch.Tenso
         "train_settings": None if settings is None else asdict(settings),
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "torch_version": str(torch.__version__),
+        "size_ranges": size_ranges,
+        "command": command,
     }
 
 
@@ -450,6 +513,7 @@ def train(
     progress: bool = True,
     log=None,
     stop_after: int | None = None,
+    command: str | None = None,
 ) -> TrainResult:
     """Train a model and write its checkpoint (``out``) and resumable state (``state``).
 
@@ -463,6 +527,7 @@ def train(
         progress: show a tqdm bar. log: optional callable(str) for progress lines.
         stop_after: pause after this iteration (state saved, schedule unchanged), as if the run
             had been interrupted; ``resume`` continues it.
+        command: the command line that started the run (recorded in the checkpoint).
     """
     from tqdm import tqdm
 
@@ -481,8 +546,16 @@ def train(
         raise InputError("train: the training and validation sets must not be empty")
 
     torch.manual_seed(settings.seed)
-    model = LayoutModel(SLNConfig(**{**(settings.model_kwargs or {}), "kind": settings.model}))
+    model = LayoutModel(SLNConfig(**{"box_coding": settings.box_coding,
+                                     **(settings.model_kwargs or {}), "kind": settings.model}))
+    from .dataset import class_size_ranges, size_range_arrays
+
+    size_ranges = class_size_ranges(train_layouts)
+    if model.metric:
+        model.set_size_statistics(*size_range_arrays(size_ranges))
     model = model.to(device)
+    geometry = GeometryWeights(*(4 * [settings.geometry_weight]),
+                               prior_samples=settings.geometry_prior_samples)
     opt = torch.optim.Adam(model.parameters(), lr=settings.lr)
     start_iter, elapsed0, history = 0, 0.0, []
     if resume is not None:
@@ -511,16 +584,19 @@ def train(
         prior = fit_prior(model, train_layouts, settings.fit_rooms if final else
                           max(1, settings.fit_rooms // 8), settings.seed + 1, cutoffs=cutoffs,
                           partners_per_object=settings.partners_per_object,
-                          precision=settings.precision, device=device)
+                          precision=settings.precision, device=device,
+                          posterior_variance=settings.prior_posterior_variance)
         wall = time.perf_counter() - t0
         val = None if validation is None else validation.to_dict()
         ckpt = build_checkpoint(model, prior=prior, room_sizes=sizes, cutoffs=cutoffs,
                                 iterations=iteration, wall_time_s=wall, validation=val,
                                 settings=settings, history=history,
-                                weights_dtype=settings.weights_dtype)
+                                weights_dtype=settings.weights_dtype, size_ranges=size_ranges,
+                                command=command)
         full = build_checkpoint(model, prior=prior, room_sizes=sizes, cutoffs=cutoffs,
                                 iterations=iteration, wall_time_s=wall, validation=val,
-                                settings=settings, history=history, weights_dtype="float32")
+                                settings=settings, history=history, weights_dtype="float32",
+                                size_ranges=size_ranges, command=command)
         atomic_save({"format": STATE_FORMAT, "checkpoint": full, "optimizer": opt.state_dict(),
                      "iteration": iteration, "elapsed_s": wall, "settings": asdict(settings),
                      "history": history}, state)
@@ -548,12 +624,16 @@ def train(
         idx = rng.choice(len(train_layouts), size=min(settings.batch_size, len(train_layouts)),
                          replace=False)
         batch = training_batch(train_layouts, idx, rng, cutoffs=cutoffs,
-                               partners_per_object=settings.partners_per_object, device=device)
+                               partners_per_object=settings.partners_per_object, device=device,
+                               subgraph_fraction=settings.subgraph_fraction,
+                               dense_fraction=settings.dense_fraction,
+                               max_partners=settings.max_partners)
         gen = torch.Generator(device=device).manual_seed(
             int(np.random.default_rng([settings.seed, it, 1]).integers(2**62)))
         klw = kl_weight(settings, it, elapsed)
         with autocast(settings.precision, device):
-            terms = model.loss(batch, klw, generator=gen)
+            terms = model.loss(batch, klw, generator=gen, free_bits=settings.free_bits,
+                               geometry=geometry)
         opt.zero_grad(set_to_none=True)
         terms.total.backward()
         opt.step()
@@ -571,6 +651,8 @@ def train(
             say(" ".join(f"{k}={v}" for k, v in rec.items()))
         post = {"box": f"{losses['box']:.4f}", "ang": f"{losses['angle']:.3f}",
                 "kl": f"{losses['kl']:.3f}", "lr": f"{lr:.1e}"}
+        if "relation" in losses:
+            post.update(rel=f"{losses['relation']:.3f}", col=f"{losses['collision']:.3f}")
         if last_val is not None:
             post["val"] = f"{last_val.accuracy:.3f}"
             post["val+room"] = f"{last_val.accuracy_with_room:.3f}"
@@ -590,7 +672,8 @@ def train(
     # Final: fit the prior on more rooms, validate with it (the authors' test-time prior).
     prior = fit_prior(model, train_layouts, settings.fit_rooms, settings.seed + 1, cutoffs=cutoffs,
                       partners_per_object=settings.partners_per_object,
-                      precision=settings.precision, device=device)
+                      precision=settings.precision, device=device,
+                      posterior_variance=settings.prior_posterior_variance)
     final_prior = "fitted" if model.has_encoder else "zero"
     val = validate(model, val_graphs, val_lay, prior=final_prior, seed=settings.val_seed,
                    prior_mean=prior["mean"], prior_cov=prior["cov"], precision="float32",
@@ -601,10 +684,12 @@ def train(
     wall = time.perf_counter() - t0
     ckpt = build_checkpoint(model, prior=prior, room_sizes=sizes, cutoffs=cutoffs, iterations=it,
                             wall_time_s=wall, validation=val.to_dict(), settings=settings,
-                            history=history, weights_dtype=settings.weights_dtype)
+                            history=history, weights_dtype=settings.weights_dtype,
+                            size_ranges=size_ranges, command=command)
     full = build_checkpoint(model, prior=prior, room_sizes=sizes, cutoffs=cutoffs, iterations=it,
                             wall_time_s=wall, validation=val.to_dict(), settings=settings,
-                            history=history, weights_dtype="float32")
+                            history=history, weights_dtype="float32", size_ranges=size_ranges,
+                            command=command)
     atomic_save({"format": STATE_FORMAT, "checkpoint": full, "optimizer": opt.state_dict(),
                  "iteration": it, "elapsed_s": wall, "settings": asdict(settings),
                  "history": history}, state)

@@ -38,6 +38,21 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--train-rooms", type=int, default=None,
                         help="use only the first N training rooms (default: the whole split)")
     parser.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+    parser.add_argument("--box-coding", choices=("metric", "room"), default="metric",
+                        help="metric: per-class sizes in metres (default); room: the paper's "
+                             "room-normalized boxes")
+    parser.add_argument("--subgraph-fraction", type=float, default=0.5,
+                        help="share of training rooms cut to a random subset of objects")
+    parser.add_argument("--dense-fraction", type=float, default=0.15,
+                        help="share of training graphs relating every pair")
+    parser.add_argument("--max-partners", type=int, default=3,
+                        help="most random partners per object in the other graphs")
+    parser.add_argument("--free-bits", type=float, default=0.05,
+                        help="KL free bits, nats per latent dimension (0: off)")
+    parser.add_argument("--geometry-weight", type=float, default=1.0,
+                        help="weight of the relation / non-penetration / room / size hinges")
+    parser.add_argument("--no-prior-geometry", action="store_true",
+                        help="apply the hinges to posterior decodes only, not to prior samples")
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
 
 
@@ -60,7 +75,12 @@ def run(args: argparse.Namespace) -> int:
                              precision=args.precision, val_every=args.val_every,
                              val_graphs=args.val_graphs, fit_rooms=args.fit_rooms,
                              save_every_minutes=args.save_every_minutes,
-                             kl_weight=args.kl_weight, kl_warmup_fraction=args.kl_warmup)
+                             kl_weight=args.kl_weight, kl_warmup_fraction=args.kl_warmup,
+                             box_coding=args.box_coding,
+                             subgraph_fraction=args.subgraph_fraction,
+                             dense_fraction=args.dense_fraction, max_partners=args.max_partners,
+                             free_bits=args.free_bits, geometry_weight=args.geometry_weight,
+                             geometry_prior_samples=not args.no_prior_geometry)
     out = Path(args.out) if args.out else REPO_ROOT / "scenes" / "checkpoints" / f"{args.model}.pt"
     train_layouts = None
     if args.train_rooms is not None:
@@ -71,7 +91,9 @@ def run(args: argparse.Namespace) -> int:
         train_layouts = dataset.load_split("train", args.train_rooms)
     result = train(settings, out=out, state=args.state, resume=args.resume, device=args.device,
                    train_layouts=train_layouts, progress=not args.no_progress,
-                   log=lambda line: print(line, file=sys.stderr, flush=True))
+                   log=lambda line: print(line, file=sys.stderr, flush=True),
+                   command="sln train " + " ".join(sys.argv[2:] if sys.argv[1:2] == ["train"]
+                                                   else sys.argv[1:]))
     v = result.validation
     print(f"wrote {result.checkpoint_path} ({result.iterations} iterations, "
           f"{result.wall_time_s / 60:.1f} min); validation accuracy {v.accuracy:.4f} "

@@ -1,0 +1,153 @@
+"""Differentiable hinge terms on metric boxes: the paper's relation rules, non-penetration,
+staying in the room, and plausible sizes.
+
+Each term is zero exactly when its rule holds (with a small safety margin) and grows linearly
+(in metres) with the violation, so gradient descent on it moves boxes until the rule holds. They
+mirror the hard rules of :mod:`pipeline.relations` and the collision metric of
+:mod:`pipeline.metrics`:
+
+* footprints are the axis-aligned bounds of the rotated footprints (the yaw is a discrete bin,
+  so it is not differentiated through: ``angle_bins`` are given);
+* the direction sectors of left/right/behind/in front are decided by the centre offset
+  ``d = c_subject - c_object``; "left of" wants ``-d_x >= |d_y| + margin``, and so on;
+* directional relations also want the footprints apart (not touching), touching ones want
+  them within the touch margin on both axes and not nested;
+* "on" wants the subject's footprint inside the object's and its bottom at the object's top;
+  "inside" / "surrounding" the footprint containment only.
+
+Shapes: N boxes (any batch of objects), T triples, P pairs. Boxes are ``(N, 6)`` metric
+``min xyz, max xyz`` in their local (unrotated) frame, as :class:`pipeline.layout.Layout` keeps
+them.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from . import vocab
+
+_P = vocab.PREDICATE_INDEX
+_ANGLE_STEP = 2 * torch.pi / vocab.NUM_ANGLE_BINS
+
+# Sector code per predicate: 0 left (subject at -x), 1 right (+x), 2 behind (+y), 3 front (-y).
+# The touching names flip (see pipeline.relations): "right touching" = subject on the left.
+_SECTOR = {"left of": 0, "right of": 1, "behind": 2, "in front of": 3,
+           "right touching": 0, "left touching": 1, "front touching": 2, "behind touching": 3}
+
+
+@dataclass(frozen=True)
+class HingeMargins:
+    """Safety margins (metres) that make a satisfied hinge robust to rounding.
+
+    Members:
+        sector: the centre offset must clear a sector boundary by this much.
+        apart: directional pairs keep at least ``touch_margin + apart`` between footprints.
+        touch: touching pairs keep their footprints within ``touch_margin - touch`` on both axes.
+        contain: "on" / "inside" footprints stay this far inside their support's.
+        on_height: the bottom of an "on" subject stays within this of the support's top.
+        touch_margin: the touching threshold of :class:`pipeline.relations.RelationSettings`.
+    """
+
+    sector: float = 0.05
+    apart: float = 0.02
+    touch: float = 0.005
+    contain: float = 0.005
+    on_height: float = 0.02
+    touch_margin: float = 0.02
+
+
+def footprint_bounds(boxes: torch.Tensor, angle_bins: torch.Tensor):
+    """Axis-aligned xy bounds of rotated footprints: ``lo, hi`` each (N, 2)."""
+    yaw = angle_bins.to(boxes.dtype) * _ANGLE_STEP
+    c, s = torch.cos(yaw).abs(), torch.sin(yaw).abs()
+    half = (boxes[:, 3:5] - boxes[:, :2]) / 2  # (N, 2) local half extents
+    hx = c * half[:, 0] + s * half[:, 1]
+    hy = s * half[:, 0] + c * half[:, 1]
+    centre = (boxes[:, :2] + boxes[:, 3:5]) / 2
+    ext = torch.stack([hx, hy], 1)
+    return centre - ext, centre + ext
+
+
+def relation_violation(boxes: torch.Tensor, angle_bins: torch.Tensor, triples: torch.Tensor,
+                       margins: HingeMargins = HingeMargins()) -> torch.Tensor:
+    """(T,) metres by which each ``(s, p, o)`` triple misses its predicate's rule (0: holds).
+
+    ``triples`` hold node indices into ``boxes`` and predicate indices of
+    :data:`pipeline.vocab.PREDICATES`; ``__in_room__`` rows get 0 (see :func:`outside_room`).
+    """
+    relu = torch.relu
+    s_idx, p, o_idx = triples[:, 0], triples[:, 1], triples[:, 2]
+    lo, hi = footprint_bounds(boxes, angle_bins)
+    lo_s, hi_s, lo_o, hi_o = lo[s_idx], hi[s_idx], lo[o_idx], hi[o_idx]
+    d = (lo_s + hi_s) / 2 - (lo_o + hi_o) / 2  # (T, 2) centre offset subject - object
+    dx, dy = d[:, 0], d[:, 1]
+    m = margins
+    sector_terms = torch.stack([
+        relu(dx + dy.abs() + m.sector),   # 0: subject at -x
+        relu(-dx + dy.abs() + m.sector),  # 1: +x
+        relu(-dy + dx.abs() + m.sector),  # 2: +y
+        relu(dy + dx.abs() + m.sector),   # 3: -y
+    ], 1)  # (T, 4)
+    gap = torch.maximum(lo_s - hi_o, lo_o - hi_s)  # (T, 2) per-axis gap (negative: overlap)
+    apart = relu(m.touch_margin + m.apart - gap.max(1).values)  # separated on some axis
+    touch = relu(gap - (m.touch_margin - m.touch)).sum(1)  # close on both axes
+    # ... but not nested: the rules read a footprint strictly inside another as inside /
+    # surrounding, whatever the touching test says.
+    nest_s_in_o = torch.minimum(lo_s - lo_o, hi_o - hi_s).min(1).values  # > 0: s inside o
+    nest_o_in_s = torch.minimum(lo_o - lo_s, hi_s - hi_o).min(1).values
+    touch = touch + relu(nest_s_in_o + m.contain) + relu(nest_o_in_s + m.contain)
+    contain_s_in_o = (relu(lo_o - lo_s + m.contain) + relu(hi_s - hi_o + m.contain)).sum(1)
+    contain_o_in_s = (relu(lo_s - lo_o + m.contain) + relu(hi_o - hi_s + m.contain)).sum(1)
+    on_height = relu((boxes[s_idx, 2] - boxes[o_idx, 5]).abs() - m.on_height)
+
+    out = torch.zeros_like(dx)
+    for name, code in _SECTOR.items():
+        sel = p == _P[name]
+        extra = touch if "touching" in name else apart
+        out = torch.where(sel, sector_terms[:, code] + extra, out)
+    out = torch.where(p == _P["on"], contain_s_in_o + on_height, out)
+    out = torch.where(p == _P["inside"], contain_s_in_o, out)
+    out = torch.where(p == _P["surrounding"], contain_o_in_s, out)
+    return out
+
+
+def penetration(boxes: torch.Tensor, angle_bins: torch.Tensor, pairs: torch.Tensor) -> torch.Tensor:
+    """(P,) metres two boxes would have to move apart to stop overlapping (0: apart).
+
+    The smallest overlap over x, y (rotated-footprint bounds) and z: the cheapest separating
+    move, so its gradient pushes each pair apart along the axis that costs least.
+    """
+    lo, hi = footprint_bounds(boxes, angle_bins)
+    lo3 = torch.cat([lo, boxes[:, 2:3]], 1)
+    hi3 = torch.cat([hi, boxes[:, 5:6]], 1)
+    i, j = pairs[:, 0], pairs[:, 1]
+    overlap = torch.minimum(hi3[i], hi3[j]) - torch.maximum(lo3[i], lo3[j])  # (P, 3)
+    return torch.relu(overlap).min(1).values
+
+
+def outside_room(boxes: torch.Tensor, angle_bins: torch.Tensor, room_size: torch.Tensor) -> torch.Tensor:
+    """(N,) metres by which each box's rotated footprint or height leaves its room (N, 3)."""
+    lo, hi = footprint_bounds(boxes, angle_bins)
+    lo3 = torch.cat([lo, boxes[:, 2:3]], 1)
+    hi3 = torch.cat([hi, boxes[:, 5:6]], 1)
+    return (torch.relu(-lo3) + torch.relu(hi3 - room_size)).sum(1)
+
+
+def same_graph_pairs(num_objects, offsets=None, device="cpu") -> torch.Tensor:
+    """(P, 2) all ``i < j`` pairs of nodes that belong to the same graph.
+
+    ``num_objects``: objects per graph; nodes of graph g are ``offsets[g] .. offsets[g] + O_g``
+    (default: graphs stored back to back).
+    """
+    rows = []
+    start = 0
+    for g, n in enumerate(num_objects):
+        base = start if offsets is None else int(offsets[g])
+        if n > 1:
+            ij = torch.triu_indices(n, n, 1).T + base
+            rows.append(ij)
+        start += n
+    if not rows:
+        return torch.zeros(0, 2, dtype=torch.long, device=device)
+    return torch.cat(rows).to(device)

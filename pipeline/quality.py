@@ -1,0 +1,234 @@
+"""Generator quality on graphs of every size and density: raw and delivered side by side.
+
+The paper's Table 1 samples its test graphs the way training does (one partner per object, full
+rooms). Users write sparse graphs ("a bed and a night stand") and tools emit dense ones (every
+pair related), so this evaluation draws, per reference room of a split, one of
+
+* ``paper``: the full room, one random partner per object (the paper's sampling);
+* ``sparse``: a random subset of 2..O objects (supports kept), 1-3 partners per object;
+* ``dense``: the full room or a subset, every pair related;
+
+and scores one sample per graph twice: the **raw** decoder output (denormalized, nothing else)
+and the **delivered** layout (after the post-processing of
+:meth:`pipeline.sampling.LayoutGenerator.to_layout`). Columns:
+
+* scene-graph accuracy without room edges, overall, for touching and "on" relations, and by
+  graph size (2-4, 5-8, 9-14, 15-20 objects);
+* ``col_obj`` / ``col_scene``: share of objects in a colliding pair / of layouts with any
+  (:func:`pipeline.metrics.objects_in_collision`; pairs the ground truth or the graph stacks,
+  and rugs, are exempt);
+* ``size_plausible``: share of objects whose width, depth and height all lie in the class's
+  training range (0.5-99.5 percentile widened 10 %, :func:`pipeline.dataset.class_size_ranges`);
+* ``size_distance``: per-class Wasserstein distance of log sizes to the reference split's;
+* ``out_of_room``: share of objects leaving the room by more than 5 cm;
+* diversity: position STD (room-normalized, as Table 1) over ``samples`` samples of one graph;
+* ``active_dims``: latent dimensions with KL > 0.01 nats (3D-SLN only).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+import torch
+
+from . import metrics, relations
+from .layout import Layout, denormalize_boxes, normalize_boxes
+from .model import collate, sanitize_boxes
+from .scene_graph import SceneGraph
+
+SIZE_BUCKETS = ((2, 4), (5, 8), (9, 14), (15, 20))
+GRAPH_KINDS = ("paper", "sparse", "dense")
+
+
+@dataclass(frozen=True)
+class TestGraph:
+    """One evaluation graph with the room it was read from (objects in the same order)."""
+
+    graph: SceneGraph
+    reference: Layout
+    kind: str
+
+
+def mixed_test_graphs(layouts: Sequence[Layout], n: int, seed: int, cutoffs=None,
+                      kinds=(0.4, 0.4, 0.2)) -> list[TestGraph]:
+    """``n`` graphs from the first ``n`` layouts: paper / sparse / dense with probabilities
+    ``kinds``; same seed, same graphs."""
+    rng = np.random.default_rng([int(seed), 13])
+    out = []
+    for lay in list(layouts)[:n]:
+        kind = GRAPH_KINDS[int(rng.choice(3, p=np.asarray(kinds) / np.sum(kinds)))]
+        k = 1
+        if kind == "sparse":
+            lay = relations.random_sub_layout(lay, rng) if lay.num_objects > 2 else lay
+            k = int(rng.integers(1, 4))
+        elif kind == "dense":
+            if lay.num_objects > 2 and rng.random() < 0.5:
+                lay = relations.random_sub_layout(lay, rng)
+            k = max(1, lay.num_objects - 1)
+        graph = relations.sample_training_graph(lay, rng, partners_per_object=k, cutoffs=cutoffs)
+        out.append(TestGraph(graph, lay, kind))
+    return out
+
+
+def _bucket(n_objects: int) -> str:
+    for lo, hi in SIZE_BUCKETS:
+        if lo <= n_objects <= hi:
+            return f"{lo}-{hi}"
+    return f">{SIZE_BUCKETS[-1][1]}" if n_objects > SIZE_BUCKETS[-1][1] else "1"
+
+
+class _Tally:
+    def __init__(self):
+        self.ok = self.total = 0
+        self.touch_ok = self.touch_total = self.on_ok = self.on_total = 0
+        self.by_size: dict[str, list[int]] = {}
+        self.by_kind: dict[str, list[int]] = {}
+        self.obj_collide = self.objects = self.scenes_collide = self.scenes = 0
+        self.plausible = self.outside = 0
+        self.sizes: dict[str, list] = {}
+
+    def add(self, tg: TestGraph, boxes: np.ndarray, bins: np.ndarray, exempt: np.ndarray,
+            ranges: dict, tolerance: float) -> None:
+        graph, room = tg.graph, tg.reference.room_size
+        classes = [o.cls for o in graph.objects]
+        if graph.relations:
+            m = relations.relation_matrix(boxes, bins)
+            rel = graph.relations
+            sat = np.array([m[s, o] == relations.vocab.PREDICATE_INDEX[p] for s, p, o in rel])
+            self.ok += int(sat.sum())
+            self.total += len(sat)
+            touch = np.array(["touching" in p for _, p, _ in rel])
+            on = np.array([p == "on" for _, p, _ in rel])
+            self.touch_ok += int(sat[touch].sum())
+            self.touch_total += int(touch.sum())
+            self.on_ok += int(sat[on].sum())
+            self.on_total += int(on.sum())
+            for table, key in ((self.by_size, _bucket(graph.num_objects)), (self.by_kind, tg.kind)):
+                t = table.setdefault(key, [0, 0])
+                t[0] += int(sat.sum())
+                t[1] += len(sat)
+        hit = metrics.objects_in_collision(boxes, bins, exempt=exempt)
+        self.obj_collide += int(hit.sum())
+        self.objects += len(hit)
+        self.scenes_collide += int(hit.any())
+        self.scenes += 1
+        self.plausible += int(metrics.sizes_plausible(classes, boxes, ranges).sum())
+        inside = metrics.objects_in_room(boxes, bins, room, tolerance)
+        self.outside += int((~inside).sum())
+        size = boxes[:, 3:] - boxes[:, :3]
+        for cls, sz in zip(classes, size):
+            self.sizes.setdefault(cls, []).append(sz)
+
+    def summary(self, reference_sizes: dict | None) -> dict:
+        frac = lambda a, b: a / b if b else float("nan")  # noqa: E731
+        out = {
+            "accuracy": frac(self.ok, self.total),
+            "touching": frac(self.touch_ok, self.touch_total),
+            "on": frac(self.on_ok, self.on_total),
+            "by_size": {k: frac(*v) for k, v in sorted(self.by_size.items())},
+            "by_kind": {k: frac(*v) for k, v in sorted(self.by_kind.items())},
+            "col_obj": frac(self.obj_collide, self.objects),
+            "col_scene": frac(self.scenes_collide, self.scenes),
+            "collision_free": 1 - frac(self.scenes_collide, self.scenes),
+            "size_plausible": frac(self.plausible, self.objects),
+            "out_of_room": frac(self.outside, self.objects),
+            "num_relations": self.total,
+            "num_objects": self.objects,
+        }
+        if reference_sizes is not None:
+            out["size_distance"] = metrics.size_distribution_distance(self.sizes, reference_sizes)
+        return out
+
+
+def raw_boxes(generator, boxes_norm: torch.Tensor, room_size) -> np.ndarray:
+    """The decoder's boxes in metres and nothing else (min/max sorted for the paper's coding,
+    whose boxes may come out inverted)."""
+    b = boxes_norm.detach().float().cpu().numpy()
+    if generator.model.cfg.box_coding == "room":
+        b = sanitize_boxes(b, 0.0)
+    return denormalize_boxes(b, room_size)
+
+
+@torch.no_grad()
+def generator_quality(generator, test_graphs: Sequence[TestGraph], *, ranges: dict, seed: int = 0,
+                      prior: str = "fitted", samples: int = 10, diversity_graphs: int = 100,
+                      batch_graphs: int = 128, tolerance: float = 0.05) -> dict:
+    """Raw and delivered metrics of one sample per graph, diversity over ``samples`` samples
+    of the first ``diversity_graphs`` graphs, and the active latent dimensions."""
+    raw, delivered = _Tally(), _Tally()
+    ref_sizes: dict[str, list] = {}
+    for tg in test_graphs:
+        lay = tg.reference
+        for cls, sz in zip(lay.classes, lay.boxes[:, 3:] - lay.boxes[:, :3]):
+            ref_sizes.setdefault(cls, []).append(sz)
+    for start in range(0, len(test_graphs), batch_graphs):
+        chunk = test_graphs[start:start + batch_graphs]
+        graphs = [tg.graph for tg in chunk]
+        rooms = [tg.reference.room_size for tg in chunk]
+        z = [generator.prior_sample(g, 1, seed * 1_000_003 + start + i, prior=prior)[0]
+             for i, g in enumerate(graphs)]
+        boxes, logp, batch = generator.decode_batch(graphs, z, rooms)
+        bg, lg = batch.split_objects(boxes), batch.split_objects(logp)
+        for tg, b, lp, room in zip(chunk, bg, lg, rooms):
+            exempt = metrics.overlap_exempt(relations.relation_matrix(
+                tg.reference.boxes, tg.reference.angle_bins), tg.reference.classes)
+            exempt |= metrics.graph_overlap_exempt(tg.graph)
+            bins = lp.argmax(-1).cpu().numpy()
+            raw.add(tg, raw_boxes(generator, b, room), bins, exempt, ranges, tolerance)
+            out = generator.to_layout(tg.graph, b, lp, room)
+            delivered.add(tg, out.boxes, out.angle_bins, exempt, ranges, tolerance)
+    result = {"raw": raw.summary(ref_sizes), "delivered": delivered.summary(ref_sizes)}
+    # Diversity: S samples of each of the first graphs, each in its reference room.
+    stds = []
+    for g, tg in enumerate(test_graphs[:diversity_graphs]):
+        z = generator.prior_sample(tg.graph, samples, seed + 100_000 + g, prior=prior)
+        room = tg.reference.room_size
+        boxes, logp, _ = generator.decode_batch([tg.graph] * samples, list(z), [room] * samples)
+        b = np.stack([normalize_boxes(raw_boxes(generator, bb, room), room)
+                      for bb in boxes.reshape(samples, -1, 6)])
+        bins = logp.argmax(-1).reshape(samples, -1).cpu().numpy()
+        stds.append(metrics.diversity_std(b, bins))
+    result["std_position"] = float(np.mean(np.concatenate([d.position for d in stds]))) if stds \
+        else float("nan")
+    result["std_rotation_bins"] = float(np.mean(np.concatenate([d.rotation_bins for d in stds]))) \
+        if stds else float("nan")
+    result["active_dims"] = active_dims(generator, test_graphs[:500])
+    return result
+
+
+@torch.no_grad()
+def active_dims(generator, test_graphs: Sequence[TestGraph], threshold: float = 0.01) -> int | None:
+    """Latent dimensions with mean KL > ``threshold`` over the graphs' posteriors (None: GCN)."""
+    model = generator.model
+    if not model.has_encoder or not test_graphs:
+        return None
+    mus, logvars = [], []
+    for start in range(0, len(test_graphs), 128):
+        chunk = test_graphs[start:start + 128]
+        batch = collate([t.graph for t in chunk], [t.reference.room_size for t in chunk],
+                        [t.reference for t in chunk], device=generator.device)
+        mu, logvar = model.encode(batch)
+        mus.append(mu[batch.object_mask].float().cpu().numpy())
+        logvars.append(logvar[batch.object_mask].float().cpu().numpy())
+    return metrics.active_latent_dims(np.concatenate(mus), np.concatenate(logvars), threshold)
+
+
+def format_quality(name: str, q: dict) -> str:
+    """Markdown rows (raw, delivered) of one generator's quality."""
+    def row(kind):
+        r = q[kind]
+        sizes = " / ".join(f"{100 * r['by_size'].get(f'{lo}-{hi}', float('nan')):.1f}"
+                           for lo, hi in SIZE_BUCKETS)
+        return (f"| {name} | {kind} | {100 * r['accuracy']:.1f} | {100 * r['touching']:.1f} | "
+                f"{100 * r['on']:.1f} | {sizes} | {100 * r['col_obj']:.1f} | "
+                f"{100 * r['collision_free']:.1f} | {100 * r['size_plausible']:.1f} | "
+                f"{r.get('size_distance', float('nan')):.3f} | {100 * r['out_of_room']:.1f} |")
+    return "\n".join([row("raw"), row("delivered")])
+
+
+QUALITY_HEADER = (
+    "| generator | output | acc. | touching | on | acc. by size 2-4 / 5-8 / 9-14 / 15-20 | "
+    "Col_obj % | collision-free % | size plausible % | size dist. | out of room % |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|"
+)

@@ -1,0 +1,129 @@
+"""The differentiable hinge terms agree with the hard relation rules and with hand-computed
+values, and their gradients match finite differences."""
+import numpy as np
+import pytest
+import torch
+
+from pipeline import box_losses, relations, vocab
+from pipeline.box_losses import HingeMargins
+
+P = vocab.PREDICATE_INDEX
+
+
+def _boxes(*rows):
+    return torch.tensor(rows, dtype=torch.float64)
+
+
+def _violation(boxes, pred, bins=None):
+    bins = torch.zeros(len(boxes), dtype=torch.long) if bins is None else bins
+    triples = torch.tensor([[0, P[pred], 1]])
+    return float(box_losses.relation_violation(boxes, bins, triples)[0])
+
+
+def test_left_of_hand_computed():
+    # subject centre (1, 1), object centre (3, 1.5): dx = -2, |dy| = 0.5 -> sector holds.
+    b = _boxes([0.5, 0.5, 0, 1.5, 1.5, 1], [2.5, 1.0, 0, 3.5, 2.0, 1])
+    assert _violation(b, "left of") == 0.0
+    # "right of" misses by dx + |dy| + margin = 2 + 0.5 + 0.05, plus nothing for apart.
+    assert _violation(b, "right of") == pytest.approx(2.55)
+    # "behind" (subject at +y): -dy + |dx| + m = 0.5 + 2 + 0.05
+    assert _violation(b, "behind") == pytest.approx(2.55)
+    # "in front of" (subject at -y): dy + |dx| + m = -0.5 + 2 + 0.05
+    assert _violation(b, "in front of") == pytest.approx(1.55)
+
+
+def test_touching_needs_contact_and_direction():
+    # Flush pair: subject [0,1] x [0,1], object [1,2] x [0,1]: subject left of object.
+    b = _boxes([0, 0, 0, 1, 1, 1], [1, 0, 0, 2, 1, 1])
+    assert _violation(b, "right touching") == 0.0  # names flip: subject on the left
+    # 0.3 m apart: the gap beyond (touch margin - touch slack) is the violation.
+    far = _boxes([0, 0, 0, 1, 1, 1], [1.3, 0, 0, 2.3, 1, 1])
+    m = HingeMargins()
+    assert _violation(far, "right touching") == pytest.approx(0.3 - (m.touch_margin - m.touch))
+    # A flush pair is not "left of" (directional pairs must be apart).
+    assert _violation(b, "left of") == pytest.approx(m.touch_margin + m.apart)
+
+
+def test_on_hand_computed():
+    stand = [0, 0, 0, 0.5, 0.5, 0.6]
+    lamp_on = [0.1, 0.1, 0.6, 0.4, 0.4, 1.0]
+    assert _violation(_boxes(lamp_on, stand), "on") == 0.0
+    lamp_high = [0.1, 0.1, 0.9, 0.4, 0.4, 1.3]  # 0.3 m above the top
+    assert _violation(_boxes(lamp_high, stand), "on") == pytest.approx(0.3 - HingeMargins().on_height)
+
+
+def test_hinges_zero_exactly_when_rules_hold_on_random_pairs():
+    rng = np.random.default_rng(0)
+    names = ["left of", "right of", "behind", "in front of", "left touching", "right touching",
+             "front touching", "behind touching", "on", "inside", "surrounding"]
+    agree = 0
+    for _ in range(300):
+        lo = rng.uniform(0, 3, (2, 3))
+        lo[:, 2] = 0
+        size = rng.uniform(0.2, 1.5, (2, 3))
+        if rng.random() < 0.3:  # make stacked / nested cases common
+            lo[0, :2] = lo[1, :2] + 0.05
+            size[0, :2] = size[1, :2] * 0.5
+            lo[0, 2] = size[1, 2] if rng.random() < 0.5 else 0
+        boxes = np.concatenate([lo, lo + size], 1)
+        bins = np.zeros(2, np.int64)
+        true = vocab.PREDICATES[relations.relation_matrix(boxes, bins)[0, 1]]
+        v = {p: _violation(torch.tensor(boxes), p) for p in names}
+        # The true relation is the only one whose hinge can be zero (margins make the hinges
+        # stricter than the rules, so a true relation may still show a small violation).
+        zero = [p for p in names if v[p] == 0.0]
+        assert all(p == true or (true == "on" and p == "inside") for p in zero), (true, zero)
+        agree += zero == [true] or (true == "on" and set(zero) <= {"on", "inside"})
+    assert agree > 150  # most true relations are clear of the margins
+
+
+def test_penetration_and_room_hand_computed():
+    b = _boxes([0, 0, 0, 1, 1, 1], [0.8, 0.5, 0.2, 2, 2, 2], [3, 3, 0, 4, 4, 1])
+    bins = torch.zeros(3, dtype=torch.long)
+    pairs = torch.tensor([[0, 1], [0, 2]])
+    pen = box_losses.penetration(b, bins, pairs)
+    assert pen.tolist() == pytest.approx([0.2, 0.0])  # overlaps x 0.2, y 0.5, z 0.8 -> 0.2
+    room = torch.tensor([[3.5, 5.0, 3.0]] * 3, dtype=torch.float64)
+    out = box_losses.outside_room(b, bins, room)
+    assert out.tolist() == pytest.approx([0.0, 0.0, 0.5])
+
+
+def test_rotated_footprint_bounds():
+    b = _boxes([0, 0, 0, 2, 1, 1])  # 2 x 1 footprint, centre (1, 0.5)
+    lo, hi = box_losses.footprint_bounds(b, torch.tensor([6]))  # 90 degrees
+    assert lo[0].tolist() == pytest.approx([0.5, -0.5])
+    assert hi[0].tolist() == pytest.approx([1.5, 1.5])
+
+
+def test_gradients_match_finite_differences():
+    rng = np.random.default_rng(1)
+    lo = rng.uniform(0, 2, (4, 3))
+    lo[:, 2] = [0.01, 0.02, 0.5, 0.03]  # off the floor: no kink of the in-room hinge at 0
+    boxes = torch.tensor(np.concatenate([lo, lo + rng.uniform(0.3, 1.0, (4, 3))], 1),
+                         requires_grad=True)
+    bins = torch.tensor([0, 6, 0, 3])
+    triples = torch.tensor([[0, P["left of"], 1], [2, P["on"], 3], [1, P["front touching"], 3],
+                            [3, P["behind"], 0]])
+    pairs = box_losses.same_graph_pairs([4])
+    room = torch.full((4, 3), 2.5, dtype=torch.float64)
+
+    def f(b):
+        return (box_losses.relation_violation(b, bins, triples).sum()
+                + box_losses.penetration(b, bins, pairs).sum()
+                + box_losses.outside_room(b, bins, room).sum())
+
+    f(boxes).backward()
+    grad = boxes.grad.clone()
+    h = 1e-6
+    num = torch.zeros_like(grad)
+    with torch.no_grad():
+        for idx in np.ndindex(*boxes.shape):
+            e = torch.zeros_like(boxes)
+            e[idx] = h
+            num[idx] = (f(boxes + e) - f(boxes - e)) / (2 * h)
+    assert torch.allclose(grad, num, atol=1e-5)
+
+
+def test_same_graph_pairs():
+    pairs = box_losses.same_graph_pairs([3, 1, 2], offsets=[0, 4, 6])
+    assert pairs.tolist() == [[0, 1], [0, 2], [1, 2], [6, 7]]
