@@ -17,8 +17,8 @@ the room (:func:`pipeline.layout.clip_boxes_to_room`), for a generator the layou
 (:mod:`pipeline.repair`), objects settled onto the supports the graph puts them ``on``
 (:mod:`pipeline.settle`), clip). The Table 1 columns (accuracy, L1, STD) and the out-of-room
 rate are measured on the raw proposals, as the paper measures its networks' outputs: after the
-post-processing every room edge and every ``on`` edge holds by construction (REFERENCE weak
-spot 1) and the clip squeezes the spread of whatever it moves. The collision rate is measured
+post-processing every room edge and every ``on`` edge holds by construction (the authors'
+script counts room edges that way) and the clip squeezes the spread of whatever it moves. The collision rate is measured
 on the delivered layouts, since that is what a user sees. A second table gives accuracy, L1 and
 STD (position) of the delivered layouts. Collisions exempt the pairs that the ground truth relates by on / inside /
 surrounding, and pairs with a rug (they overlap by design).
