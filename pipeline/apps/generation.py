@@ -87,6 +87,7 @@ def generate_to_dir(
     details: bool = True,
     sheet_titles: Callable[[Sequence[Layout], Sequence[float]], Sequence[str]] | None = None,
     sheet_columns: int | None = None,
+    raw: bool = False,
 ) -> GenerationResult:
     """Sample ``n`` layouts of ``graph`` (seeded) and write them with a top-down sheet.
 
@@ -106,6 +107,8 @@ def generate_to_dir(
             layouts and the sheet, as ``sln sample``).
         sheet_titles: ``(layouts, shares) -> titles`` of the sheet's panels (default: seed and
             share of satisfied relations). sheet_columns: its columns (default ``min(3, n)``).
+        raw: write the decoder's own output (denormalized, no shrink, clip, repair or settle;
+            boxes may leave the room or interpenetrate), to see what the model itself does.
     """
     from ..graph.text import graph_to_text
     from ..render import plot
@@ -116,7 +119,7 @@ def generate_to_dir(
         raise InputError(f"--prior must be one of {', '.join(map(repr, PRIORS))}, got {prior!r}")
     size = check_room_size(room_size)
     gen = generator if generator is not None else load_generator(checkpoint, device)
-    layouts = tuple(gen.sample(graph, n, seed, prior=prior, room_size=size))
+    layouts = tuple(gen.sample(graph, n, seed, prior=prior, room_size=size, raw=raw))
     shares = tuple(satisfied_share(lay, graph) for lay in layouts)
     with atomic_dir(out, overwrite=overwrite) as tmp:
         for k, lay in enumerate(layouts):
@@ -147,7 +150,7 @@ def generate_to_dir(
             plot.save_layout_sheet(list(lays), tmp / name, titles=list(names),
                                    ncols=min(3, len(lays)))
         summary = {
-            "seed": seed, "n": n, "prior": prior,
+            "seed": seed, "n": n, "prior": prior, "raw": bool(raw),
             "checkpoint": str(checkpoint if checkpoint is not None else DEFAULT_CHECKPOINT),
             "room_size": list(size) if size is not None else None,
             "relations_satisfied": [None if np.isnan(s) else round(s, 4) for s in shares],
@@ -160,7 +163,7 @@ def generate_to_dir(
 
 def sample_to_folder(*, graph_path, n: int, seed: int, out, checkpoint=None,
                      prior: str = "fitted", room_size=None, device: str = "cpu",
-                     overwrite: bool = False) -> list[Path]:
+                     overwrite: bool = False, raw: bool = False) -> list[Path]:
     """Core of ``sln sample``: ``layout_000.json ...`` and ``sheet.png`` in ``out``.
 
     :func:`generate_to_dir` without the graph, text and summary files, with the sheet titled
@@ -172,10 +175,12 @@ def sample_to_folder(*, graph_path, n: int, seed: int, out, checkpoint=None,
 
     def titles(layouts, shares):
         return [f"seed {seed} #{i} ({lay.room_size[0]:.1f}x{lay.room_size[1]:.1f} m)"
+                + (", raw" if raw else "")
                 for i, lay in enumerate(layouts)]
 
     result = generate_to_dir(graph, out, n=n, seed=seed, checkpoint=checkpoint,
                              room_size=room_size, prior=prior, overwrite=overwrite,
-                             device=device, details=False, sheet_titles=titles, sheet_columns=2)
+                             device=device, details=False, sheet_titles=titles, sheet_columns=2,
+                             raw=raw)
     return [Path(out) / f"layout_{i:03d}.json" for i in range(len(result.layouts))] + \
         [Path(out) / "sheet.png"]

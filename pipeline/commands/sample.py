@@ -24,6 +24,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="room size in metres (default: drawn from the training rooms)")
     parser.add_argument("--device", default="cpu", help="torch device (default cpu)")
     parser.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
+    parser.add_argument("--raw", action="store_true",
+                        help="the decoder's own output: no shrink, clip, repair or settle (boxes "
+                             "may leave the room or interpenetrate)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -32,6 +35,6 @@ def run(args: argparse.Namespace) -> int:
     paths = sample_to_folder(graph_path=args.graph, n=args.n, seed=args.seed, out=args.out,
                              checkpoint=args.checkpoint, prior=args.prior,
                              room_size=args.room_size, device=args.device,
-                             overwrite=args.overwrite)
+                             overwrite=args.overwrite, raw=args.raw)
     print(f"wrote {len(paths) - 1} layouts and {paths[-1].name} to {args.out}")
     return 0

@@ -143,8 +143,12 @@ class LayoutGenerator:
 
     def to_layout(self, graph: SceneGraph, boxes_norm, angle_logits, room_size) -> Layout:
         """One Layout from decoded ``boxes_norm (O, 6)`` and ``angle_logits (O, 24)``."""
-        b = sanitize_boxes(torch.as_tensor(boxes_norm).detach().float().cpu().numpy(),
-                           self.model.cfg.min_box_side)
+        b = torch.as_tensor(boxes_norm).detach().float().cpu().numpy()
+        if self.model.cfg.box_coding == "room":
+            # The paper's coding can emit inverted or flat boxes; the metric coding cannot
+            # (sizes are exponentials), and a room-relative minimum side would make a 1 cm rug
+            # 3 cm thick.
+            b = sanitize_boxes(b, self.model.cfg.min_box_side)
         bins = torch.as_tensor(angle_logits).detach().argmax(-1).cpu().numpy()
         b = fit_boxes_to_room(denormalize_boxes(b, room_size), bins, room_size)
         b = post_process_boxes(b, bins, graph, room_size, repair=self.repair_relations,
