@@ -30,7 +30,7 @@ def main(argv=None) -> int:
     from pipeline.generator.sampling import LayoutGenerator
 
     layouts = dataset.load_split(args.split, args.n)
-    ranges = dataset.class_size_ranges(dataset.load_split("train"))
+    ranges = dataset.training_size_ranges()
     graphs = mixed_test_graphs(layouts, args.n, args.seed, dataset.attribute_cutoffs())
     rows, extra, results = [], [], {}
     for path in args.checkpoints:

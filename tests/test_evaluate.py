@@ -206,7 +206,7 @@ def test_generator_rows_deliver_what_sample_returns(tmp_path):
 def test_evaluate_on_a_tiny_split_with_tiny_models(tmp_path):
     _tiny_checkpoints(tmp_path / "ck")
     res = evaluate.evaluate(split="test", n=5, seed=0, samples=3, checkpoint_dir=tmp_path / "ck",
-                            cutoffs=None, cache_dir=tmp_path / "data")
+                            cutoffs=None, cache_dir=tmp_path / "data", size_ranges=None)
     assert [r.name for r in res.rows] == list(evaluate.METHOD_NAMES) and not res.skipped
     gt = res.row("Ground truth")
     assert gt.accuracy == 1.0 and gt.collision_rate == 0.0 and gt.out_of_room_rate == 0.0
@@ -222,8 +222,33 @@ SHIPPED = evaluate.DEFAULT_CHECKPOINT_DIR
                     reason="shipped checkpoints scenes/checkpoints/{sln,gcn}.pt not present")
 def test_shipped_checkpoints_beat_random(tmp_path):
     res = evaluate.evaluate(split="test", n=5, seed=0, samples=4, cutoffs=None,
-                            cache_dir=tmp_path / "data")
+                            cache_dir=tmp_path / "data", size_ranges=None)
     assert not res.skipped
     assert res.row("3D-SLN").accuracy > res.row("Random").accuracy
     assert res.row("GCN").accuracy > res.row("Random").accuracy
     assert res.row("3D-SLN").std_position > res.row("GCN").std_position
+
+
+def test_plausibility_columns_on_a_hand_computed_room():
+    from pipeline.data.dataset import class_size_ranges
+    from pipeline.data.layout import LayoutObject
+    from pipeline.graph.scene_graph import GraphObject, SceneGraph
+
+    # Three objects: a wardrobe and a night stand interpenetrating by half the stand (a pair no
+    # relation exempts: their footprints merely touch), and a desk apart from both.
+    room = Layout((4.0, 4.0, 2.7), (
+        LayoutObject("wardrobe", (0.0, 0.0, 0.0, 1.0, 0.6, 2.0)),
+        LayoutObject("nightstand", (0.75, 0.0, 0.0, 1.25, 0.5, 0.5)),
+        LayoutObject("desk", (2.5, 2.5, 0.0, 3.7, 3.1, 0.75)),
+    ))
+    graph = SceneGraph(tuple(GraphObject(c) for c in room.classes), ((2, "right of", 0),))
+    ranges = class_size_ranges([room])  # every size is its class's own: all plausible
+    settings = evaluate.EvaluationSettings(samples=2, size_ranges=ranges)
+    res = evaluate.evaluate_methods([baselines.GroundTruthLayouts()], [graph], [room],
+                                    settings=settings)
+    p = res.row("Ground truth").plausibility
+    assert p["raw"]["col_obj"] == pytest.approx(2 / 3)
+    assert p["raw"]["col_scene"] == 1.0
+    assert p["raw"]["size_plausible"] == 1.0
+    assert p["raw"]["accuracy_by_size"] == {"2-4": 1.0}
+    assert "Col_obj" in res.to_markdown()

@@ -202,3 +202,74 @@ def test_sanitize_boxes_orders_and_floors():
                        0.01)
     assert np.all(b[:, 3:] - b[:, :3] >= 0.01 - 1e-12)
     assert np.allclose(b[0], [0.1, 0.2, 0.0, 0.5, 0.6, 0.3])
+
+
+def _graph_of(lay):
+    return SceneGraph(tuple(GraphObject(o.cls) for o in lay.objects),
+                      ((1, "right touching", 0), (2, "left touching", 0), (3, "on", 1)))
+
+
+def _metric_model():
+    torch.manual_seed(0)
+    cfg = SLNConfig(hidden_dim=32, head_hidden_dim=32, num_layers=2, class_dim=16,
+                    attribute_dim=8, box_dim=16, angle_dim=8, latent_dim=24, predicate_dim=32,
+                    box_coding="metric")
+    model = LayoutModel(cfg)
+    n = cfg.num_classes
+    model.set_size_statistics(np.full((n, 3), 0.8), np.full((n, 3), 0.2), np.full((n, 3), 2.5))
+    return model
+
+
+def test_metric_coding_round_trip_and_sizes_in_metres():
+    from pipeline.generator.model import boxes_to_params, params_to_boxes
+
+    rng = np.random.default_rng(0)
+    lay = bedroom_layout(rng)
+    model = _metric_model()
+    batch = collate([_graph_of(lay)], [lay.room_size], [lay])
+    room = batch.room_size[batch.node_to_graph]
+    med = model.size_log_median[batch.classes]
+    params = boxes_to_params(batch.boxes, room, med)
+    obj = batch.object_mask
+    back = params_to_boxes(params, room, med)
+    assert torch.allclose(back[obj], batch.boxes[obj], atol=1e-5)
+    # The same parameters give the same metric size in a room twice as large.
+    big = params_to_boxes(params, room * 2, med)
+    size = (back[:, 3:] - back[:, :3]) * room
+    size_big = (big[:, 3:] - big[:, :3]) * room * 2
+    assert torch.allclose(size[obj], size_big[obj], atol=1e-5)
+    # Centres stay at the same fraction of the room.
+    assert torch.allclose(((big[:, :2] + big[:, 3:5]) / 2)[obj], ((back[:, :2] + back[:, 3:5]) / 2)[obj])
+
+
+def test_metric_model_decodes_boxes_and_trains_with_hinges():
+    from pipeline.generator.model import GeometryWeights
+
+    rng = np.random.default_rng(1)
+    lays = [bedroom_layout(rng) for _ in range(4)]
+    model = _metric_model()
+    batch = collate([_graph_of(lay) for lay in lays], [lay.room_size for lay in lays], lays)
+    terms = model.loss(batch, 0.1, generator=torch.Generator().manual_seed(0), free_bits=0.05,
+                       geometry=GeometryWeights())
+    values = terms.as_floats()
+    assert set(values) >= {"relation", "collision", "room", "size"}
+    assert all(np.isfinite(v) for v in values.values())
+    terms.total.backward()
+    grads = [p.grad for p in model.decoder.parameters() if p.grad is not None]
+    assert grads and all(torch.isfinite(g).all() for g in grads)
+    boxes, logp = model.decode(batch, torch.zeros(batch.classes.shape[0], 24))
+    obj = batch.object_mask
+    assert (boxes[obj, 3:] > boxes[obj, :3]).all()  # metric coding: never inverted
+
+
+def test_free_bits_floor_the_kl_of_each_dimension():
+    rng = np.random.default_rng(2)
+    lays = [bedroom_layout(rng) for _ in range(4)]
+    model = _metric_model()
+    batch = collate([_graph_of(lay) for lay in lays], [lay.room_size for lay in lays], lays)
+    g = lambda: torch.Generator().manual_seed(0)  # noqa: E731
+    plain = model.loss(batch, 1.0, generator=g())
+    floored = model.loss(batch, 1.0, generator=g(), free_bits=10.0)
+    # Every dimension is below 10 nats, so the KL part of the total is exactly 24 * 10.
+    assert float((floored.total - floored.box - floored.angle).detach()) == pytest.approx(240.0, rel=1e-4)
+    assert float(plain.kl) == pytest.approx(float(floored.kl))  # the reported KL is the plain one

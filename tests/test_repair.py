@@ -105,3 +105,48 @@ def test_never_worse_than_the_input_on_sampled_rooms():
         after = relation_satisfied(Layout.from_arrays(layout.room_size, layout.classes, out,
                                                       layout.angle_bins, clip_to_room=True), graph)
         assert after.sum() >= before.sum() - 1  # the final clip may cost one at most
+
+
+def test_collisions_of_unrelated_pairs_are_resolved_without_breaking_relations():
+    # A night stand 20 cm inside a wardrobe the graph does not relate it to; the bed and the
+    # stand touch (that relation holds and must keep holding).
+    graph = _graph(["double_bed", "nightstand", "wardrobe"], [(1, "right touching", 0)])
+    boxes = np.array([[1.5, 2.0, 0.0, 3.1, 4.0, 0.9],     # bed against the back wall
+                      [1.0, 3.5, 0.0, 1.5, 4.0, 0.55],    # stand flush left of the bed
+                      [0.0, 3.2, 0.0, 1.2, 3.8, 2.0]])    # wardrobe overlapping the stand
+    bins = np.zeros(3, int)
+    assert _holds(boxes, bins, graph).all()
+    from pipeline.eval.metrics import collisions
+
+    assert len(collisions(boxes, bins).pairs) == 1
+    out = repair_relations(boxes, bins, graph, ROOM)
+    assert _holds(out, bins, graph).all()
+    assert len(collisions(out, bins).pairs) == 0
+    lo, hi = footprint_bounds(out, bins)
+    assert (lo >= -1e-9).all() and (hi <= np.array(ROOM[:2]) + 1e-9).all()  # still in the room
+    np.testing.assert_allclose(out[:, 3:] - out[:, :3], boxes[:, 3:] - boxes[:, :3])  # sizes kept
+
+
+def test_stacked_and_rug_pairs_may_overlap():
+    graph = _graph(["nightstand", "table_lamp", "rug", "double_bed"],
+                   [(1, "on", 0), (3, "left touching", 2)])
+    boxes = np.array([[0.2, 0.2, 0.0, 0.7, 0.7, 0.55],
+                      [0.3, 0.3, 0.55, 0.6, 0.6, 1.0],
+                      [1.0, 1.0, 0.0, 3.0, 2.5, 0.02],
+                      [2.2, 1.2, 0.0, 3.8, 3.2, 0.9]])
+    bins = np.zeros(4, int)
+    assert _holds(boxes, bins, graph).all()
+    out = repair_relations(boxes, bins, graph, ROOM)
+    np.testing.assert_allclose(out, boxes)  # nothing to do: the overlaps are allowed
+
+
+def test_collision_resolution_can_be_turned_off():
+    graph = _graph(["nightstand", "wardrobe"], [])
+    boxes = np.array([[1.0, 3.5, 0.0, 1.5, 4.0, 0.55], [0.0, 3.2, 0.0, 1.2, 3.8, 2.0]])
+    bins = np.zeros(2, int)
+    off = repair_relations(boxes, bins, graph, ROOM, RepairSettings(resolve_collisions=False))
+    np.testing.assert_allclose(off, boxes)
+    on = repair_relations(boxes, bins, graph, ROOM)
+    from pipeline.eval.metrics import collisions
+
+    assert len(collisions(on, bins).pairs) == 0

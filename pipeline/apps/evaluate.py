@@ -28,6 +28,7 @@ L1, objects for the STD columns, pairs for collisions, objects for out-of-room.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -52,6 +53,8 @@ from ..generator.checkpoint import CHECKPOINT_DIR
 RESULTS_FORMAT = "sln-evaluation/1"
 DEFAULT_CHECKPOINT_DIR = CHECKPOINT_DIR
 METHOD_NAMES = ("Ground truth", "Random", "Perturbed", "GCN", "GCN+noise", "3D-SLN")
+GRAPH_MIXES = ("paper", "mixed")
+SIZE_BUCKETS = ((2, 4), (5, 8), (9, 14), (15, 20))
 
 # Table 1 of the paper (CVPR 2020, on SUNCG): accuracy %, L1, STD size, STD position,
 # STD rotation (bins). Quoted for comparison only; nothing is computed from them.
@@ -77,6 +80,12 @@ class EvaluationSettings:
         batch_graphs: graphs handed to a method at once (models batch them into one pass).
         metric_settings: tolerances of the plausibility metrics.
         relation_settings: rules that make the graphs and judge them (None: the defaults).
+        graph_mix: ``"paper"`` (every room whole, one partner per object, as the paper and
+            training sample them) or ``"mixed"`` (graphs of every size and density: whole
+            rooms, random sub-rooms of 2..O objects, every pair related;
+            :func:`pipeline.apps.quality.mixed_test_graphs`).
+        size_ranges: per-class plausible sizes (:func:`pipeline.data.dataset.class_size_ranges`
+            of the training split) for the size-plausibility column; None: not measured.
     """
 
     samples: int = 10
@@ -85,6 +94,8 @@ class EvaluationSettings:
     batch_graphs: int = 128
     metric_settings: metrics.MetricSettings = field(default_factory=metrics.MetricSettings)
     relation_settings: relations.RelationSettings | None = None
+    graph_mix: str = "paper"
+    size_ranges: dict | None = None
 
     def __post_init__(self):
         if not isinstance(self.samples, int) or self.samples < 2:
@@ -98,6 +109,8 @@ class EvaluationSettings:
             )
         if not isinstance(self.batch_graphs, int) or self.batch_graphs < 1:
             raise InputError(f"batch_graphs must be an integer >= 1, got {self.batch_graphs!r}")
+        if self.graph_mix not in GRAPH_MIXES:
+            raise InputError(f"graph mix {self.graph_mix!r} is unknown; use one of {GRAPH_MIXES}")
 
 
 @dataclass(frozen=True)
@@ -118,6 +131,13 @@ class MethodScores:
         seconds: wall time of proposing and scoring.
         delivered: accuracy, accuracy_with_room, l1, std_position and per_predicate of the
             delivered (post-processed) layouts, for comparison with the raw-proposal columns.
+        plausibility: ``{"raw": {...}, "delivered": {...}}`` over all proposals, each with
+            ``col_obj`` (share of objects in a colliding pair, PhyScene's Col_obj),
+            ``col_scene`` (share of layouts with any), ``size_plausible`` (share of objects
+            whose three sizes lie in the class's training range, 0.5-99.5 % widened 10 %),
+            ``size_distance`` (per-class Wasserstein distance of log sizes to the references),
+            ``accuracy_by_size`` (first proposal; graphs of 2-4 / 5-8 / 9-14 / 15-20 objects);
+            plus ``active_dims`` (3D-SLN: latent dimensions with KL > 0.01 nats on the graphs).
     """
 
     name: str
@@ -137,6 +157,7 @@ class MethodScores:
     samples: int
     seconds: float
     delivered: dict = field(default_factory=dict)
+    plausibility: dict = field(default_factory=dict)
 
 
 COLUMNS = (  # (field, header, format)
@@ -248,6 +269,41 @@ class EvaluationResult:
                 lines.append(f"| {r.name} | {100 * d['accuracy']:.1f} | "
                              f"{100 * d['accuracy_with_room']:.1f} | {on} | {d['l1']:.3f} | "
                              f"{d['std_position']:.3f} |")
+        if self.rows and self.rows[0].plausibility:
+            lines += [
+                "",
+                "## Physical plausibility, raw and delivered",
+                "",
+                "Over all proposals. *Col_obj*: share of objects in a pair whose boxes "
+                "interpenetrate (PhyScene's measure; pairs stacked or nested by the ground truth "
+                "or the graph, and rugs, exempt); *Col_scene*: share of layouts with any such pair; "
+                "*size plausible*: share of objects whose width, depth and height all lie in "
+                "their class's training range (0.5-99.5 %, widened 10 %); *size dist.*: per-class "
+                "Wasserstein distance of log sizes to the reference rooms; accuracy by graph "
+                "size: first proposal, graphs of 2-4 / 5-8 / 9-14 / 15-20 objects; *active dims*: "
+                "latent dimensions with KL > 0.01 nats.",
+                "",
+                "| Method | Col_obj raw / delivered (%) | Col_scene raw / delivered (%) | "
+                "size plausible raw / delivered (%) | size dist. raw / delivered | "
+                "acc. by size, raw (%) | acc. by size, delivered (%) | active dims |",
+                "|---|---:|---:|---:|---:|---:|---:|---:|",
+            ]
+            pct = lambda v: "-" if v is None or not math.isfinite(v) else f"{100 * v:.1f}"  # noqa: E731
+            num = lambda v: "-" if v is None or not math.isfinite(v) else f"{v:.3f}"  # noqa: E731
+
+            def by_size(d):
+                return " / ".join(pct(d.get(f"{lo}-{hi}")) for lo, hi in SIZE_BUCKETS)
+
+            for r in self.rows:
+                raw, dl = r.plausibility["raw"], r.plausibility["delivered"]
+                dims = r.plausibility.get("active_dims")
+                lines.append(
+                    f"| {r.name} | {pct(raw['col_obj'])} / {pct(dl['col_obj'])} | "
+                    f"{pct(raw['col_scene'])} / {pct(dl['col_scene'])} | "
+                    f"{pct(raw['size_plausible'])} / {pct(dl['size_plausible'])} | "
+                    f"{num(raw['size_distance'])} / {num(dl['size_distance'])} | "
+                    f"{by_size(raw['accuracy_by_size'])} | {by_size(dl['accuracy_by_size'])} | "
+                    f"{'-' if dims is None else dims} |")
         preds = [p for p in vocab.PREDICATES
                  if any(p in r.per_predicate for r in self.rows)]
         if self.rows and preds:
@@ -326,6 +382,51 @@ class _Scores:
         self.pairs_checked = 0
         self.objects_out = 0
         self.objects_seen = 0
+        self.physical = {"raw": _Physical(), "delivered": _Physical()}
+
+
+class _Physical:
+    """Running sums of the plausibility columns of one kind of output (raw or delivered)."""
+
+    def __init__(self):
+        self.objects = self.colliding = self.scenes = self.colliding_scenes = 0
+        self.plausible = 0
+        self.sizes: dict[str, list] = {}
+        self.by_size: dict[str, list[int]] = {}
+
+    def add(self, boxes, bins, classes, exempt, ranges, min_fraction) -> None:
+        hit = metrics.objects_in_collision(boxes, bins, exempt=exempt, min_fraction=min_fraction)
+        self.objects += len(hit)
+        self.colliding += int(hit.sum())
+        self.scenes += 1
+        self.colliding_scenes += int(hit.any())
+        if ranges is not None:
+            self.plausible += int(metrics.sizes_plausible(classes, boxes, ranges).sum())
+        for cls, size in zip(classes, boxes[:, 3:] - boxes[:, :3]):
+            self.sizes.setdefault(cls, []).append(size)
+
+    def add_accuracy(self, num_objects: int, satisfied: np.ndarray) -> None:
+        key = _size_bucket(num_objects)
+        tally = self.by_size.setdefault(key, [0, 0])
+        tally[0] += int(np.sum(satisfied))
+        tally[1] += len(satisfied)
+
+    def summary(self, reference_sizes: dict, with_sizes: bool) -> dict:
+        frac = lambda a, b: a / b if b else float("nan")  # noqa: E731
+        return {
+            "col_obj": frac(self.colliding, self.objects),
+            "col_scene": frac(self.colliding_scenes, self.scenes),
+            "size_plausible": frac(self.plausible, self.objects) if with_sizes else float("nan"),
+            "size_distance": metrics.size_distribution_distance(self.sizes, reference_sizes),
+            "accuracy_by_size": {k: frac(*v) for k, v in sorted(self.by_size.items())},
+        }
+
+
+def _size_bucket(num_objects: int) -> str:
+    for lo, hi in SIZE_BUCKETS:
+        if lo <= num_objects <= hi:
+            return f"{lo}-{hi}"
+    return "1" if num_objects < 2 else f">{SIZE_BUCKETS[-1][1]}"
 
 
 def _score_graph(acc: _Scores, graph: SceneGraph, ref: Layout, exempt: np.ndarray, prop,
@@ -358,9 +459,18 @@ def _score_graph(acc: _Scores, graph: SceneGraph, ref: Layout, exempt: np.ndarra
         acc.pairs_checked += hit.num_checked
     acc.objects_out += int((~in_room).sum())
     acc.objects_seen += in_room.size
+    classes = [o.cls for o in graph.objects]
+    exempt_all = exempt | metrics.graph_overlap_exempt(graph, ms.collision_free_classes)
+    for kind, all_boxes, first in (("raw", prop.raw_boxes, acc.acc[-1]),
+                                   ("delivered", prop.delivered_boxes, acc.acc_delivered[-1])):
+        phys = acc.physical[kind]
+        for boxes, bins in zip(all_boxes, prop.angle_bins):
+            phys.add(boxes, bins, classes, exempt_all, settings.size_ranges, ms.collision_fraction)
+        phys.add_accuracy(graph.num_objects, first.satisfied)
 
 
-def _finish(name: str, acc: _Scores, samples: int, seconds: float) -> MethodScores:
+def _finish(name: str, acc: _Scores, samples: int, seconds: float,
+            reference_sizes: dict | None = None, with_sizes: bool = False) -> MethodScores:
     summary = metrics.summarize_accuracy(acc.acc)
     delivered = metrics.summarize_accuracy(acc.acc_delivered)
 
@@ -391,6 +501,8 @@ def _finish(name: str, acc: _Scores, samples: int, seconds: float) -> MethodScor
                    "std_position": pooled(acc.std_delivered_position),
                    "per_predicate": {p: {"satisfied": ok, "total": n}
                                      for p, (ok, n) in delivered.per_predicate.items()}},
+        plausibility={kind: phys.summary(reference_sizes or {}, with_sizes)
+                      for kind, phys in acc.physical.items()},
     )
 
 
@@ -422,6 +534,10 @@ def evaluate_methods(
     exempt = [metrics.overlap_exempt(
         relations.relation_matrix(r.boxes, r.angle_bins, settings.relation_settings), r.classes,
         settings.metric_settings.collision_free_classes) for r in references]
+    reference_sizes: dict[str, list] = {}
+    for ref in references:
+        for cls, size in zip(ref.classes, ref.boxes[:, 3:] - ref.boxes[:, :3]):
+            reference_sizes.setdefault(cls, []).append(size)
     n_div = len(graphs) if settings.diversity_graphs is None else min(
         settings.diversity_graphs, len(graphs))
     rows = []
@@ -435,7 +551,14 @@ def evaluate_methods(
                                    settings.samples, seeds[start:stop])
             for g, prop in zip(range(start, stop), props):
                 _score_graph(acc, graphs[g], references[g], exempt[g], prop, g < n_div, settings)
-        row = _finish(method.name, acc, settings.samples, time.perf_counter() - t0)
+        row = _finish(method.name, acc, settings.samples, time.perf_counter() - t0,
+                      reference_sizes, settings.size_ranges is not None)
+        if getattr(method, "generator", None) is not None and method.name == "3D-SLN":
+            from .quality import TestGraph, active_dims
+
+            dims = active_dims(method.generator, [TestGraph(gr, ref, "") for gr, ref in
+                                                  zip(graphs[:500], references[:500])])
+            row = dataclasses.replace(row, plausibility={**row.plausibility, "active_dims": dims})
         rows.append(row)
         if log is not None:
             log(f"{method.name}: {row.seconds:.1f} s")
@@ -454,7 +577,8 @@ def evaluate(
     methods: Sequence[str] | None = None, diversity_graphs: int | None = None,
     cache_dir: str | Path | None = None, device: str = "cpu",
     cutoffs: relations.AttributeCutoffs | str | None = "dataset",
-    log: Callable[[str], None] | None = None,
+    log: Callable[[str], None] | None = None, graph_mix: str = "paper",
+    size_ranges: dict | str | None = "dataset",
 ) -> EvaluationResult:
     """Build the graphs and methods and run :func:`evaluate_methods`.
 
@@ -469,6 +593,9 @@ def evaluate(
         cutoffs: attribute cut-offs of the sampled graphs: ``"dataset"`` (the training split's,
             :func:`pipeline.dataset.attribute_cutoffs`, as in training), given cut-offs, or None
             (every attribute ``none``).
+        graph_mix: ``"paper"`` or ``"mixed"`` (see :class:`EvaluationSettings`).
+        size_ranges: ``"dataset"`` (the training split's, as the shipped generator was
+            trained on), given ranges, or None (no size-plausibility column).
     """
     _check_seed(seed)
     if n is not None and (not isinstance(n, (int, np.integer)) or n < 1):
@@ -477,7 +604,16 @@ def evaluate(
     unknown = [m for m in wanted if m not in METHOD_NAMES]
     if unknown or not wanted:
         raise InputError(f"unknown method(s) {unknown}; choose from {list(METHOD_NAMES)}")
-    settings = EvaluationSettings(samples=samples, diversity_graphs=diversity_graphs)
+    if isinstance(size_ranges, str):
+        if size_ranges != "dataset":
+            raise InputError(f"size_ranges must be 'dataset', a dict or None, got {size_ranges!r}")
+        from ..data import dataset
+
+        if log is not None:
+            log("reading the training split for the per-class size ranges")
+        size_ranges = dataset.training_size_ranges(cache_dir=cache_dir)
+    settings = EvaluationSettings(samples=samples, diversity_graphs=diversity_graphs,
+                                  graph_mix=graph_mix, size_ranges=size_ranges)
     if graphs_dir is not None:
         references = load_layout_folder(graphs_dir, n)
         source = f"{len(references)} layouts from {graphs_dir}"
@@ -494,8 +630,17 @@ def evaluate(
         from ..data import dataset
 
         cutoffs = dataset.attribute_cutoffs()
-    graphs = training_graphs(references, seed, partners_per_object=settings.partners_per_object,
-                             cutoffs=cutoffs, relation_settings=settings.relation_settings)
+    if settings.graph_mix == "mixed":
+        from .quality import mixed_test_graphs
+
+        mixed = mixed_test_graphs(references, len(references), seed, cutoffs)
+        graphs = [t.graph for t in mixed]
+        references = [t.reference for t in mixed]
+        source += ", graphs of every size and density (whole rooms, sub-rooms, dense)"
+    else:
+        graphs = training_graphs(references, seed,
+                                 partners_per_object=settings.partners_per_object,
+                                 cutoffs=cutoffs, relation_settings=settings.relation_settings)
     built, skipped = build_methods(wanted, checkpoint_dir, device=device)
     return evaluate_methods(built, graphs, references, seed=seed, settings=settings,
                             source=source, skipped=skipped, log=log)

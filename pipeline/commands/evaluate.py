@@ -32,6 +32,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "against the training split's cut-offs, as in training)")
     parser.add_argument("--device", default="cpu", help="torch device of the models (cpu, cuda)")
     parser.add_argument("--quiet", action="store_true", help="do not print the table")
+    parser.add_argument("--graph-mix", choices=("paper", "mixed"), default="paper",
+                        help="paper: whole rooms, one partner per object (default, as the paper); "
+                             "mixed: graphs of every size and density")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -46,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
         graphs_dir=args.graphs, checkpoint_dir=args.checkpoints, methods=methods,
         diversity_graphs=args.diversity_graphs, device=args.device,
         cutoffs=None if args.no_attributes else "dataset",
-        log=lambda line: print(line, file=sys.stderr),
+        log=lambda line: print(line, file=sys.stderr), graph_mix=args.graph_mix,
     )
     md, js = write_results(result, args.out)
     if not args.quiet:

@@ -268,7 +268,8 @@ def load_split(split: str, n: int | None = None, *, cache_dir=None) -> list[Layo
 def load_stats(split: str = "train", cache_dir=None) -> dict:
     """Statistics of a whole split (computed, with the split, on first use).
 
-    Includes ``"attribute_cutoffs"`` (the JSON of :class:`pipeline.data.relations.AttributeCutoffs`).
+    Includes ``"attribute_cutoffs"`` (the JSON of :class:`pipeline.data.relations.AttributeCutoffs`)
+    and ``"size_ranges"`` (:func:`class_size_ranges`).
     """
     _check_split(split)
     directory = split_dir(split, cache_dir=cache_dir)
@@ -458,6 +459,7 @@ def _merge_stats(parts: list[dict], split, seed, settings) -> dict:
             },
         },
         "attribute_cutoffs": cutoffs.to_json(),
+        "size_ranges": class_size_ranges([_Objects(boxes, classes)]),
     }
     return st
 
@@ -589,3 +591,18 @@ def size_range_arrays(ranges: dict[str, dict]) -> tuple[np.ndarray, np.ndarray, 
         k = vocab.CLASS_INDEX[cls]
         median[k], low[k], high[k] = r["median"], r["low"], r["high"]
     return median, low, high
+
+
+_TRAINING_RANGES: dict = {}
+
+
+def training_size_ranges(cache_dir=None) -> dict[str, dict]:
+    """:func:`class_size_ranges` of the whole training split: from its statistics (written with
+    the split), or computed from its rooms for a cache made before they held them."""
+    key = str(cache_dir)
+    if key not in _TRAINING_RANGES:
+        ranges = load_stats("train", cache_dir).get("size_ranges")
+        if not isinstance(ranges, dict):
+            ranges = class_size_ranges(load_split("train", cache_dir=cache_dir))
+        _TRAINING_RANGES[key] = ranges
+    return _TRAINING_RANGES[key]

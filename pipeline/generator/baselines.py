@@ -232,9 +232,9 @@ class GeneratorLayouts:
     """A trained :class:`pipeline.generator.sampling.LayoutGenerator` as an evaluation method.
 
     The graphs of a call are decoded together (``n`` latents per graph, one batched forward
-    pass), at the reference layouts' room sizes. The raw boxes are the decoder's boxes after
-    :func:`pipeline.generator.model.sanitize_boxes` (sorted corners, minimum side) and before any other
-    post-processing; the delivered boxes are those of ``generator.to_layout``, i.e. of the
+    pass), at the reference layouts' room sizes. The raw boxes are the decoder's boxes as
+    :meth:`~pipeline.generator.sampling.LayoutGenerator.to_raw_layout` gives them (denormalized;
+    for the paper's room coding also sorted corners), before any other post-processing; the delivered boxes are those of ``generator.to_layout``, i.e. of the
     layouts ``generator.sample`` returns for the same seed.
 
     Members:
@@ -266,9 +266,6 @@ class GeneratorLayouts:
     def propose(self, graphs, references, n, seeds) -> list[Proposals]:
         import torch  # only the model rows need torch
 
-        from ..data.layout import denormalize_boxes
-        from .model import sanitize_boxes
-
         _check_batch(graphs, references, seeds)
         _check_n(n)
         gen = self.generator
@@ -282,15 +279,13 @@ class GeneratorLayouts:
             boxes, logp, batch = gen.decode_batch(flat_graphs, flat_z, flat_rooms)
         per_boxes = batch.split_objects(boxes)  # [(O_g, 6)] * (G n)
         per_logp = batch.split_objects(logp)
-        min_side = gen.model.cfg.min_box_side
         out = []
         for k, (graph, ref) in enumerate(zip(graphs, references)):
             rows = range(k * n, (k + 1) * n)
             raw = np.stack([
-                denormalize_boxes(sanitize_boxes(per_boxes[r].cpu().numpy(), min_side),
-                                  ref.room_size)
+                gen.to_raw_layout(graph, per_boxes[r], per_logp[r], ref.room_size).boxes
                 for r in rows
-            ])  # (n, O, 6) metres, before any post-processing
+            ])  # (n, O, 6) metres, before any post-processing (what `sln sample --raw` writes)
             # The generator's own post-processing, so "delivered" is what its sample() returns.
             delivered = [gen.to_layout(graph, per_boxes[r], per_logp[r], ref.room_size)
                          for r in rows]

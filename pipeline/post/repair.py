@@ -72,6 +72,7 @@ class RepairSettings:
             stand inside a wardrobe, a chair inside a desk); rugs and pairs the graph relates by
             on / inside / surrounding, and objects of one support group, may overlap.
         collision_margin_m: pushed-apart pairs end this far apart.
+        collision_passes: push-apart passes per sweep once the relations hold.
     """
 
     max_sweeps: int = 12
@@ -80,6 +81,7 @@ class RepairSettings:
     relations: RelationSettings = RelationSettings()
     resolve_collisions: bool = True
     collision_margin_m: float = 0.01
+    collision_passes: int = 30
 
 
 def _support_roots(graph: SceneGraph) -> np.ndarray:
@@ -160,18 +162,29 @@ def repair_relations(boxes: np.ndarray, angle_bins: np.ndarray, graph: SceneGrap
         centre[members[r]] += target - centre[r]
 
     def shift_pair(i: int, j: int, change: np.ndarray) -> None:
-        """Change the offset centre[i] - centre[j] by ``change`` (shared by mobility)."""
+        """Change the offset centre[i] - centre[j] by ``change`` (shared by mobility; what a
+        wall keeps one of them from taking, the other takes)."""
         ri, rj = root[i], root[j]
         share = mobility[ri] / (mobility[ri] + mobility[rj])
+        before = centre[ri] - centre[rj]
         move(i, share * change)
         move(j, -(1 - share) * change)
+        rest = change - ((centre[ri] - centre[rj]) - before)
+        if np.abs(rest).max() > 1e-9:
+            move(i, rest)
+            rest = change - ((centre[ri] - centre[rj]) - before)
+            move(j, -rest)
 
     def push_apart() -> int:
         """One pass over interpenetrating pairs; returns how many it moved."""
         if not collide or not len(iu):
             return 0
         moved = 0
-        for i, j in zip(iu.tolist(), ju.tolist()):
+        # Vectorized test first; only the (few) overlapping pairs are visited one by one, with
+        # their overlap recomputed since an earlier push may have moved them.
+        overlap_all = half[iu] + half[ju] - np.abs(centre[iu] - centre[ju])  # (P, 2)
+        hit = (overlap_all > 0.005).all(1)
+        for i, j in zip(iu[hit].tolist(), ju[hit].tolist()):
             d = centre[i] - centre[j]
             overlap = half[i] + half[j] - np.abs(d)  # (2,) footprint overlap per axis
             if overlap[0] <= 0.005 or overlap[1] <= 0.005:
@@ -192,7 +205,14 @@ def repair_relations(boxes: np.ndarray, angle_bins: np.ndarray, graph: SceneGrap
         m = relation_matrix(current, bins, s.relations)
         violated = [(i, sector, j) for i, pred, sector, j in edges if m[i, j] != pred]
         if not violated:
-            if not push_apart():
+            # Pushes ripple through chains (a stand between a wardrobe at the wall and the
+            # bed): several cheap passes per sweep.
+            moved = 0
+            for _ in range(s.collision_passes):
+                if not push_apart():
+                    break
+                moved += 1
+            if not moved:
                 break
             continue
         for i, (axis, touching), j in violated:
