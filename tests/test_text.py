@@ -1,6 +1,8 @@
 """The rule-based sentence parser: every predicate, plurals, synonyms, references, errors."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from pipeline.graph import vocab
@@ -220,9 +222,6 @@ def test_relative_clause_and_room_phrases():
 # ---------------------------------------------------------------------------------- errors
 @pytest.mark.parametrize("text, fragment", [
     ("A purple sofa.", "'purple'"),
-    ("A sofa faces the TV.", "'faces'"),
-    ("A desk by the window.", "'window' in"),
-    ("A desk by the door.", "not objects of the scene graph"),
     ("", "empty"),
     ("   .  ", "no objects"),
     ("On the desk.", "no object before it"),
@@ -239,10 +238,13 @@ def test_relative_clause_and_room_phrases():
     ("Some chairs are in front of the desk.", "no count"),
     ("A lamp is on the right nightstand.", "'on the right' in"),
     ("Three nightstands, one on each side of the bed.", "each side"),
-    ("A bed with a nightstand on each side of the wall.", "not objects of the scene graph"),
     ("A bed a desk.", "two object names in a row"),
     ("The desk is on the desk.", "itself"),
     ("A lamp is between the bed.", "needs two objects"),
+    ("A sofa faces each other.", "needs two or more objects"),
+    ("Curtains cover the window.", "no objects found"),
+    ("On the desk.", "no object before it"),
+    ("A lamp is in between.", "needs two objects"),
     ("Three chairs. A lamp is between the chairs.", "needs two objects"),
 ])
 def test_errors(text, fragment):
@@ -290,3 +292,300 @@ def test_graph_to_text_every_predicate_and_attribute():
         text = graph_to_text(graph)
         assert parse_text(text).graph == graph, text
     assert graph_to_text(SceneGraph((GraphObject("armchair"),))) == "The room has an armchair."
+
+
+# ------------------------------------------------ everyday descriptions (issue 15)
+FRESH = Path(__file__).parent / "fixtures" / "bedroom_descriptions.txt"
+
+
+def test_fresh_everyday_descriptions_all_parse():
+    """The fresh set written before the parser learnt them (7 of 24 parsed then)."""
+    lines = [x.strip() for x in FRESH.read_text().splitlines()
+             if x.strip() and not x.startswith("#")]
+    assert len(lines) == 24
+    for line in lines:
+        parsed = parse_text(line)
+        assert parsed.graph.objects, line
+
+
+# (text, classes in order of mention, relations as (name, predicate, name))
+EVERYDAY = [
+    ('A bed and a desk are to the left of the wardrobe.',
+     ['double_bed', 'desk', 'wardrobe'],
+     {('desk#1', 'left of', 'wardrobe#1'), ('double_bed#1', 'left of', 'wardrobe#1')}),
+    ('A bed, a desk and a wardrobe to the left of the desk.',
+     ['double_bed', 'desk', 'wardrobe'],
+     {('wardrobe#1', 'left of', 'desk#1')}),
+    ('A desk, a chair and a lamp on the desk.',
+     ['desk', 'chair', 'table_lamp'],
+     {('table_lamp#1', 'on', 'desk#1')}),
+    ('A bed, two nightstands, a wardrobe and a rug under the bed.',
+     ['double_bed', 'nightstand', 'nightstand', 'wardrobe', 'rug'],
+     {('rug#1', 'behind touching', 'double_bed#1')}),
+    ('A king-size bed with a nightstand on either side.',
+     ['double_bed', 'nightstand', 'nightstand'],
+     {('nightstand#2', 'left touching', 'double_bed#1'), ('nightstand#1', 'right touching', 'double_bed#1')}),
+    ('A queen sized bed and a twin bed.',
+     ['double_bed', 'single_bed'],
+     set()),
+    ('Two single beds. A nightstand is between them.',
+     ['single_bed', 'single_bed', 'nightstand'],
+     {('nightstand#1', 'right of', 'single_bed#1'), ('nightstand#1', 'left of', 'single_bed#2')}),
+    ('A full size bed against the wall.',
+     ['double_bed'],
+     set()),
+    ('A California king bed with two bedside tables.',
+     ['double_bed', 'nightstand', 'nightstand'],
+     set()),
+    ('A twin-size bed next to a desk on the left.',
+     ['single_bed', 'desk'],
+     {('single_bed#1', 'right touching', 'desk#1')}),
+    ("There's a desk and a chair.",
+     ['desk', 'chair'],
+     set()),
+    ("There're two nightstands next to the bed.",
+     ['nightstand', 'nightstand', 'double_bed'],
+     {('nightstand#2', 'left touching', 'double_bed#1'), ('nightstand#1', 'right touching', 'double_bed#1')}),
+    ("It's a bed with a lamp on its left.",
+     ['double_bed', 'ceiling_lamp'],
+     {('ceiling_lamp#1', 'left of', 'double_bed#1')}),
+    ("I've got a wardrobe and a desk.",
+     ['wardrobe', 'desk'],
+     set()),
+    ("We'd like a sofa facing the TV.",
+     ['sofa', 'television'],
+     {('sofa#1', 'in front of', 'television#1')}),
+    ("A bed with a nightstand on it's left.",
+     ['double_bed', 'nightstand'],
+     {('nightstand#1', 'left of', 'double_bed#1')}),
+    ('The sofa faces the TV stand.',
+     ['sofa', 'tv_stand'],
+     {('sofa#1', 'in front of', 'tv_stand#1')}),
+    ('The armchair is facing the bed.',
+     ['armchair', 'double_bed'],
+     {('armchair#1', 'in front of', 'double_bed#1')}),
+    ('A desk across from the bed.',
+     ['desk', 'double_bed'],
+     {('desk#1', 'in front of', 'double_bed#1')}),
+    ('Two armchairs facing each other.',
+     ['armchair', 'armchair'],
+     {('armchair#1', 'in front of', 'armchair#2')}),
+    ('A sofa and an armchair are opposite each other.',
+     ['sofa', 'armchair'],
+     {('sofa#1', 'in front of', 'armchair#1')}),
+    ('Two nightstands side by side.',
+     ['nightstand', 'nightstand'],
+     {('nightstand#1', 'left of', 'nightstand#2')}),
+    ('Two wardrobes next to each other.',
+     ['wardrobe', 'wardrobe'],
+     {('wardrobe#1', 'right touching', 'wardrobe#2')}),
+    ('A pendant lamp above the bed.',
+     ['pendant_lamp', 'double_bed'],
+     {('pendant_lamp#1', 'inside', 'double_bed#1')}),
+    ('A lamp above the desk.',
+     ['table_lamp', 'desk'],
+     {('table_lamp#1', 'on', 'desk#1')}),
+    ('A lamp hangs over the bed.',
+     ['ceiling_lamp', 'double_bed'],
+     {('ceiling_lamp#1', 'inside', 'double_bed#1')}),
+    ('A bookshelf above the bed.',
+     ['bookshelf', 'double_bed'],
+     {('bookshelf#1', 'behind', 'double_bed#1')}),
+    ('A TV above the dresser.',
+     ['television', 'dressing_table'],
+     {('television#1', 'on', 'dressing_table#1')}),
+    ('A shelf is mounted above the sofa.',
+     ['shelf', 'sofa'],
+     {('shelf#1', 'behind', 'sofa#1')}),
+    ('A rug under the bed.',
+     ['rug', 'double_bed'],
+     {('rug#1', 'behind touching', 'double_bed#1')}),
+    ('A rug underneath the coffee table.',
+     ['rug', 'coffee_table'],
+     {('coffee_table#1', 'on', 'rug#1')}),
+    ('A chair under the desk.',
+     ['chair', 'desk'],
+     {('chair#1', 'inside', 'desk#1')}),
+    ('A stool is below the dressing table.',
+     ['stool', 'dressing_table'],
+     {('stool#1', 'inside', 'dressing_table#1')}),
+    ('A cabinet under the TV.',
+     ['cabinet', 'television'],
+     {('television#1', 'on', 'cabinet#1')}),
+    ('A bed. Two nightstands, one on each side.',
+     ['double_bed', 'nightstand', 'nightstand'],
+     {('nightstand#2', 'left touching', 'double_bed#1'), ('nightstand#1', 'right touching', 'double_bed#1')}),
+    ('A bed with nightstands, one on each side.',
+     ['double_bed', 'nightstand', 'nightstand'],
+     {('nightstand#2', 'left touching', 'double_bed#1'), ('nightstand#1', 'right touching', 'double_bed#1')}),
+    ('A bed and a desk. A chair is between them.',
+     ['double_bed', 'desk', 'chair'],
+     {('chair#1', 'left of', 'desk#1'), ('chair#1', 'right of', 'double_bed#1')}),
+    ('A bed, a nightstand and a lamp on the nightstand.',
+     ['double_bed', 'nightstand', 'table_lamp'],
+     {('table_lamp#1', 'on', 'nightstand#1')}),
+    ('A bed. It has a rug under it.',
+     ['double_bed', 'rug'],
+     {('rug#1', 'behind touching', 'double_bed#1')}),
+    ('A bed with two nightstands. Lamps are on them.',
+     ['double_bed', 'nightstand', 'nightstand', 'table_lamp', 'table_lamp'],
+     {('table_lamp#2', 'on', 'nightstand#2'), ('table_lamp#1', 'on', 'nightstand#1')}),
+    ('A bed with two nightstands. The nightstands have lamps on them.',
+     ['double_bed', 'nightstand', 'nightstand', 'table_lamp', 'table_lamp'],
+     {('table_lamp#2', 'on', 'nightstand#2'), ('table_lamp#1', 'on', 'nightstand#1')}),
+    ('A desk with a chair. The chair is in front of the desk.',
+     ['desk', 'chair'],
+     {('chair#1', 'in front of', 'desk#1')}),
+    ('The bed is next to the window.',
+     ['double_bed'],
+     set()),
+    ('A desk is in front of the window.',
+     ['desk'],
+     set()),
+    ('A wardrobe is between the door and the bed.',
+     ['wardrobe', 'double_bed'],
+     set()),
+    ('A bed is along the far wall with a nightstand on each side.',
+     ['double_bed', 'nightstand', 'nightstand'],
+     {('nightstand#2', 'left touching', 'double_bed#1'), ('nightstand#1', 'right touching', 'double_bed#1')}),
+    ('A plant in the far corner of the room.',
+     ['plant'],
+     set()),
+    ('A plant in the corner of the room.',
+     ['plant'],
+     set()),
+    ('A lamp hangs from the ceiling.',
+     ['ceiling_lamp'],
+     set()),
+    ("There's a window to the left of the bed. A desk is right of the bed.",
+     ['double_bed', 'desk'],
+     {('desk#1', 'right of', 'double_bed#1')}),
+    ('A painting above the bed and a desk to its right.',
+     ['double_bed', 'desk'],
+     {('desk#1', 'right of', 'double_bed#1')}),
+    ('The room has a window, a bed and a desk.',
+     ['double_bed', 'desk'],
+     set()),
+    ('A mirror hangs over the dresser. A stool is in front of the dresser.',
+     ['dressing_table', 'stool'],
+     {('stool#1', 'in front of', 'dressing_table#1')}),
+    ('A desk faces the wall and a chair is in front of it.',
+     ['desk', 'chair'],
+     {('chair#1', 'in front of', 'desk#1')}),
+    ("In my bedroom there's a queen bed and a wardrobe.",
+     ['double_bed', 'wardrobe'],
+     set()),
+    ('In front of the bed there is a rug.',
+     ['double_bed', 'rug'],
+     {('rug#1', 'in front of', 'double_bed#1')}),
+    ('On each side of the bed there is a nightstand.',
+     ['double_bed', 'nightstand', 'nightstand'],
+     {('nightstand#2', 'left touching', 'double_bed#1'), ('nightstand#1', 'right touching', 'double_bed#1')}),
+    ('To the left of the bed is a wardrobe.',
+     ['double_bed', 'wardrobe'],
+     {('wardrobe#1', 'left of', 'double_bed#1')}),
+    ('A wall shelf above the desk.',
+     ['shelf', 'desk'],
+     {('shelf#1', 'on', 'desk#1')}),
+    ('A ceiling lamp is in the middle of the room.',
+     ['ceiling_lamp'],
+     set()),
+    ('A bed, next to the window, and a desk.',
+     ['double_bed', 'desk'],
+     set()),
+    ('The bed is to the left of the desk and the desk is by the window.',
+     ['double_bed', 'desk'],
+     {('double_bed#1', 'left of', 'desk#1')}),
+    ('A desk near the window with a chair tucked under it.',
+     ['desk', 'chair'],
+     {('chair#1', 'inside', 'desk#1')}),
+    ('A sofa near a window.',
+     ['sofa'],
+     set()),
+    ('A TV stand opposite the bed, with a TV on it.',
+     ['tv_stand', 'double_bed', 'television'],
+     {('television#1', 'on', 'tv_stand#1'), ('tv_stand#1', 'in front of', 'double_bed#1')}),
+    ('A nightstand is next to the bed, with a lamp on it.',
+     ['nightstand', 'double_bed', 'table_lamp'],
+     {('table_lamp#1', 'on', 'nightstand#1'), ('nightstand#1', 'right touching', 'double_bed#1')}),
+    ('A bed, two bedside tables and a closet to the left of the bed.',
+     ['double_bed', 'nightstand', 'nightstand', 'wardrobe'],
+     {('wardrobe#1', 'left of', 'double_bed#1')}),
+    ('Two nightstands. Put a plant on each of them.',
+     ['nightstand', 'nightstand', 'plant', 'plant'],
+     {('plant#1', 'on', 'nightstand#1'), ('plant#2', 'on', 'nightstand#2')}),
+    ("There's a king bed. A rug lies under it and a bench is at its foot.",
+     ['double_bed', 'rug', 'stool'],
+     {('rug#1', 'behind touching', 'double_bed#1'), ('stool#1', 'behind touching', 'double_bed#1')}),
+]
+
+
+@pytest.mark.parametrize("text, want_classes, want_triples", EVERYDAY)
+def test_everyday_sentences(text, want_classes, want_triples):
+    assert classes(text) == want_classes
+    assert triples(text) == want_triples
+
+
+def test_everyday_sentence_count():
+    assert len(EVERYDAY) >= 50
+
+
+@pytest.mark.parametrize("text, fragment", [
+    ("A desk by the window.", "'by the window': dropped"),
+    ("A desk by the door.", "room parts are not objects of the scene graph"),
+    ("A bed with a nightstand on each side of the wall.", "'on each side of the wall': dropped"),
+    ("A bed is along the far wall.", "'along the far wall': dropped"),
+    ("There's a window to the left of the bed.", "'a window to the left of': dropped"),
+    ("A mirror hangs over the dresser.", "'mirror' is not an object class"),
+    ("A plant in the far corner of the room.", "'in the far corner of the room': dropped"),
+])
+def test_room_parts_are_dropped_with_a_note(text, fragment):
+    parsed = parse_text(text)
+    assert parsed.graph.objects
+    assert any(fragment in n for n in parsed.notes), parsed.notes
+
+
+def test_room_part_note_reaches_stderr(capsys):
+    from pipeline.__main__ import main
+
+    assert main(["generate", "--text", "A desk by the window, a chair in front of it.",
+                 "--print-graph"]) == 0
+    err = capsys.readouterr().err
+    assert "note: 'by the window': dropped" in err
+
+
+@pytest.mark.parametrize("text, note", [
+    ("A sofa faces the TV.", "read as 'in front of'"),
+    ("A rug is under the bed.", "at its foot"),
+    ("A chair is under the desk.", "tucked under"),
+    ("A pendant lamp above the bed.", "hanging over it"),
+    ("A shelf above the bed.", "on the wall behind it"),
+    ("A bed. Two nightstands, one on each side.", "read as of 'double_bed#1'"),
+])
+def test_readings_the_text_leaves_open_are_noted(text, note):
+    assert any(note in n for n in parse_text(text).notes)
+
+
+@pytest.mark.parametrize("text", [
+    "There's a bed.", "There is a bed.", "It's a bedroom with a bed.", "I'd like a bed.",
+    "We'd like a bed.", "I've got a bed.", "In my bedroom there's a bed.",
+])
+def test_contractions_and_openers(text):
+    assert classes(text) == ["double_bed"]
+
+
+@pytest.mark.parametrize("word, cls", [
+    ("queen bed", "double_bed"), ("queen-size bed", "double_bed"),
+    ("queen-sized bed", "double_bed"), ("king bed", "double_bed"),
+    ("king-size bed", "double_bed"), ("full-size bed", "double_bed"),
+    ("California king bed", "double_bed"), ("twin bed", "single_bed"),
+    ("twin-size bed", "single_bed"), ("twin XL bed", "single_bed"), ("bench", "stool"),
+])
+def test_bed_sizes(word, cls):
+    assert classes(f"A {word} is in the room.") == [cls]
+
+
+def test_everyday_graphs_round_trip():
+    for text, _, _ in EVERYDAY:
+        graph = text_to_graph(text)
+        assert text_to_graph(graph_to_text(graph)) == graph, text

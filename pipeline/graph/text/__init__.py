@@ -10,7 +10,8 @@ gives a double bed, two nightstands (one touching each side of the bed) and two 
   ``tall`` (``high``), ``short`` (``low``), ``large`` (``big``, ``huge``), ``small`` (``little``,
   ``tiny``); nouns and their synonyms and plurals from :data:`NOUNS` (``night stand`` /
   ``bedside table`` -> nightstand, ``closet`` -> wardrobe, ``TV`` -> television, ``carpet`` ->
-  rug, ``bed`` -> double_bed, ...).
+  rug, ``bed`` and ``queen/king/full bed`` -> double_bed, ``twin bed`` -> single_bed, ...).
+  Contractions are expanded first (``there's``, ``it's``, ``I'd like``).
 * **Reference**: ``the bed`` names the bed already mentioned (any bed class) or, when none was,
   introduces one; ``the first/second/last nightstand`` pick by order of mention; ``each
   nightstand``, ``both nightstands``, ``the nightstands`` name all of them; ``the other
@@ -40,7 +41,13 @@ gives a double bed, two nightstands (one touching each side of the bed) and two 
   A is left of B and touching it; ..., touching  a direction and a side-less "touching" of the
   it                                            same pair merge into one touching predicate
   A is on (top of) B                            (A, on, B)
-  A is under / beneath / below B                (B, on, A)
+  A is under / beneath / below B                (B, on, A); a rug under a bed: (A, behind
+                                                touching, B); a seat under a table: (A,
+                                                inside, B) (see :mod:`.predicates`)
+  A is above / over B                           (A, on, B) on a support; else (A, inside, B)
+                                                or, for a shelf or TV, (A, behind, B)
+  A is facing / opposite / across from B        (A, in front of, B) (camera convention)
+  A and B face each other; two A side by side   (A1, in front of, A2); (A1, left of, A2)
   A is in / inside / within B                   (A, inside, B)
   A is around / surrounding B, A surrounds B    (A, surrounding, B)
   two or more A around B                        one A touching each side of B in turn: left,
@@ -62,14 +69,20 @@ gives a double bed, two nightstands (one touching each side of the bed) and two 
 * ``lamp``/``light`` becomes ``table_lamp`` when it stands on another object, else
   ``ceiling_lamp`` (a note says so).
 * Room phrases (``in the room``, ``against the wall``, ``on the floor``, ``in the corner``) are
-  read as the implicit ``__in_room__`` edge, with a note, since walls are not graph nodes.
+  read as the implicit ``__in_room__`` edge, with a note, since walls are not graph nodes. Other
+  phrases about walls, corners, windows, doors, the ceiling or decor (``by the window``, ``a
+  mirror above``) are dropped with a note, keeping the rest (:mod:`.roomparts`).
+* After a list with no verb, a relation belongs to the last item (``a bed, two nightstands and
+  a closet to the left of the bed``); a leading relation belongs to the object named after it
+  (``next to the bed there's a nightstand``).
 
 :func:`graph_to_text` goes the other way: sentences that this parser reads back into exactly
 the given graph.
 
 Anything else is an error: a word the grammar does not know, a relation without an object, an
 ambiguous ``the``. The :class:`~pipeline.errors.InputError` quotes the words and lists what the
-parser understands. It never drops an object or a relation silently.
+parser understands. It never drops an object or a relation silently: every dropped room-part
+phrase is a note.
 """
 from __future__ import annotations
 

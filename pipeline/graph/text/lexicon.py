@@ -22,8 +22,10 @@ NOUNS: dict[str, tuple[str, ...]] = {
     "children_cabinet": ("children cabinet", "childrens cabinet", "kids cabinet", "toy cabinet"),
     "coffee_table": ("coffee table",),
     "desk": ("desk", "writing desk", "work desk", "computer desk"),
-    "double_bed": ("double bed", "bed", "queen bed", "king bed", "queen size bed",
-                   "king size bed"),
+    "double_bed": ("double bed", "bed") + tuple(
+        f"{size}{kind} bed" for size in ("queen", "king", "full", "california king",
+                                         "super king", "double")
+        for kind in ("", " size", " sized")),
     "dressing_chair": ("dressing chair", "vanity chair"),
     "dressing_table": ("dressing table", "vanity table", "vanity", "dresser", "makeup table"),
     "kids_bed": ("kids bed", "kid bed", "childrens bed", "child bed", "bunk bed", "crib"),
@@ -31,9 +33,11 @@ NOUNS: dict[str, tuple[str, ...]] = {
                    "bedside cabinet"),
     "pendant_lamp": ("pendant lamp", "pendant light", "chandelier", "hanging lamp"),
     "shelf": ("shelf", "wall shelf", "shelving unit"),
-    "single_bed": ("single bed", "twin bed"),
+    "single_bed": ("single bed",) + tuple(
+        f"{size}{kind} bed" for size in ("twin", "single", "twin xl") for kind in ("", " size",
+                                                                            " sized")),
     "sofa": ("sofa", "couch", "settee", "loveseat"),
-    "stool": ("stool", "footstool", "ottoman", "pouf"),
+    "stool": ("stool", "footstool", "ottoman", "pouf", "bench", "bed bench"),
     "table": ("table", "dining table", "side table"),
     "tv_stand": ("tv stand", "television stand", "tv cabinet", "tv unit", "media console"),
     "wardrobe": ("wardrobe", "closet", "armoire"),
@@ -45,7 +49,8 @@ NOUNS: dict[str, tuple[str, ...]] = {
 }
 _IRREGULAR_PLURALS = {"shelf": "shelves", "bookshelf": "bookshelves", "book shelf": "book shelves",
                       "wall shelf": "wall shelves", "couch": "couches", "tv": "tvs",
-                      "chest of drawers": "chests of drawers", "pouf": "poufs"}
+                      "chest of drawers": "chests of drawers", "pouf": "poufs",
+                      "bench": "benches", "bed bench": "bed benches"}
 
 # Generic nouns refer back to any class of their family ("the bed" -> the single bed).
 FAMILIES: dict[str, tuple[str, ...]] = {
@@ -125,6 +130,8 @@ def _directional() -> dict[str, _Rel]:
         out[f"{pre} the front side of"] = _Rel("touch", "front")
     for p in ("at the foot of", "at the end of"):
         out[p] = _Rel("touch", "front")
+    for p in ("at its foot", "at its end", "at the foot of it", "at the end of it"):
+        out[p] = _Rel("touch", "front", implied=True, its=True)
     for p, side in (("right behind", "behind"), ("right in front of", "front"),
                     ("directly behind", "behind"), ("directly in front of", "front"),
                     ("directly left of", "left"), ("directly right of", "right")):
@@ -160,9 +167,29 @@ def _directional() -> dict[str, _Rel]:
             out[f"{pre} {each} of it"] = _Rel("eachside", None, implied=True, its=True)
             out[f"{pre} {each}"] = _Rel("eachside", None, implied=True)
     out["flanking"] = _Rel("eachside", None)
+    for p in ("above", "over", "hanging above", "hanging over", "right above", "up above",
+              "suspended above", "suspended over", "mounted above", "mounted over"):
+        out[p] = _Rel("above")
+    # facing / opposite: in front of (the camera convention, see predicates.py)
+    for p in FACING_PHRASES:
+        out[p] = _Rel("dir", "front")
+    # reciprocal phrases relate the members of a group to each other, in order
+    for p in ("face each other", "faces each other", "facing each other", "opposite each other",
+              "face one another", "faces one another",
+              "facing one another", "across from each other", "opposite one another"):
+        out[p] = _Rel("pairwise", "front", implied=True)
+    for p in ("side by side", "next to each other side by side"):
+        out[p] = _Rel("pairwise", "left", implied=True)
+    for p in ("next to each other", "beside each other", "against each other",
+              "touching each other", "next to one another", "beside one another"):
+        out[p] = _Rel("pairwise", "touch", implied=True)
     return out
 
 
+FACING_PHRASES = ("facing", "faces", "face", "opposite", "opposite to", "opposite of",
+                  "across from", "directly opposite", "directly across from", "looking at",
+                  "looks at", "facing towards", "facing toward", "turned towards",
+                  "turned toward")
 RELATIONS: dict[str, _Rel] = _directional()
 
 ROOM_NOUNS = ("room", "bedroom", "space")
@@ -183,12 +210,22 @@ WITH_WORDS = ("with", "has", "have", "having", "holds", "holding", "carries", "c
               "includes", "including")
 WHICH_WORDS = ("which", "that", "who", "where")
 # Words that carry no information for the graph: copulas and placement verbs.
+# Sentence openers that carry nothing ("I'd like a bed" after contractions are expanded).
+FILLER_PHRASES = tuple(f"{who} {verb}" for who in ("i", "we") for verb in (
+    "would like", "would like to have", "want", "want to have", "need", "have", "have got",
+    "would love", "got")) + ("there should be", "there will be", "let there be", "give me",
+    "there has to be", "there must be")
+# Filler words that are not verbs (a list without a verb before a relation: the relation is
+# about the last item, see parser.py).
+NON_VERB_FILLERS = ("also", "then", "directly", "just", "exactly", "here", "please", "there",
+                    "we", "i")
 FILLER_WORDS = ("is", "are", "be", "was", "were", "there", "stands", "stand", "standing",
                 "sits", "sit", "sitting", "lies", "lie", "lying", "rests", "rest", "resting",
                 "placed", "place", "put", "located", "positioned", "set", "goes", "go",
                 "also", "then", "furnished", "we", "i", "want", "need", "see", "can",
                 "should", "please", "hangs", "hanging", "hung", "mounted", "pushed", "lined",
-                "add", "directly", "just", "exactly", "here")
+                "add", "directly", "just", "exactly", "here", "will", "would", "should",
+                "has to", "must", "kept", "keep", "fits", "fit", "sits right", "stood")
 CONJUNCTIONS = ("and", ",", "plus", "as well as", "while", "whilst")
 SENTENCE_ENDS = (".", ";", "!", "?", ":")
 
@@ -253,13 +290,24 @@ def _build_lexicon() -> dict[tuple[str, ...], tuple[str, object]]:
         add(w, "WHICH", w)
     for w in CONJUNCTIONS:
         add(w, "AND", w)
-    for w in FILLER_WORDS:
+    for w in FILLER_WORDS + FILLER_PHRASES:
         add(w, "FILLER", w)
     return lex
 
 
+_CONTRACTIONS = (
+    (r"\bits?'s (?=(left|right|side|sides|front|back|foot|top|end)\b)", "its "),  # "it's left"
+    (r"\b(there|it|that|here|what|where|this)'s\b", r"\1 is"),
+    (r"\bid\b(?= (like|love|want)\b)", "i would"), (r"n't\b", " not"), (r"'re\b", " are"),
+    (r"'ve\b", " have"), (r"'d\b", " would"), (r"\bi'm\b", "i am"), (r"'ll\b", " will"),
+)
+
+
 def _tokens(text: str) -> list[str]:
-    text = text.lower().replace("\u2019", "'").replace("'", "")
+    text = text.lower().replace("\u2019", "'").replace("\u2018", "'")
+    for pattern, repl in _CONTRACTIONS:
+        text = re.sub(pattern, repl, text)
+    text = re.sub(r"\b(my|our|your)\b", "the", text).replace("'", "")
     text = re.sub(r"[-/_]", " ", text)
     return re.findall(r"[a-z]+|\d+|[.,;:!?]", text)
 
@@ -273,11 +321,13 @@ def describe_vocabulary() -> str:
     nouns = sorted({w for ws in NOUNS.values() for w in ws})
     rels = ("left of", "right of", "behind", "in front of", "against the left/right side of",
             "against the back/front of", "at the foot of", "next to/beside (... on the left)",
-            "on each side of", "on", "under", "inside", "around/surrounding")
+            "on each side of", "on", "under", "above", "inside", "around/surrounding",
+            "facing/opposite", "side by side", "face each other")
     return (f"objects: {', '.join(nouns)} (and plurals); attributes: "
             f"{', '.join(sorted(ATTRIBUTE_WORDS))}; counts: a, one..twelve, digits, a pair of; "
             f"references: the, each, both, all, first/second/last, it, them; relations: "
-            f"{'; '.join(rels)}; also 'with'/'has', 'in the room', 'against the wall'")
+            f"{'; '.join(rels)}; also 'with'/'has', 'in the room', 'against the wall' (other "
+            "walls, corners, windows and doors are dropped with a note)")
 
 
 # ----------------------------------------------------------------------------------- lexing
@@ -286,6 +336,7 @@ class _Item:
     cat: str           # NP | REL | ROOMREL | ROOM | WITH | WHICH | AND | END | ONE
     value: object
     text: str
+    verb: bool = False  # a verb (is, are, stands, ...) came right before it
 
 
 @dataclass
@@ -325,6 +376,12 @@ def _lex(sentence: list[str], raw: str) -> list[_Item]:
             f"text: cannot place the word(s) {', '.join(repr(u) for u in dict.fromkeys(unknown))} "
             f"in {raw!r}; the parser understands {describe_vocabulary()}"
         )
+    verb = False
+    for it in items:  # mark what follows a verb ("a bed and a desk are left of ...")
+        if it.cat == "FILLER":
+            verb = verb or it.text not in NON_VERB_FILLERS
+        else:
+            it.verb, verb = verb, False
     # Group determiners/counts/attributes/nouns into noun phrases.
     out: list[_Item] = []
     j = 0

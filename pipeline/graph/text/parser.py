@@ -7,7 +7,10 @@ from typing import Iterable
 
 from ...errors import InputError
 from ..scene_graph import GraphObject, SceneGraph
-from .lexicon import LAMP, SENTENCE_ENDS, _Item, _NP, _Rel, _lex, _plural, _tokens
+from .lexicon import (FACING_PHRASES, LAMP, ROOM_NOUNS, SENTENCE_ENDS, _Item, _NP, _Rel, _lex,
+                      _plural, _tokens)
+from .predicates import BEDS, merge
+from .roomparts import strip_room_parts
 
 
 # ---------------------------------------------------------------------------------- parsing
@@ -166,6 +169,9 @@ class _Parser:
         """Add rel between the groups, copying a fresh subject as distribution needs.
 
         Returns the (possibly enlarged) subject group."""
+        if subj.parts and set(subj.ids) & set(obj.ids) and \
+                not set(subj.parts[-1]) & set(obj.ids):
+            subj = _split_for_it(subj)  # "a bed, two nightstands and a closet left of the bed"
         if subj.bare_plural:
             k = len(obj.ids) * (2 if rel.kind == "eachside" else 1)
             if k < 2:
@@ -270,6 +276,8 @@ class _Parser:
         prev_cat = None
         rel_text = ""
         between_first: _Group | None = None  # "between the bed and ..." waiting for its second
+        fronted: tuple[_Rel, str] | None = None  # "Next to the bed (there is) a nightstand"
+        fronted_obj: _Group | None = None
         items = items + [_Item("END", None, "")]
         for n, it in enumerate(items):
             cat = it.cat
@@ -286,12 +294,18 @@ class _Parser:
             if rel is not None and (cat not in ("NP", "ROOM", "ROOMREL") or rel.implied):
                 # the relation named no object: "in front", "on each side", "on its left" (a
                 # noun right after such a phrase starts a new noun phrase, never its object)
-                if rel.kind == "between":
+                if rel.kind == "between" and cat != "END" or rel.kind == "between" and \
+                        self._pair_target(head if with_mode else None, subj) is None:
                     raise InputError(
                         f"text: 'between' in {raw!r} needs two objects ('between the bed and the "
                         "wardrobe', 'between them')"
                     )
-                if rel.implied or rel.kind == "eachside" or cat == "END":
+                if rel.kind == "between":  # "with a nightstand in between"
+                    start = len(self.rels)
+                    target = self._pair_target(head if with_mode else None, subj)
+                    subj = self.relate(subj, rel, target, raw)
+                    last_rel_index, last_obj, rel = start, target, None
+                elif rel.implied or rel.kind == "eachside" or cat == "END":
                     if rel.its and not with_mode:
                         subj = _split_for_it(subj)
                     target = self._implied_target(rel, head, with_mode, subj, raw, rel_text)
@@ -305,8 +319,17 @@ class _Parser:
                         f"text: {rel_text!r} in {raw!r} is not followed by an object; say what it "
                         "relates to (e.g. '... of the bed')"
                     )
+            if cat == "END" and fronted is not None:
+                raise InputError(
+                    f"text: {fronted[1]!r} in {raw!r} has no object before it to relate; start "
+                    "with the object (e.g. 'a lamp is on the desk')")
             if cat == "NP":
                 np: _NP = it.value
+                if fronted is not None and fronted_obj is None and rel is None:
+                    fronted_obj = self.resolve_np(np, raw, head=None, exclude=set())
+                    self.mention(fronted_obj.ids)
+                    prev_cat = "NP"
+                    continue
                 if rel is not None:
                     if np.pronoun == "it":
                         subj = _split_for_it(subj)
@@ -345,19 +368,42 @@ class _Parser:
                     else:
                         subj = new
                     self.mention(new.ids)
+                    if subj is not new:
+                        self.mention(subj.ids)  # "a bed and a desk. A chair between them"
                     if not with_mode:
                         head = subj
                         last_rel_index = None
+                    if fronted is not None and fronted_obj is not None:
+                        # "Above each nightstand there's a lamp": the relation comes first
+                        subj = self.relate(subj, fronted[0], fronted_obj, raw)
+                        head, fronted, fronted_obj = subj, None, None
             elif cat == "REL":
                 if with_mode and prev_cat == "AND" and rel is None and head is not None and \
                         last_rel_index is not None:
                     # "a desk, which has a lamp on it, is behind the chair": back to the head
                     subj, with_mode, last_rel_index = head, False, None
+                if it.text in FACING_PHRASES or it.value.kind == "pairwise" and \
+                        it.value.side == "front":
+                    self._note_facing(it.text)
+                if subj is None and not with_mode and fronted is None and rel is None and \
+                        it.value.kind != "pairwise":
+                    fronted = (it.value, it.text)
+                    prev_cat = cat
+                    continue
                 if subj is None:
                     raise InputError(
                         f"text: {it.text!r} in {raw!r} has no object before it to relate; start "
                         "with the object (e.g. 'a lamp is on the desk')"
                     )
+                if it.value.kind == "pairwise":
+                    start = len(self.rels)
+                    subj = self._pairwise(subj, it.value, it.text, raw)
+                    last_rel_index, last_obj = start, subj
+                    prev_cat = cat
+                    continue
+                if subj.parts and rel is None and not with_mode and not it.verb and \
+                        it.value.kind != "around":
+                    subj = _split_for_it(subj)  # "a bed, a desk and a closet left of the bed"
                 if not with_mode and rel is None and last_rel_index is not None and subj \
                         is not None and prev_cat == "AND" and it.value.kind == "touch" and \
                         it.value.side is None and last_obj is not None and \
@@ -377,8 +423,9 @@ class _Parser:
                 rel = it.value
                 rel_text = it.text
             elif cat == "ROOMREL":
-                if subj is None:
-                    raise InputError(f"text: {it.text!r} in {raw!r} has no object before it")
+                if subj is None:  # "In the bedroom there is ...": every object is in the room
+                    prev_cat = cat
+                    continue
                 if rel is not None:
                     raise InputError(
                         f"text: {rel_text!r} {it.text!r} in {raw!r}: walls, floor and corners are "
@@ -403,8 +450,8 @@ class _Parser:
                     continue
                 if subj is None:
                     raise InputError(f"text: {it.text!r} in {raw!r} has no object before it")
-                head = last_obj if (last_obj is not None and last_rel_index is not None) \
-                    else subj
+                head = last_obj if (last_obj is not None and last_rel_index is not None
+                                    and items[n - 1].text != ",") else subj
                 with_mode = True
             elif cat == "WHICH":
                 # "..., which ...": the clause is about the noun phrase just before
@@ -416,6 +463,34 @@ class _Parser:
             # desk ..." continues the list)
             prev_cat = "NP" if cat == "ROOMREL" else cat
 
+    def _note_facing(self, words: str) -> None:
+        note = (f"{words!r}: read as 'in front of' (the camera looks at the back wall; what "
+                "faces something stands in front of it)")
+        if note not in self.notes:
+            self.notes.append(note)
+
+    def _pairwise(self, subj: _Group, rel: _Rel, words: str, raw: str) -> _Group:
+        """"Two armchairs face each other", "two beds side by side": members in order."""
+        if len(subj.ids) < 2:
+            raise InputError(f"text: {words!r} in {raw!r} needs two or more objects before it "
+                             "('two beds side by side', 'a sofa and an armchair face each other')")
+        pair_rel = _Rel("touch", "left") if rel.side == "touch" else _Rel("dir", rel.side)
+        for a, b in zip(subj.ids, subj.ids[1:]):
+            self.rels.append((a, pair_rel, b))
+        subj.fresh = False
+        return subj
+
+    def _pair_target(self, head: _Group | None, subj: _Group | None) -> _Group | None:
+        """What a bare "in between" is between: the with-clause's head or the latest pair."""
+        if head is not None:
+            return head if len(head.ids) == 2 else None
+        exclude = set(subj.ids) if subj is not None else set()
+        for group in reversed(self.history):
+            ids = [i for i in group if i not in exclude]
+            if len(ids) > 1:
+                return _Group(ids, fresh=False, distributive=False) if len(ids) == 2 else None
+        return None
+
     def _implied_target(self, rel: _Rel, head, with_mode, subj, raw, rel_text) -> _Group:
         if with_mode and head is not None:
             return _Group(list(head.ids), fresh=False, distributive=len(head.ids) > 1)
@@ -424,6 +499,17 @@ class _Parser:
             exclude = set(subj.ids)
             return self.resolve_pronoun(_NP(None, None, "none", None, "it", None, "its"), raw,
                                         head=None, exclude=exclude)
+        if rel.kind == "eachside" and subj is not None:
+            # "Two nightstands, one on each side": of the bed, else of the latest single object
+            seen = [i for g in reversed(self.history) for i in g if i not in subj.ids]
+            beds = [i for i in seen if self.classes[i] in BEDS]
+            singles = [g[0] for g in reversed(self.history) if len(g) == 1 and g[0] not in
+                       subj.ids]
+            pick = beds[:1] or singles[:1]
+            if pick:
+                self.notes.append(f"{rel_text!r} names no object: read as of '"
+                                  f"{self.name(pick[0])}'")
+                return _Group(pick, fresh=False, distributive=False)
         raise InputError(
             f"text: {rel_text!r} in {raw!r} names no object; say what it relates to (e.g. "
             "'on each side of the bed')"
@@ -433,7 +519,7 @@ class _Parser:
     def finish(self) -> ParsedText:
         if not self.classes:
             raise InputError("text: no objects found; describe at least one object, e.g. 'a bed'")
-        rels = self._merge()
+        rels = merge(self.rels, self.classes, self.notes, self.name)
         notes = list(self.notes)
         # lamps: on something -> table lamp, else a ceiling lamp
         lamp_names = {i: self.name(i) for i, c in enumerate(self.classes) if c == LAMP}
@@ -451,67 +537,6 @@ class _Parser:
         names = tuple(self.name(i) for i in range(len(self.classes)))
         return ParsedText(graph, names, tuple(notes))
 
-    def _between_axis(self, a: int, b: int) -> tuple[str | None, str | None]:
-        """Sides for "S between a and b": (S's side of a, S's side of b).
-
-        From a relation stated between a and b: when a is in front of b, S is behind a and in
-        front of b; when a is left of b, S is right of a and left of b; (None, None) if none.
-        """
-        for s, r, o in self.rels:
-            if r.kind not in ("dir", "touch") or r.side is None or {s, o} != {a, b}:
-                continue
-            side = r.side if s == a else _OPPOSITE[r.side]  # where a stands relative to b
-            return _OPPOSITE[side], side
-        return None, None
-
-    def _merge(self) -> list[tuple[int, str, int]]:
-        """Turn the phrase relations into predicates (merging, then resolving sides)."""
-        by_pair: dict[tuple[int, int], list[_Rel]] = {}
-        order: list[tuple[int, int]] = []
-        for s, r, o in self.rels:
-            if (s, o) not in by_pair:
-                by_pair[(s, o)] = []
-                order.append((s, o))
-            by_pair[(s, o)].append(r)
-        out: list[tuple[int, str, int]] = []
-        used_sides: dict[int, int] = {}
-        axis_noted: set[tuple[int, int]] = set()
-        for s, o in order:
-            rs = by_pair[(s, o)]
-            sideless = [r for r in rs if r.kind == "touch" and r.side is None]
-            sided = [r for r in rs if r.kind in ("dir", "touch") and r.side is not None]
-            others = [r for r in rs if r.kind not in ("dir", "touch")]
-            if sideless and sided:
-                rs = [_Rel("touch", r.side) for r in sided] + others
-                sideless = []
-            for r in rs:
-                if r.kind == "between":
-                    first, second = (o, r.other) if r.side == "first" else (r.other, o)
-                    lo_side, hi_side = self._between_axis(first, second)
-                    if lo_side is None:
-                        lo_side, hi_side = "right", "left"
-                        if (s, first) not in axis_noted:
-                            axis_noted.add((s, first))
-                            self.notes.append(
-                                f"'{self.name(s)}' is between '{self.name(first)}' and "
-                                f"'{self.name(second)}', whose placement is not given: read "
-                                "left to right")
-                    r = _Rel("dir", lo_side if r.side == "first" else hi_side)
-                if r.kind == "touch" and r.side is None:
-                    k = used_sides.get(o, 0)
-                    used_sides[o] = k + 1
-                    side = ("left", "right")[k % 2]
-                    self.notes.append(
-                        f"'{self.name(s)}' touches '{self.name(o)}' with no side given: put on "
-                        f"its {side} (say 'on the left'/'on the right' to choose)"
-                    )
-                    r = _Rel("touch", side)
-                out.append(_to_triple(s, r, o))
-        return out
-
-
-_OPPOSITE = {"left": "right", "right": "left", "front": "behind", "behind": "front"}
-
 
 def _split_for_it(subj: _Group | None) -> _Group | None:
     """In "a bed, a nightstand next to it", "it" cannot be part of the subject: the relation
@@ -520,29 +545,6 @@ def _split_for_it(subj: _Group | None) -> _Group | None:
         return subj
     return _Group(list(subj.parts[-1]), fresh=subj.fresh, distributive=False, np=subj.np)
 
-
-_DIR_PRED = {"left": "left of", "right": "right of", "behind": "behind", "front": "in front of"}
-# A touching B from B's left: A's right side touches B (vocab.py's reading).
-_TOUCH_PRED = {"left": "right touching", "right": "left touching", "behind": "front touching",
-               "front": "behind touching"}
-
-
-def _to_triple(s: int, r: _Rel, o: int) -> tuple[int, str, int]:
-    if r.kind == "dir":
-        return s, _DIR_PRED[r.side], o
-    if r.kind == "touch":
-        return s, _TOUCH_PRED[r.side], o
-    if r.kind == "on":
-        return s, "on", o
-    if r.kind == "under":
-        return o, "on", s
-    if r.kind == "inside":
-        return s, "inside", o
-    if r.kind == "surround":
-        return s, "surrounding", o
-    if r.kind == "surrounded":
-        return o, "surrounding", s
-    raise AssertionError(r)
 
 
 def _sentences(text: str) -> Iterable[tuple[list[str], str]]:
@@ -572,7 +574,13 @@ def parse_text(text: str) -> ParsedText:
                          "nightstand on each side'")
     parser = _Parser()
     for words, raw in _sentences(text):
-        parser.sentence(_lex(words, raw), raw)
+        if words[:2] in (["it", "is"], ["this", "is"]) and (words[2:3] in (["a"], ["an"]) or any(
+                w in ROOM_NOUNS for w in words[2:5])):
+            words = words[2:]   # "It's a small bedroom with ...", "It is a bed with ..."
+        words, dropped = strip_room_parts(words)
+        parser.notes += dropped
+        if words:
+            parser.sentence(_lex(words, raw), raw)
     return parser.finish()
 
 
