@@ -127,7 +127,7 @@ def test_missing_checkpoints_skip_model_rows(tmp_path):
 ])
 def test_cli_rejects_bad_graphs_folder(tmp_path, capsys, make, message):
     folder = make(_mk(tmp_path))
-    code = main(["evaluate", "--graphs", str(folder), "--out", str(tmp_path / "out"),
+    code = main(["evaluate", "--layouts", str(folder), "--out", str(tmp_path / "out"),
                  "--methods", "Random", "--n", "3"])
     err = capsys.readouterr().err
     assert code == 2 and err.startswith("error: ") and message in err
@@ -145,7 +145,7 @@ def test_cli_on_a_folder_of_layouts(tmp_path, capsys):
     d = _mk(tmp_path)
     for k, lay in enumerate(rooms()):
         (d / f"room{k}.json").write_text(json.dumps(lay.to_json()))
-    code = main(["evaluate", "--graphs", str(d), "--out", str(tmp_path / "out"), "--samples", "3",
+    code = main(["evaluate", "--layouts", str(d), "--out", str(tmp_path / "out"), "--samples", "3",
                  "--methods", "Ground truth,Random", "--checkpoints", str(tmp_path),
                  "--no-attributes"])
     out = capsys.readouterr().out

@@ -353,14 +353,15 @@ def load_layout_folder(folder: str | Path, n: int | None = None) -> list[Layout]
     """The layouts ``*.json`` of a folder, in name order (the first ``n`` when given)."""
     folder = Path(folder)
     if not folder.exists():
-        raise InputError(f"--graphs folder {str(folder)!r} does not exist; pass a folder of "
+        raise InputError(f"--layouts folder {str(folder)!r} does not exist; pass a folder of "
                          "sln-layout/1 JSON files")
     if not folder.is_dir():
-        raise InputError(f"--graphs {str(folder)!r} is a file, not a folder; pass the folder "
+        raise InputError(f"--layouts {str(folder)!r} is a file, not a folder; pass the folder "
                          "that holds the layout JSON files")
-    files = sorted(p for p in folder.iterdir() if p.suffix == ".json" and p.is_file())
+    files = sorted(p for p in folder.iterdir() if p.suffix == ".json" and p.is_file()
+                   and p.name != "import_report.json")  # what `sln import` writes beside them
     if not files:
-        raise InputError(f"--graphs folder {str(folder)!r} holds no *.json layout files; "
+        raise InputError(f"--layouts folder {str(folder)!r} holds no *.json layout files; "
                          "write layouts there (format sln-layout/1)")
     if n is not None:
         files = files[:n]
@@ -579,6 +580,7 @@ def evaluate(
     cutoffs: relations.AttributeCutoffs | str | None = "dataset",
     log: Callable[[str], None] | None = None, graph_mix: str = "paper",
     size_ranges: dict | str | None = "dataset",
+    wrap_method: Callable[[LayoutMethod], LayoutMethod] | None = None,
 ) -> EvaluationResult:
     """Build the graphs and methods and run :func:`evaluate_methods`.
 
@@ -596,6 +598,8 @@ def evaluate(
         graph_mix: ``"paper"`` or ``"mixed"`` (see :class:`EvaluationSettings`).
         size_ranges: ``"dataset"`` (the training split's, as the shipped generator was
             trained on), given ranges, or None (no size-plausibility column).
+        wrap_method: applied to every built method (``pipeline.apps.evaluate_layouts`` adds
+            the peer metrics this way).
     """
     _check_seed(seed)
     if n is not None and (not isinstance(n, (int, np.integer)) or n < 1):
@@ -642,6 +646,8 @@ def evaluate(
                                  partners_per_object=settings.partners_per_object,
                                  cutoffs=cutoffs, relation_settings=settings.relation_settings)
     built, skipped = build_methods(wanted, checkpoint_dir, device=device)
+    if wrap_method is not None:
+        built = [wrap_method(m) for m in built]
     return evaluate_methods(built, graphs, references, seed=seed, settings=settings,
                             source=source, skipped=skipped, log=log)
 

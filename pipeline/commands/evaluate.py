@@ -17,8 +17,16 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="number of rooms (or, with --graphs, at most this many files)")
     parser.add_argument("--seed", type=int, default=0, help="seeds the graphs and every method")
     parser.add_argument("--out", required=True, help="folder for results.md and results.json")
+    parser.add_argument("--layouts", default=None, metavar="DIR",
+                        help="a folder of sln-layout/1 files: alone, the ground truth to sample "
+                             "graphs from instead of the split; with --graphs, another "
+                             "system's answers to those graphs (row 'layouts')")
     parser.add_argument("--graphs", default=None, metavar="DIR",
-                        help="evaluate on a folder of sln-layout/1 JSON files instead of the split")
+                        help="with --layouts: the sln-scene-graph/1 files the layouts answer, "
+                             "matched by file name (alone: deprecated name of --layouts)")
+    parser.add_argument("--ckl-reference", default="dataset", metavar="DIR",
+                        help="layouts whose class frequencies CKL compares with (default: the "
+                             "training split's)")
     parser.add_argument("--samples", type=int, default=10,
                         help="proposals per graph for the STD, collision and out-of-room columns")
     parser.add_argument("--diversity-graphs", type=int, default=None, metavar="K",
@@ -39,20 +47,38 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..apps.evaluate import evaluate, write_results
+    from ..apps import evaluate_layouts as el
 
     methods = None
     if args.methods is not None:
         methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    layouts, graphs = args.layouts, args.graphs
+    if layouts is None and graphs is not None:
+        print("warning: --graphs DIR alone is deprecated (it takes layouts); use --layouts DIR",
+              file=sys.stderr)
+        layouts, graphs = graphs, None
+    log = lambda line: print(line, file=sys.stderr)  # noqa: E731
     t0 = time.perf_counter()
-    result = evaluate(
-        split=args.split, n=args.n, seed=args.seed, samples=args.samples,
-        graphs_dir=args.graphs, checkpoint_dir=args.checkpoints, methods=methods,
-        diversity_graphs=args.diversity_graphs, device=args.device,
-        cutoffs=None if args.no_attributes else "dataset",
-        log=lambda line: print(line, file=sys.stderr), graph_mix=args.graph_mix,
-    )
-    md, js = write_results(result, args.out)
+    if layouts is None:
+        result = evaluate(
+            split=args.split, n=args.n, seed=args.seed, samples=args.samples,
+            checkpoint_dir=args.checkpoints, methods=methods,
+            diversity_graphs=args.diversity_graphs, device=args.device,
+            cutoffs=None if args.no_attributes else "dataset", log=log, graph_mix=args.graph_mix,
+        )
+        md, js = write_results(result, args.out)
+    else:
+        extra = {} if graphs is not None else {
+            "cutoffs": None if args.no_attributes else "dataset", "graph_mix": args.graph_mix}
+        result = el.evaluate_layouts(
+            layouts_dir=layouts, graphs_dir=graphs, n=args.n, seed=args.seed,
+            samples=args.samples, methods=methods if graphs is None or methods else (),
+            ckl_reference=args.ckl_reference, log=log, checkpoint_dir=args.checkpoints,
+            device=args.device, diversity_graphs=args.diversity_graphs, **extra)
+        md, js = el.write_results(result, args.out)
     if not args.quiet:
         print(result.to_markdown())
+        if layouts is not None:
+            print(el.peer_markdown(result))
     print(f"wrote {md} and {js} in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
     return 0

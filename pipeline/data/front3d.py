@@ -10,9 +10,9 @@ key                    shape        meaning (ATISS, **y up**: x, z span the floo
 ``translations``       (N, 3)       box centre minus ``floor_plan_centroid``
 ``sizes``              (N, 3)       half extents along the object's own x, y (up), z
 ``angles``             (N, 1)       yaw about +y in radians (ATISS ``z_angle``)
-``floor_plan_vertices`` (V, 3)      floor mesh vertices, world coordinates
+``floor_plan_vertices`` (V, 3)      floor mesh vertices, world coordinates (optional)
 ``floor_plan_faces``   (F, 3)       floor mesh triangles
-``floor_plan_centroid`` (3,)        centre of the floor plan's bounding box
+``floor_plan_centroid`` (3,)        centre of the floor plan's bounding box (optional, 0)
 ``scene_id``, ...      ()           room id (and uids, jids, json_path, room_layout)
 ====================== ============ ==================================================
 
@@ -34,7 +34,9 @@ the angle bin is the nearest multiple of 15 degrees. The object's width (our loc
 
 **Room frame.** The origin is the min corner of the floor plan's bounding box: ``X = x -
 min x``, ``Y = max z - z`` (so the room's ``y = 0`` wall is ATISS's ``max z`` side), ``Z = y -
-floor y``. The room size is the bounding box; ATISS stores no ceiling height, so the height is
+floor y``. The room size is the bounding box. A file without a floor plan (a generator's output) gets
+the bounds of its objects' rotated footprints instead, with the floor at ``y = 0`` (or the
+lowest object bottom, if lower) and the centroid 0. ATISS stores no ceiling height, so the height is
 ``room_height`` when given, else the highest object top or 2.8 m, whichever is larger.
 3D-FRONT boxes sometimes poke out of the floor plan; by default (``clip_to_room``) such a box
 is moved back inside (never resized) and counted in :attr:`Front3DRoom.clipped`.
@@ -51,15 +53,15 @@ import numpy as np
 
 from ..graph import vocab
 from ..errors import InputError
-from .layout import Layout, clip_boxes_to_room, yaw_to_bin
+from .layout import Layout, clip_boxes_to_room, footprint_bounds, yaw_to_bin
 
 # ATISS's bedroom class list: sorted object types, then the two sequence tokens.
 ATISS_BEDROOM_CLASSES: tuple[str, ...] = (tuple(sorted(vocab.FRONT_BEDROOM_CLASSES))
                                           + ("start", "end"))
 ATISS_TOKENS = frozenset({"start", "end"})
 DEFAULT_ROOM_HEIGHT_M = 2.8
-REQUIRED_KEYS = ("class_labels", "translations", "sizes", "angles", "floor_plan_vertices",
-                 "floor_plan_centroid")
+REQUIRED_KEYS = ("class_labels", "translations", "sizes", "angles")
+FLOOR_PLAN_KEYS = ("floor_plan_vertices", "floor_plan_centroid")  # optional: see below
 
 
 @dataclass(frozen=True)
@@ -163,8 +165,11 @@ def load_front3d_room(
         trans = _array(data, "translations", path, "(N, 3) metres")
         sizes = _array(data, "sizes", path, "(N, 3) half extents")
         angles = _array(data, "angles", path, "(N, 1) radians")
-        verts = _array(data, "floor_plan_vertices", path, "(V, 3)")
-        centroid = _array(data, "floor_plan_centroid", path, "(3,)")
+        # A generator's output often has no floor plan: the room is then the objects' bounds.
+        verts = (_array(data, "floor_plan_vertices", path, "(V, 3)")
+                 if "floor_plan_vertices" in data else None)
+        centroid = (_array(data, "floor_plan_centroid", path, "(3,)")
+                    if "floor_plan_centroid" in data else np.zeros(3))
         scene_id = str(np.asarray(data["scene_id"])) if "scene_id" in data else path.parent.name
 
     n = len(onehot)
@@ -180,7 +185,7 @@ def load_front3d_room(
     if angles.shape != (n,):
         raise InputError(f"{path}: angles has {angles.size} values for {n} objects; "
                          "expected (N, 1)")
-    if verts.ndim != 2 or verts.shape[1] != 3 or len(verts) < 3:
+    if verts is not None and (verts.ndim != 2 or verts.shape[1] != 3 or len(verts) < 3):
         raise InputError(f"{path}: floor_plan_vertices has shape {list(verts.shape)}, "
                          "expected (V >= 3, 3)")
     if centroid.shape != (3,):
@@ -217,6 +222,11 @@ def load_front3d_room(
         raise InputError(f"{path}: no object with a known class (skipped {len(skipped)} rows); "
                          "check class_labels / class_map")
 
+    world = trans[keep] + centroid  # (O, 3)
+    half = sizes[keep]  # (O, 3): x, y (up), z
+    bins = yaw_to_bin(angles[keep])  # (O,)
+    if verts is None:
+        verts = _bounds_floor_plan(world, half, bins)
     # ATISS world (x, y up, z) -> our room frame (X = x - min x, Y = max z - z, Z = y - floor).
     x_min, z_max = float(verts[:, 0].min()), float(verts[:, 2].max())
     floor_y = float(verts[:, 1].min())
@@ -224,14 +234,11 @@ def load_front3d_room(
     room_y = z_max - float(verts[:, 2].min())
     if room_x <= 0 or room_y <= 0:
         raise InputError(f"{path}: the floor plan is degenerate ({room_x:.3f} x {room_y:.3f} m)")
-    world = trans[keep] + centroid  # (O, 3)
-    half = sizes[keep]  # (O, 3): x, y (up), z
     cx = world[:, 0] - x_min
     cy = z_max - world[:, 2]
     cz = world[:, 1] - floor_y
     boxes = np.stack([cx - half[:, 0], cy - half[:, 2], cz - half[:, 1],
                       cx + half[:, 0], cy + half[:, 2], cz + half[:, 1]], 1)  # (O, 6)
-    bins = yaw_to_bin(angles[keep])  # (O,)
     top = float(boxes[:, 5].max())
     if room_height is None:
         height = max(DEFAULT_ROOM_HEIGHT_M, math.ceil(top * 1000) / 1000)
@@ -255,6 +262,20 @@ def load_front3d_room(
     polygon = np.stack([verts[:, 0] - x_min, z_max - verts[:, 2]], 1)  # (V, 2)
     return Front3DRoom(layout, scene_id, tuple(keep), tuple(skipped), clipped, polygon,
                        (x_min, floor_y, z_max))
+
+
+def _bounds_floor_plan(world: np.ndarray, half: np.ndarray, bins: np.ndarray) -> np.ndarray:
+    """A rectangular stand-in floor plan (4, 3) for a file without one: the bounds of the
+    objects' rotated footprints on the x-z plane, at floor height ``y = min(0, lowest bottom)``."""
+    # In our axes (X = x, Y = -z) the footprints are ordinary boxes at their bins.
+    boxes = np.stack([world[:, 0] - half[:, 0], -world[:, 2] - half[:, 2], np.zeros(len(world)),
+                      world[:, 0] + half[:, 0], -world[:, 2] + half[:, 2], np.ones(len(world))],
+                     1)
+    lo, hi = footprint_bounds(boxes, bins)
+    x0, x1 = float(lo[:, 0].min()), float(hi[:, 0].max())
+    z0, z1 = -float(hi[:, 1].max()), -float(lo[:, 1].min())
+    floor = min(0.0, float((world[:, 1] - half[:, 1]).min()))
+    return np.array([[x0, floor, z0], [x1, floor, z0], [x1, floor, z1], [x0, floor, z1]])
 
 
 def load_front3d_dir(root, **kwargs) -> list[Front3DRoom]:

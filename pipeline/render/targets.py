@@ -68,6 +68,33 @@ def write_held_out_targets(out_dir: str | Path, n: int, *, resolution: int = 128
     return paths
 
 
+def write_layout_targets(out_dir: str | Path, layout_dir: str | Path, *, resolution: int = 128,
+                         spp: int = TARGET_SPP, seed: int = 0, n: int | None = None,
+                         overwrite: bool = False) -> list[Path]:
+    """Render every ``*.json`` layout of ``layout_dir`` (name order; what ``sln import``
+    writes, its ``import_report.json`` aside) to ``out_dir/<name>.exr``, the file's k-th
+    layout with graph seed ``seed + k``. All layouts are read (and validated) before anything
+    is rendered, and ``out_dir`` appears only when every target is written."""
+    from ..data.layout import load_layout
+    from ..errors import InputError
+    from ..io import atomic_dir
+    from .exr import write_target
+
+    layout_dir = Path(layout_dir)
+    if not layout_dir.is_dir():
+        raise InputError(f"--layouts {str(layout_dir)!r} is not a folder; pass a folder of "
+                         "sln-layout/1 files (e.g. the output of sln import)")
+    files = sorted(p for p in layout_dir.glob("*.json") if p.name != "import_report.json")
+    if not files:
+        raise InputError(f"--layouts {str(layout_dir)!r} holds no *.json layouts")
+    layouts = [load_layout(p) for p in files[:n]]
+    with atomic_dir(out_dir, overwrite=overwrite) as tmp:
+        for k, (path, layout) in enumerate(zip(files, layouts)):
+            write_target(tmp / f"{path.stem}.exr",
+                         make_target(layout, resolution=resolution, spp=spp, seed=seed + k))
+    return [Path(out_dir) / f"{p.stem}.exr" for p in files[:len(layouts)]]
+
+
 DEFAULT_TARGET_PATH = shipped("targets", "default.exr")
 
 
