@@ -230,7 +230,7 @@ def test_shipped_checkpoints_beat_random(tmp_path):
 
 
 def test_plausibility_columns_on_a_hand_computed_room():
-    from pipeline.data.dataset import class_size_ranges
+    from pipeline.data.sizes import class_size_ranges
     from pipeline.data.layout import LayoutObject
     from pipeline.graph.scene_graph import GraphObject, SceneGraph
 

@@ -8,8 +8,29 @@ import torch
 from pipeline.graph import vocab
 from pipeline.data.layout import Layout, LayoutObject
 from pipeline.generator.model import (LayoutModel, SLNConfig, TripleGraphConv, collate,
-    reference_graph_conv, sanitize_boxes)
+    sanitize_boxes)
 from pipeline.graph.scene_graph import GraphObject, SceneGraph
+
+
+def reference_graph_conv(conv: TripleGraphConv, nodes, preds, triples):
+    """Slow, obvious version of ``conv(nodes, preds, triples)`` for tests (pure Python loops).
+
+    The MLPs are applied to the stacked rows (BatchNorm needs a batch), but gathering the triple
+    inputs and average-pooling the messages into nodes are explicit loops.
+    """
+    rows = [torch.cat([nodes[int(t[0])], preds[k], nodes[int(t[2])]]) for k, t in enumerate(triples)]
+    out = conv.net1(torch.stack(rows))
+    d, p = conv.node_dim, conv.pred_dim
+    pooled = []
+    for i in range(nodes.shape[0]):
+        msgs = []
+        for k, t in enumerate(triples):
+            if int(t[0]) == i:
+                msgs.append(out[k, :d])
+            if int(t[2]) == i:
+                msgs.append(out[k, d + p:])
+        pooled.append(torch.stack(msgs).mean(0) if msgs else torch.zeros(d, dtype=nodes.dtype))
+    return conv.net2(torch.stack(pooled)), out[:, d:d + p]
 
 
 def bedroom_layout(rng: np.random.Generator) -> Layout:

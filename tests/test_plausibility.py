@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from pipeline.data import relations
-from pipeline.data.dataset import class_size_ranges, size_range_arrays
+from pipeline.data.sizes import class_size_ranges, size_range_arrays
 from pipeline.data.layout import Layout, LayoutObject
 from pipeline.eval import metrics
 from pipeline.graph import vocab

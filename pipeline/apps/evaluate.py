@@ -31,8 +31,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
-import tempfile
 import time
 import zlib
 from dataclasses import asdict, dataclass, field
@@ -42,10 +40,12 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..eval import metrics
+from ..eval.plausibility import PlausibilityTally
 from ..data import relations
-from ..graph import vocab
 from ..generator.baselines import GroundTruthLayouts, LayoutMethod, PerturbedLayouts, RandomLayouts
 from ..errors import InputError
+from ..io import write_text
+from .evaluation_table import COLUMNS, PAPER_TABLE1, SIZE_BUCKETS, evaluation_markdown  # noqa: F401
 from ..data.layout import Layout, load_layout
 from ..graph.scene_graph import SceneGraph
 from ..generator.checkpoint import CHECKPOINT_DIR
@@ -54,18 +54,6 @@ RESULTS_FORMAT = "sln-evaluation/1"
 DEFAULT_CHECKPOINT_DIR = CHECKPOINT_DIR
 METHOD_NAMES = ("Ground truth", "Random", "Perturbed", "GCN", "GCN+noise", "3D-SLN")
 GRAPH_MIXES = ("paper", "mixed")
-SIZE_BUCKETS = ((2, 4), (5, 8), (9, 14), (15, 20))
-
-# Table 1 of the paper (CVPR 2020, on SUNCG): accuracy %, L1, STD size, STD position,
-# STD rotation (bins). Quoted for comparison only; nothing is computed from them.
-PAPER_TABLE1 = {
-    "Random": (57.1, 0.317, 0.000, 0.244, 6.48),
-    "Perturbed": (82.6, 0.080, 0.000, 0.100, 3.00),
-    "GCN": (86.3, 0.111, 0.000, 0.000, 0.00),
-    "GCN+noise": (86.9, 0.109, 0.001, 0.002, 0.18),
-    "3D-SLN": (94.3, 0.148, 0.026, 0.078, 4.77),
-}
-
 
 @dataclass(frozen=True)
 class EvaluationSettings:
@@ -84,7 +72,7 @@ class EvaluationSettings:
             training sample them) or ``"mixed"`` (graphs of every size and density: whole
             rooms, random sub-rooms of 2..O objects, every pair related;
             :func:`pipeline.apps.quality.mixed_test_graphs`).
-        size_ranges: per-class plausible sizes (:func:`pipeline.data.dataset.class_size_ranges`
+        size_ranges: per-class plausible sizes (:func:`pipeline.data.sizes.class_size_ranges`
             of the training split) for the size-plausibility column; None: not measured.
     """
 
@@ -160,20 +148,6 @@ class MethodScores:
     plausibility: dict = field(default_factory=dict)
 
 
-COLUMNS = (  # (field, header, format)
-    ("accuracy", "SG acc. (%)", lambda v: f"{100 * v:.1f}"),
-    ("accuracy_with_room", "SG acc. incl. room (%)", lambda v: f"{100 * v:.1f}"),
-    ("accuracy_room_assumed", "SG acc., room assumed (%)", lambda v: f"{100 * v:.1f}"),
-    ("l1", "L1 box", lambda v: f"{v:.3f}"),
-    ("std_size", "STD size", lambda v: f"{v:.3f}"),
-    ("std_position", "STD position", lambda v: f"{v:.3f}"),
-    ("std_rotation_bins", "STD rot. (bins)", lambda v: f"{v:.2f}"),
-    ("std_rotation_circular", "STD rot. (circular, bins)", lambda v: f"{v:.2f}"),
-    ("collision_rate", "Collision (%)", lambda v: f"{100 * v:.2f}"),
-    ("out_of_room_rate", "Out of room (%)", lambda v: f"{100 * v:.2f}"),
-)
-
-
 @dataclass(frozen=True)
 class EvaluationResult:
     """The table and what it was computed on."""
@@ -216,109 +190,8 @@ class EvaluationResult:
         }
 
     def to_markdown(self) -> str:
-        s = self.settings
-        div = self.rows[0].num_diversity_graphs if self.rows else 0
-        lines = [
-            "# Scene layout generation (Table 1 analog)",
-            "",
-            f"{self.source}; seed {self.seed}; {self.num_graphs} graphs "
-            f"({self.graph_summary.get('mean_objects', float('nan')):.1f} objects and "
-            f"{self.graph_summary.get('mean_relations', float('nan')):.1f} relations per graph "
-            "on average). Accuracy and L1: first proposal per graph. STD: "
-            f"{s.samples} proposals per graph over {div} graphs. Collision and out-of-room: all "
-            "proposals. Accuracy, L1, STD and out-of-room: raw proposals (before the clip into the "
-            "room); collisions: delivered layouts. *SG acc.* leaves the room edges out; *incl. "
-            "room* counts a room edge as satisfied when the object is inside the room; *room "
-            "assumed* counts every room edge as satisfied, as the authors' script does (the "
-            "number comparable with the paper). Positions and sizes are room-normalized, "
-            "rotations in 15-degree bins.",
-            "",
-            "| Method | " + " | ".join(h for _, h, _ in COLUMNS) + " |",
-            "|---|" + "---:|" * len(COLUMNS),
-        ]
-        for r in self.rows:
-            lines.append(f"| {r.name} | " + " | ".join(
-                fmt(getattr(r, key)) for key, _, fmt in COLUMNS) + " |")
-        for name, why in self.skipped:
-            lines.append(f"| {name} | skipped: {why} |" + " |" * (len(COLUMNS) - 1))
-        lines += [
-            "",
-            "Paper, Table 1 (SUNCG; its accuracy counts every room edge as satisfied, like the "
-            "*room assumed* column):",
-            "",
-            "| Method | SG acc. (%) | L1 box | STD size | STD position | STD rot. (bins) |",
-            "|---|---:|---:|---:|---:|---:|",
-        ]
-        for name, (acc, l1, ss, sp, sr) in PAPER_TABLE1.items():
-            lines.append(f"| {name} | {acc:.1f} | {l1:.3f} | {ss:.3f} | {sp:.3f} | {sr:.2f} |")
-        if self.rows and self.rows[0].delivered:
-            lines += [
-                "",
-                "Delivered layouts (what a user gets: baselines clipped into the room; generators "
-                "after their own post-processing: shrink to fit, repair near-miss relations, "
-                "settle objects onto what the graph puts them on, clip):",
-                "",
-                "| Method | SG acc. (%) | SG acc. incl. room (%) | 'on' acc. (%) | L1 box | "
-                "STD position |",
-                "|---|---:|---:|---:|---:|---:|",
-            ]
-            for r in self.rows:
-                d = r.delivered
-                ok, n = (d["per_predicate"].get("on", {}).get(k, 0) for k in ("satisfied", "total"))
-                on = f"{100 * ok / n:.1f}" if n else "-"
-                lines.append(f"| {r.name} | {100 * d['accuracy']:.1f} | "
-                             f"{100 * d['accuracy_with_room']:.1f} | {on} | {d['l1']:.3f} | "
-                             f"{d['std_position']:.3f} |")
-        if self.rows and self.rows[0].plausibility:
-            lines += [
-                "",
-                "## Physical plausibility, raw and delivered",
-                "",
-                "Over all proposals. *Col_obj*: share of objects in a pair whose boxes "
-                "interpenetrate (PhyScene's measure; pairs stacked or nested by the ground truth "
-                "or the graph, and rugs, exempt); *Col_scene*: share of layouts with any such pair; "
-                "*size plausible*: share of objects whose width, depth and height all lie in "
-                "their class's training range (0.5-99.5 %, widened 10 %); *size dist.*: per-class "
-                "Wasserstein distance of log sizes to the reference rooms; accuracy by graph "
-                "size: first proposal, graphs of 2-4 / 5-8 / 9-14 / 15-20 objects; *active dims*: "
-                "latent dimensions with KL > 0.01 nats.",
-                "",
-                "| Method | Col_obj raw / delivered (%) | Col_scene raw / delivered (%) | "
-                "size plausible raw / delivered (%) | size dist. raw / delivered | "
-                "acc. by size, raw (%) | acc. by size, delivered (%) | active dims |",
-                "|---|---:|---:|---:|---:|---:|---:|---:|",
-            ]
-            pct = lambda v: "-" if v is None or not math.isfinite(v) else f"{100 * v:.1f}"  # noqa: E731
-            num = lambda v: "-" if v is None or not math.isfinite(v) else f"{v:.3f}"  # noqa: E731
-
-            def by_size(d):
-                return " / ".join(pct(d.get(f"{lo}-{hi}")) for lo, hi in SIZE_BUCKETS)
-
-            for r in self.rows:
-                raw, dl = r.plausibility["raw"], r.plausibility["delivered"]
-                dims = r.plausibility.get("active_dims")
-                lines.append(
-                    f"| {r.name} | {pct(raw['col_obj'])} / {pct(dl['col_obj'])} | "
-                    f"{pct(raw['col_scene'])} / {pct(dl['col_scene'])} | "
-                    f"{pct(raw['size_plausible'])} / {pct(dl['size_plausible'])} | "
-                    f"{num(raw['size_distance'])} / {num(dl['size_distance'])} | "
-                    f"{by_size(raw['accuracy_by_size'])} | {by_size(dl['accuracy_by_size'])} | "
-                    f"{'-' if dims is None else dims} |")
-        preds = [p for p in vocab.PREDICATES
-                 if any(p in r.per_predicate for r in self.rows)]
-        if self.rows and preds:
-            lines += ["", "## Accuracy per predicate (%; first raw proposal per graph)", "",
-                      "| Predicate | Count | " + " | ".join(r.name for r in self.rows) + " |",
-                      "|---|---:|" + "---:|" * len(self.rows)]
-            for p in preds:
-                total = max(r.per_predicate.get(p, (0, 0))[1] for r in self.rows)
-                cells = []
-                for r in self.rows:
-                    ok, n = r.per_predicate.get(p, (0, 0))
-                    cells.append(f"{100 * ok / n:.1f}" if n else "-")
-                lines.append(f"| {p} | {total} | " + " | ".join(cells) + " |")
-        lines.append("")
-        return "\n".join(lines)
+        """The tables as markdown (:func:`pipeline.apps.evaluation_table.evaluation_markdown`)."""
+        return evaluation_markdown(self)
 
 
 # ----------------------------------------------------------------------------------- graphs
@@ -383,51 +256,8 @@ class _Scores:
         self.pairs_checked = 0
         self.objects_out = 0
         self.objects_seen = 0
-        self.physical = {"raw": _Physical(), "delivered": _Physical()}
-
-
-class _Physical:
-    """Running sums of the plausibility columns of one kind of output (raw or delivered)."""
-
-    def __init__(self):
-        self.objects = self.colliding = self.scenes = self.colliding_scenes = 0
-        self.plausible = 0
-        self.sizes: dict[str, list] = {}
-        self.by_size: dict[str, list[int]] = {}
-
-    def add(self, boxes, bins, classes, exempt, ranges, min_fraction) -> None:
-        hit = metrics.objects_in_collision(boxes, bins, exempt=exempt, min_fraction=min_fraction)
-        self.objects += len(hit)
-        self.colliding += int(hit.sum())
-        self.scenes += 1
-        self.colliding_scenes += int(hit.any())
-        if ranges is not None:
-            self.plausible += int(metrics.sizes_plausible(classes, boxes, ranges).sum())
-        for cls, size in zip(classes, boxes[:, 3:] - boxes[:, :3]):
-            self.sizes.setdefault(cls, []).append(size)
-
-    def add_accuracy(self, num_objects: int, satisfied: np.ndarray) -> None:
-        key = _size_bucket(num_objects)
-        tally = self.by_size.setdefault(key, [0, 0])
-        tally[0] += int(np.sum(satisfied))
-        tally[1] += len(satisfied)
-
-    def summary(self, reference_sizes: dict, with_sizes: bool) -> dict:
-        frac = lambda a, b: a / b if b else float("nan")  # noqa: E731
-        return {
-            "col_obj": frac(self.colliding, self.objects),
-            "col_scene": frac(self.colliding_scenes, self.scenes),
-            "size_plausible": frac(self.plausible, self.objects) if with_sizes else float("nan"),
-            "size_distance": metrics.size_distribution_distance(self.sizes, reference_sizes),
-            "accuracy_by_size": {k: frac(*v) for k, v in sorted(self.by_size.items())},
-        }
-
-
-def _size_bucket(num_objects: int) -> str:
-    for lo, hi in SIZE_BUCKETS:
-        if lo <= num_objects <= hi:
-            return f"{lo}-{hi}"
-    return "1" if num_objects < 2 else f">{SIZE_BUCKETS[-1][1]}"
+        self.physical = {"raw": PlausibilityTally(SIZE_BUCKETS),
+                         "delivered": PlausibilityTally(SIZE_BUCKETS)}
 
 
 def _score_graph(acc: _Scores, graph: SceneGraph, ref: Layout, exempt: np.ndarray, prop,
@@ -696,19 +526,8 @@ def write_results(result: EvaluationResult, out_dir: str | Path) -> tuple[Path, 
     out.mkdir(parents=True, exist_ok=True)
     texts = {"results.md": result.to_markdown(),
              "results.json": json.dumps(_finite(result.to_json()), indent=2) + "\n"}
-    temps = []
-    try:
-        for name, text in texts.items():
-            fd, tmp = tempfile.mkstemp(prefix=f".{name}.", dir=out)
-            with os.fdopen(fd, "w", encoding="utf-8") as f:
-                f.write(text)
-            temps.append((tmp, out / name))
-        for tmp, final in temps:
-            os.replace(tmp, final)
-    finally:
-        for tmp, _ in temps:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+    for name, text in texts.items():
+        write_text(out / name, text)
     return out / "results.md", out / "results.json"
 
 

@@ -18,7 +18,7 @@ and the **delivered** layout (after the post-processing of
   (:func:`pipeline.eval.metrics.objects_in_collision`; pairs the ground truth or the graph stacks,
   and rugs, are exempt);
 * ``size_plausible``: share of objects whose width, depth and height all lie in the class's
-  training range (0.5-99.5 percentile widened 10 %, :func:`pipeline.data.dataset.class_size_ranges`);
+  training range (0.5-99.5 percentile widened 10 %, :func:`pipeline.data.sizes.class_size_ranges`);
 * ``size_distance``: per-class Wasserstein distance of log sizes to the reference split's;
 * ``out_of_room``: share of objects leaving the room by more than 5 cm;
 * diversity: position STD (room-normalized, as Table 1) over ``samples`` samples of one graph;

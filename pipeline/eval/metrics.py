@@ -499,7 +499,7 @@ def graph_overlap_exempt(graph, free_classes: Sequence[str] = MetricSettings.col
 def sizes_plausible(classes: Sequence[str], boxes: np.ndarray, ranges: dict) -> np.ndarray:
     """(O,) bool: width, depth and height all inside the class's range.
 
-    ``ranges``: :func:`pipeline.data.dataset.class_size_ranges` (``{class: {"low": [3], "high": [3]}}``);
+    ``ranges``: :func:`pipeline.data.sizes.class_size_ranges` (``{class: {"low": [3], "high": [3]}}``);
     a class missing from it is implausible (nothing like it was ever seen).
     """
     boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 6)

@@ -151,3 +151,60 @@ def same_graph_pairs(num_objects, offsets=None, device="cpu") -> torch.Tensor:
     if not rows:
         return torch.zeros(0, 2, dtype=torch.long, device=device)
     return torch.cat(rows).to(device)
+
+
+@dataclass(frozen=True)
+class GeometryWeights:
+    """Weights of the differentiable plausibility terms in the training loss (0: off).
+
+    Each term (metres, see :mod:`pipeline.generator.box_losses`) is applied to the boxes decoded from the
+    posterior sample and, with ``prior_samples``, also to boxes decoded from ``z ~ N(0, I)``,
+    which is what sampling later does and where the reconstruction term cannot reach.
+
+    Members:
+        relation: mean hinge of the graph's relations (the paper's rules).
+        collision: mean penetration depth of object pairs that do not overlap in the ground
+            truth (so a lamp on a night stand or a bed on a rug stays allowed).
+        room: mean distance by which boxes leave the room.
+        size: mean distance (in log size) outside the class's training size range.
+        prior_samples: also decode a prior sample per step and apply the terms to it.
+    """
+
+    relation: float = 1.0
+    collision: float = 1.0
+    room: float = 1.0
+    size: float = 1.0
+    prior_samples: bool = True
+
+    @property
+    def enabled(self) -> bool:
+        return any(w > 0 for w in (self.relation, self.collision, self.room, self.size))
+
+
+def plausibility_terms(boxes: torch.Tensor, angle_bins: torch.Tensor, triples: torch.Tensor,
+                       room_size: torch.Tensor, pairs: torch.Tensor, allowed: torch.Tensor,
+                       objects: torch.Tensor, log_sizes=None):
+    """The four training terms of :class:`GeometryWeights` for one decode.
+
+    Args:
+        boxes: (N, 6) metric boxes; angle_bins: (N,); room_size: (N, 3) each box's room.
+        triples: (T, 3) the graphs' triples (``__in_room__`` rows are skipped).
+        pairs: (P, 2) object pairs; allowed: (P,) bool, pairs that may overlap.
+        objects: (N,) bool, object nodes (room nodes are left out).
+        log_sizes: ``(log size, log low, log high)`` each (N, 3) for the size-range term, or
+            None (term 0).
+    Returns:
+        relation (mean hinge over triples), collision (penetration summed over pairs, per
+        object), room (mean over objects), size (mean over objects), all in metres.
+    """
+    zero = boxes.sum() * 0
+    rel_t = triples[triples[:, 1] != _P[vocab.IN_ROOM]]
+    relation = relation_violation(boxes, angle_bins, rel_t).mean() if len(rel_t) else zero
+    pen = penetration(boxes, angle_bins, pairs)
+    collision = (pen * ~allowed).sum() / max(1, int(objects.sum()))
+    room = outside_room(boxes, angle_bins, room_size)[objects].mean()
+    size = zero
+    if log_sizes is not None:
+        logsize, low, high = log_sizes
+        size = (torch.relu(low - logsize) + torch.relu(logsize - high)).sum(1)[objects].mean()
+    return relation, collision, room, size

@@ -67,10 +67,13 @@ from ..graph import vocab
 from ..errors import InputError
 from ..data.layout import Layout
 from ..graph.scene_graph import SceneGraph
+from .box_coding import (MAX_LOG_SIZE_RATIO, boxes_to_params, fit_boxes_to_room,  # noqa: F401
+                         params_to_boxes, sanitize_boxes)
+from . import box_losses
+from .box_losses import GeometryWeights
 
 MODEL_KINDS = ("sln", "gcn")
 BOX_CODINGS = ("room", "metric")
-MAX_LOG_SIZE_RATIO = 4.0  # metric coding: sizes stay within e^-4 .. e^4 of the class median
 
 
 @dataclass
@@ -306,27 +309,6 @@ class TripleGraphConv(nn.Module):
         return self.net2(pooled), new_p
 
 
-def reference_graph_conv(conv: TripleGraphConv, nodes, preds, triples):
-    """Slow, obvious version of ``conv(nodes, preds, triples)`` for tests (pure Python loops).
-
-    The MLPs are applied to the stacked rows (BatchNorm needs a batch), but gathering the triple
-    inputs and average-pooling the messages into nodes are explicit loops.
-    """
-    rows = [torch.cat([nodes[int(t[0])], preds[k], nodes[int(t[2])]]) for k, t in enumerate(triples)]
-    out = conv.net1(torch.stack(rows))
-    d, p = conv.node_dim, conv.pred_dim
-    pooled = []
-    for i in range(nodes.shape[0]):
-        msgs = []
-        for k, t in enumerate(triples):
-            if int(t[0]) == i:
-                msgs.append(out[k, :d])
-            if int(t[2]) == i:
-                msgs.append(out[k, d + p:])
-        pooled.append(torch.stack(msgs).mean(0) if msgs else torch.zeros(d, dtype=nodes.dtype))
-    return conv.net2(torch.stack(pooled)), out[:, d:d + p]
-
-
 class GraphConvStack(nn.Module):
     """``num_layers`` :class:`TripleGraphConv` layers applied in sequence."""
 
@@ -384,33 +366,6 @@ class _NodeEmbedding(nn.Module):
         return torch.cat([self.cls(batch.classes), self.attr(batch.attributes), slot], 1)
 
 
-def boxes_to_params(boxes: torch.Tensor, room: torch.Tensor, log_median: torch.Tensor) -> torch.Tensor:
-    """Room-normalized boxes (N, 6) -> metric-coding parameters (N, 6).
-
-    ``room``: (N, 3) room size in metres of each box's room; ``log_median``: (N, 3) log median
-    size (metres) of each box's class. Parameters: centre x / X, centre y / Y, bottom z / Z, and
-    ``log(size / median size)`` per axis.
-    """
-    lo, hi = boxes[:, :3], boxes[:, 3:]
-    size_m = ((hi - lo) * room).clamp(min=1e-4)
-    centre = (lo + hi) / 2
-    return torch.cat([centre[:, :2], lo[:, 2:3], torch.log(size_m) - log_median], 1)
-
-
-def params_to_boxes(params: torch.Tensor, room: torch.Tensor, log_median: torch.Tensor) -> torch.Tensor:
-    """Inverse of :func:`boxes_to_params`: (N, 6) parameters -> (N, 6) room-normalized boxes.
-
-    The log size ratios are clamped to +-``MAX_LOG_SIZE_RATIO`` so an untrained network cannot
-    overflow.
-    """
-    ratio = params[:, 3:].clamp(-MAX_LOG_SIZE_RATIO, MAX_LOG_SIZE_RATIO)
-    size_n = torch.exp(log_median + ratio) / room  # (N, 3) room-normalized sizes
-    half = size_n[:, :2] / 2
-    lo = torch.cat([params[:, :2] - half, params[:, 2:3]], 1)
-    hi = torch.cat([params[:, :2] + half, params[:, 2:3] + size_n[:, 2:3]], 1)
-    return torch.cat([lo, hi], 1)
-
-
 class Encoder(nn.Module):
     """Posterior ``q(z | graph, layout)``: returns ``mu, logvar`` (N, latent_dim) per node.
 
@@ -457,34 +412,6 @@ class Decoder(nn.Module):
         preds = self.embed.pred(batch.triples[:, 1])  # (T, 128)
         nodes, _ = self.gconv(nodes, preds, batch.triples)
         return self.box(nodes), F.log_softmax(self.angle(nodes), dim=1)
-
-
-@dataclass(frozen=True)
-class GeometryWeights:
-    """Weights of the differentiable plausibility terms in the training loss (0: off).
-
-    Each term (metres, see :mod:`pipeline.generator.box_losses`) is applied to the boxes decoded from the
-    posterior sample and, with ``prior_samples``, also to boxes decoded from ``z ~ N(0, I)``,
-    which is what sampling later does and where the reconstruction term cannot reach.
-
-    Members:
-        relation: mean hinge of the graph's relations (the paper's rules).
-        collision: mean penetration depth of object pairs that do not overlap in the ground
-            truth (so a lamp on a night stand or a bed on a rug stays allowed).
-        room: mean distance by which boxes leave the room.
-        size: mean distance (in log size) outside the class's training size range.
-        prior_samples: also decode a prior sample per step and apply the terms to it.
-    """
-
-    relation: float = 1.0
-    collision: float = 1.0
-    room: float = 1.0
-    size: float = 1.0
-    prior_samples: bool = True
-
-    @property
-    def enabled(self) -> bool:
-        return any(w > 0 for w in (self.relation, self.collision, self.room, self.size))
 
 
 @dataclass(frozen=True)
@@ -581,8 +508,6 @@ class LayoutModel(nn.Module):
     def _geometry(self, batch: GraphBatch, params: torch.Tensor, angle_logp: torch.Tensor,
                   pairs: torch.Tensor, allowed: torch.Tensor):
         """Plausibility terms of decoded parameters: (relation, collision, room, size)."""
-        from . import box_losses
-
         obj = batch.object_mask
         room = self._node_rooms(batch)
         params = params.float()
@@ -596,20 +521,13 @@ class LayoutModel(nn.Module):
             centre, half = (b[:, :3] + b[:, 3:]) / 2, ((b[:, 3:] - b[:, :3]) / 2).detach()
             boxes_n = torch.cat([centre - half, centre + half], 1)
         boxes_m = boxes_n * torch.cat([room, room], 1)  # (N, 6) metres
-        bins = angle_logp.detach().argmax(1)
-        rel_t = batch.triples[batch.triples[:, 1] != vocab.PREDICATE_INDEX[vocab.IN_ROOM]]
-        relation = (box_losses.relation_violation(boxes_m, bins, rel_t).mean()
-                    if len(rel_t) else boxes_m.sum() * 0)
-        pen = box_losses.penetration(boxes_m, bins, pairs)
-        collision = (pen * ~allowed).sum() / max(1, int(obj.sum()))
-        room_term = box_losses.outside_room(boxes_m, bins, room)[obj].mean()
+        sizes = None
         if self.metric:
-            logsize = params[:, 3:] + self.size_log_median[batch.classes]
-            size = (torch.relu(self.size_log_low[batch.classes] - logsize)
-                    + torch.relu(logsize - self.size_log_high[batch.classes])).sum(1)[obj].mean()
-        else:
-            size = boxes_m.sum() * 0
-        return relation, collision, room_term, size
+            c = batch.classes
+            sizes = (params[:, 3:] + self.size_log_median[c], self.size_log_low[c],
+                     self.size_log_high[c])
+        return box_losses.plausibility_terms(boxes_m, angle_logp.detach().argmax(1),
+                                             batch.triples, room, pairs, allowed, obj, sizes)
 
     def loss(self, batch: GraphBatch, kl_weight: float = 0.1,
              generator: torch.Generator | None = None, *, free_bits: float = 0.0,
@@ -644,8 +562,6 @@ class LayoutModel(nn.Module):
         if geometry is None or not geometry.enabled:
             return LossTerms(total, box, angle, kl)
 
-        from . import box_losses
-
         pairs = box_losses.same_graph_pairs(batch.num_objects, _graph_offsets(batch),
                                             device=eps.device)
         with torch.no_grad():  # pairs that overlap in the ground truth may overlap
@@ -673,36 +589,3 @@ def _graph_offsets(batch: GraphBatch) -> list[int]:
         offsets.append(start)
         start += n + 1
     return offsets
-
-
-def sanitize_boxes(boxes: np.ndarray, min_side: float) -> np.ndarray:
-    """Room-normalized boxes (O, 6) with ``min <= max`` per axis and sides >= ``min_side``."""
-    b = np.asarray(boxes, dtype=np.float64)
-    lo = np.minimum(b[:, :3], b[:, 3:])
-    hi = np.maximum(b[:, :3], b[:, 3:])
-    centre, half = (lo + hi) / 2, np.maximum((hi - lo) / 2, min_side / 2)
-    lo, hi = centre - half, centre + half
-    # Boxes partly outside the room are left to Layout.from_arrays(clip_to_room=True), which
-    # translates them back in without resizing.
-    return np.concatenate([lo, hi], 1)
-
-
-def fit_boxes_to_room(boxes: np.ndarray, angle_bins: np.ndarray, room_size) -> np.ndarray:
-    """Shrink (about their centres) metric boxes (O, 6) whose rotated footprint or height exceeds
-    the room, so that ``Layout.from_arrays(clip_to_room=True)`` can translate them inside.
-
-    A network may predict a ceiling lamp taller than the room or a wardrobe wider than it; the
-    translation-only clip cannot fix those.
-    """
-    b = np.array(boxes, dtype=np.float64)
-    size = np.asarray(room_size, dtype=np.float64)
-    yaw = np.asarray(angle_bins, dtype=np.float64) * (2 * np.pi / vocab.NUM_ANGLE_BINS)
-    c, s = np.abs(np.cos(yaw)), np.abs(np.sin(yaw))
-    w, d, h = (b[:, 3:] - b[:, :3]).T
-    fw, fd = w * c + d * s, w * s + d * c  # rotated footprint extents
-    k = np.minimum(1.0, np.minimum(size[0] / np.maximum(fw, 1e-12), size[1] / np.maximum(fd, 1e-12)))
-    kz = np.minimum(1.0, size[2] / np.maximum(h, 1e-12))
-    scale = np.stack([k, k, kz], 1) * (1 - 1e-9)  # (O, 3); a hair inside to survive rounding
-    centre, half = (b[:, :3] + b[:, 3:]) / 2, (b[:, 3:] - b[:, :3]) / 2 * scale
-    return np.concatenate([centre - half, centre + half], 1)
-
