@@ -277,8 +277,9 @@ def _score_graph(acc: _Scores, graph: SceneGraph, ref: Layout, exempt: np.ndarra
     gt = ref.normalized_boxes()  # (O, 6)
     raw_norm = prop.normalized()  # (S, O, 6)
     delivered_norm = prop.normalized(delivered=True)
-    acc.l1_sum += float(np.abs(raw_norm[0] - gt).sum())
-    acc.l1_delivered_sum += float(np.abs(delivered_norm[0] - gt).sum())
+    # Pooled over box coordinates: each graph's mean weighted by its number of coordinates.
+    acc.l1_sum += metrics.l1_box_loss(raw_norm[0], gt) * gt.size
+    acc.l1_delivered_sum += metrics.l1_box_loss(delivered_norm[0], gt) * gt.size
     acc.l1_count += gt.size
     if with_diversity:
         acc.std.append(metrics.diversity_std(raw_norm, prop.angle_bins, ddof=ms.std_ddof))
