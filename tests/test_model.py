@@ -293,4 +293,4 @@ def test_free_bits_floor_the_kl_of_each_dimension():
     floored = model.loss(batch, 1.0, generator=g(), free_bits=10.0)
     # Every dimension is below 10 nats, so the KL part of the total is exactly 24 * 10.
     assert float((floored.total - floored.box - floored.angle).detach()) == pytest.approx(240.0, rel=1e-4)
-    assert float(plain.kl) == pytest.approx(float(floored.kl))  # the reported KL is the plain one
+    assert float(plain.kl.detach()) == pytest.approx(float(floored.kl.detach()))  # the plain KL

@@ -38,12 +38,17 @@ class PlausibilityTally:
         tally[1] += len(satisfied)
 
     def summary(self, reference_sizes: dict, with_sizes: bool) -> dict:
-        frac = lambda a, b: a / b if b else float("nan")  # noqa: E731
+        """The columns; None where a value is undefined (nothing counted, too few objects), so
+        that results compare equal and serialize to JSON as null."""
+        def frac(a, b):
+            return a / b if b else None
+
+        distance = metrics.size_distribution_distance(self.sizes, reference_sizes)
         return {
             "col_obj": frac(self.colliding, self.objects),
             "col_scene": frac(self.colliding_scenes, self.scenes),
-            "size_plausible": frac(self.plausible, self.objects) if with_sizes else float("nan"),
-            "size_distance": metrics.size_distribution_distance(self.sizes, reference_sizes),
+            "size_plausible": frac(self.plausible, self.objects) if with_sizes else None,
+            "size_distance": None if not np.isfinite(distance) else distance,
             "accuracy_by_size": {k: frac(*v) for k, v in sorted(self.by_size.items())},
         }
 
