@@ -33,9 +33,10 @@ import numpy as np
 import torch
 
 from ..data import relations
-from ..data.layout import Layout, denormalize_boxes, normalize_boxes
+from ..data.layout import Layout, normalize_boxes
 from ..eval import metrics
-from ..generator.model import collate, sanitize_boxes
+from ..eval.plausibility import PlausibilityTally
+from ..generator.model import collate
 from ..graph import vocab
 from ..graph.scene_graph import SceneGraph
 
@@ -73,22 +74,20 @@ def mixed_test_graphs(layouts: Sequence[Layout], n: int, seed: int, cutoffs=None
     return out
 
 
-def _bucket(n_objects: int) -> str:
-    for lo, hi in SIZE_BUCKETS:
-        if lo <= n_objects <= hi:
-            return f"{lo}-{hi}"
-    return f">{SIZE_BUCKETS[-1][1]}" if n_objects > SIZE_BUCKETS[-1][1] else "1"
+def _nan(value):
+    return float("nan") if value is None else value
 
 
 class _Tally:
+    """Accuracy (overall, touching, on, by graph kind) and out-of-room on top of the shared
+    plausibility tally (collisions, sizes, accuracy by graph size)."""
+
     def __init__(self):
         self.ok = self.total = 0
         self.touch_ok = self.touch_total = self.on_ok = self.on_total = 0
-        self.by_size: dict[str, list[int]] = {}
         self.by_kind: dict[str, list[int]] = {}
-        self.obj_collide = self.objects = self.scenes_collide = self.scenes = 0
-        self.plausible = self.outside = 0
-        self.sizes: dict[str, list] = {}
+        self.outside = 0
+        self.physical = PlausibilityTally(SIZE_BUCKETS)
 
     def add(self, tg: TestGraph, boxes: np.ndarray, bins: np.ndarray, exempt: np.ndarray,
             ranges: dict, tolerance: float) -> None:
@@ -106,50 +105,34 @@ class _Tally:
             self.touch_total += int(touch.sum())
             self.on_ok += int(sat[on].sum())
             self.on_total += int(on.sum())
-            for table, key in ((self.by_size, _bucket(graph.num_objects)), (self.by_kind, tg.kind)):
-                t = table.setdefault(key, [0, 0])
-                t[0] += int(sat.sum())
-                t[1] += len(sat)
-        hit = metrics.objects_in_collision(boxes, bins, exempt=exempt)
-        self.obj_collide += int(hit.sum())
-        self.objects += len(hit)
-        self.scenes_collide += int(hit.any())
-        self.scenes += 1
-        self.plausible += int(metrics.sizes_plausible(classes, boxes, ranges).sum())
+            t = self.by_kind.setdefault(tg.kind, [0, 0])
+            t[0] += int(sat.sum())
+            t[1] += len(sat)
+            self.physical.add_accuracy(graph.num_objects, sat)
+        self.physical.add(boxes, bins, classes, exempt, ranges,
+                          metrics.MetricSettings.collision_fraction)
         inside = metrics.objects_in_room(boxes, bins, room, tolerance)
         self.outside += int((~inside).sum())
-        size = boxes[:, 3:] - boxes[:, :3]
-        for cls, sz in zip(classes, size):
-            self.sizes.setdefault(cls, []).append(sz)
 
-    def summary(self, reference_sizes: dict | None) -> dict:
+    def summary(self, reference_sizes: dict) -> dict:
         frac = lambda a, b: a / b if b else float("nan")  # noqa: E731
-        out = {
+        phys = self.physical.summary(reference_sizes, with_sizes=True)
+        objects = self.physical.objects
+        return {
             "accuracy": frac(self.ok, self.total),
             "touching": frac(self.touch_ok, self.touch_total),
             "on": frac(self.on_ok, self.on_total),
-            "by_size": {k: frac(*v) for k, v in sorted(self.by_size.items())},
+            "by_size": {k: _nan(v) for k, v in phys["accuracy_by_size"].items()},
             "by_kind": {k: frac(*v) for k, v in sorted(self.by_kind.items())},
-            "col_obj": frac(self.obj_collide, self.objects),
-            "col_scene": frac(self.scenes_collide, self.scenes),
-            "collision_free": 1 - frac(self.scenes_collide, self.scenes),
-            "size_plausible": frac(self.plausible, self.objects),
-            "out_of_room": frac(self.outside, self.objects),
+            "col_obj": _nan(phys["col_obj"]),
+            "col_scene": _nan(phys["col_scene"]),
+            "collision_free": 1 - _nan(phys["col_scene"]),
+            "size_plausible": _nan(phys["size_plausible"]),
+            "out_of_room": frac(self.outside, objects),
             "num_relations": self.total,
-            "num_objects": self.objects,
+            "num_objects": objects,
+            "size_distance": _nan(phys["size_distance"]),
         }
-        if reference_sizes is not None:
-            out["size_distance"] = metrics.size_distribution_distance(self.sizes, reference_sizes)
-        return out
-
-
-def raw_boxes(generator, boxes_norm: torch.Tensor, room_size) -> np.ndarray:
-    """The decoder's boxes in metres and nothing else (min/max sorted for the paper's coding,
-    whose boxes may come out inverted)."""
-    b = boxes_norm.detach().float().cpu().numpy()
-    if generator.model.cfg.box_coding == "room":
-        b = sanitize_boxes(b, 0.0)
-    return denormalize_boxes(b, room_size)
 
 
 @torch.no_grad()
@@ -177,7 +160,8 @@ def generator_quality(generator, test_graphs: Sequence[TestGraph], *, ranges: di
                 tg.reference.boxes, tg.reference.angle_bins), tg.reference.classes)
             exempt |= metrics.graph_overlap_exempt(tg.graph)
             bins = lp.argmax(-1).cpu().numpy()
-            raw.add(tg, raw_boxes(generator, b, room), bins, exempt, ranges, tolerance)
+            raw.add(tg, generator.to_raw_layout(tg.graph, b, lp, room).boxes, bins, exempt,
+                    ranges, tolerance)
             out = generator.to_layout(tg.graph, b, lp, room)
             delivered.add(tg, out.boxes, out.angle_bins, exempt, ranges, tolerance)
     result = {"raw": raw.summary(ref_sizes), "delivered": delivered.summary(ref_sizes)}
@@ -186,10 +170,13 @@ def generator_quality(generator, test_graphs: Sequence[TestGraph], *, ranges: di
     for g, tg in enumerate(test_graphs[:diversity_graphs]):
         z = generator.prior_sample(tg.graph, samples, seed + 100_000 + g, prior=prior)
         room = tg.reference.room_size
-        boxes, logp, _ = generator.decode_batch([tg.graph] * samples, list(z), [room] * samples)
-        b = np.stack([normalize_boxes(raw_boxes(generator, bb, room), room)
-                      for bb in boxes.reshape(samples, -1, 6)])
-        bins = logp.argmax(-1).reshape(samples, -1).cpu().numpy()
+        boxes, logp, batch = generator.decode_batch([tg.graph] * samples, list(z),
+                                                    [room] * samples)
+        # Per sample, the objects only (the batch also holds each graph's room node).
+        raws = [generator.to_raw_layout(tg.graph, bb, lp, room)
+                for bb, lp in zip(batch.split_objects(boxes), batch.split_objects(logp))]
+        b = np.stack([normalize_boxes(lay.boxes, room) for lay in raws])  # (S, O, 6)
+        bins = np.stack([lay.angle_bins for lay in raws])  # (S, O)
         stds.append(metrics.diversity_std(b, bins))
     result["std_position"] = float(np.mean(np.concatenate([d.position for d in stds]))) if stds \
         else float("nan")

@@ -139,8 +139,6 @@ class TrainSettings:
             v = getattr(self, name)
             if not 0 <= v <= 1:
                 raise InputError(f"--{name.replace('_', '-')}: must be in 0..1, got {v!r}")
-        if self.subgraph_fraction + self.dense_fraction > 1:
-            pass  # independent draws: a sub-graph can be dense too
         if not isinstance(self.max_partners, int) or self.max_partners < 1:
             raise InputError(f"--max-partners: must be a positive integer, got {self.max_partners!r}")
         if not (self.free_bits >= 0 and math.isfinite(self.free_bits)):
