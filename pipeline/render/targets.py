@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
 from ..data.layout import Layout
 from ..resources import shipped
 from ..graph.scene_graph import SceneGraph
@@ -45,23 +46,27 @@ def make_target(layout: Layout, graph: SceneGraph | None = None, *, resolution: 
     return TargetImage.from_views(views, graph, layout.room_size, layout)
 
 
-def held_out_layouts(n: int, start: int = 0) -> list[Layout]:
-    """Test-split rooms ``start .. start + n - 1`` (the same rooms whatever n)."""
+def held_out_layouts(n: int, start: int = 0, split: str = "test") -> list[Layout]:
+    """Rooms ``start .. start + n - 1`` of a held-out split (the same rooms whatever n):
+    ``"test"`` to judge, ``"val"`` to tune on."""
     from ..data.dataset import load_split
 
-    return load_split("test", start + n)[start:start + n]
+    if split not in ("test", "val"):
+        raise InputError(f"held-out targets come from the 'test' or 'val' split, not {split!r}")
+    return load_split(split, start + n)[start:start + n]
 
 
 def write_held_out_targets(out_dir: str | Path, n: int, *, resolution: int = 128,
-                           spp: int = TARGET_SPP, seed: int = 0, start: int = 0) -> list[Path]:
-    """Render test rooms ``start..start+n-1`` to ``out_dir/target_XXXX.exr``; graph seed
-    ``seed + room index``. Returns the paths."""
+                           spp: int = TARGET_SPP, seed: int = 0, start: int = 0,
+                           split: str = "test") -> list[Path]:
+    """Render rooms ``start..start+n-1`` of ``split`` (test or val) to
+    ``out_dir/target_XXXX.exr``; graph seed ``seed + room index``. Returns the paths."""
     from .exr import write_target
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
-    for i, layout in enumerate(held_out_layouts(n, start), start=start):
+    for i, layout in enumerate(held_out_layouts(n, start, split), start=start):
         path = out_dir / f"target_{i:04d}.exr"
         write_target(path, make_target(layout, resolution=resolution, spp=spp, seed=seed + i))
         paths.append(path)

@@ -1,0 +1,305 @@
+"""Boxes lifted from a depth + label image: what a camera saw, as a layout.
+
+Used by exemplar-based generation (:mod:`pipeline.apps.exemplar`) and by the ``fit`` start of
+refinement (:mod:`pipeline.refine`).
+
+1. **Objects.** With an instance image, one object per instance id (its class is the majority
+   label of its pixels). Without one, one object per 8-connected component of each class in
+   the label image; components of one class whose fitted footprints overlap are merged (an
+   object split in two by an occluder), and components under ``min_pixels`` are dropped with a
+   note.
+2. **Back-projection.** Each pixel's depth is its distance from the camera centre; the point
+   is ``origin + depth * ray / |ray|`` with the ray through the pixel centre
+   (:class:`pipeline.render.camera.Camera` conventions). Anti-aliased depth at an object's outline
+   mixes object and background, so outline pixels much farther than the object's nearest
+   interior pixel take that pixel's depth.
+3. **Box fit on the floor plane.** The yaw is the 15-degree bin (0..75 degrees) whose rotated
+   frame gives the smallest footprint area of the points' 1st..99th percentile extents (a
+   turned bin must beat the wall-aligned one by 15 %, see ``turn_area_ratio``); the
+   box is those extents; furniture stands on the floor (its foot is often hidden), while
+   lamps, televisions and plants start at their lowest visible point (snapped to the floor
+   within 8 cm). A raised object standing on another grows its support's footprint to hold it
+   (it hides part of the support's top).
+   Of the four yaws with that footprint, the one whose front (canonical -Y) faces the room
+   centre is kept. Hidden back sides are not guessed: extending shallow footprints to the
+   class's typical proportions was tried and gained nothing (pair agreement 0.886 with it,
+   0.891 without, 8 procedural rooms), so the box is what the camera saw.
+
+Measured (``python -m bench.exemplar_roundtrip``): over 8 procedural rooms rendered at
+128 x 128 (spp 16), the fitted layouts of the visible objects give the same predicate as the
+rendered layout for 93.5 % of object pairs (92.5 % at 256 x 256); most misses are "touching"
+vs "left of"-style calls within a few centimetres, and objects the camera sees only in part.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from ..data.layout import Layout, clip_boxes_to_room, footprint_bounds, footprint_corners
+from ..errors import InputError
+from ..graph import vocab
+from ..graph.scene_graph import SceneGraph
+from .camera import Camera, backproject
+
+
+# Classes that may stand on other objects or hang; every other class stands on the floor.
+RAISED_CLASSES = frozenset({"table_lamp", "television", "plant", "ceiling_lamp", "pendant_lamp"})
+
+
+@dataclass(frozen=True)
+class FitSettings:
+    """Members:
+        min_pixels: smallest object (pixels) that is fitted; smaller ones are dropped (noted).
+        trim_percent: the box spans the trim..(100 - trim) percentiles of the points per axis.
+        floor_snap_m: an object whose lowest point is this close to the floor stands on it.
+        turn_area_ratio: a yaw off the room axes is kept only when its footprint area is below
+            this share of the axis-aligned one.
+        clean_min_pixels: masks with at least this many pixels take their outline's depth from
+            the nearest interior pixel where the outline is more than ``clean_tolerance_m``
+            farther (see :func:`_clean_outline`).
+        clean_tolerance_m: 0.5 m measured best (pair agreement 0.935 vs 0.931 at 0 m and 0.928
+            with no cleaning, 8 procedural rooms at 128 px): smaller values also flatten an
+            object's real top surface seen at a grazing angle.
+        support_gap_m: a raised object whose bottom is this close to the top of an object below
+            it stands on that object, whose footprint is grown to hold it (the raised object
+            hides part of its support's top from the camera).
+    """
+
+    min_pixels: int = 6
+    trim_percent: float = 1.0
+    floor_snap_m: float = 0.08
+    clean_min_pixels: int = 20
+    clean_tolerance_m: float = 0.5
+    turn_area_ratio: float = 0.85
+    support_gap_m: float = 0.08
+
+    def __post_init__(self):
+        if self.min_pixels < 1 or not 0 <= self.trim_percent < 50:
+            raise InputError(f"fit settings: min_pixels ({self.min_pixels}) must be >= 1 and "
+                             f"trim_percent ({self.trim_percent}) in [0, 50)")
+
+
+@dataclass(frozen=True)
+class ExemplarFit:
+    """Result of :func:`fit_views`.
+
+    Members:
+        layout: the fitted layout (objects ordered by instance id, or by class then pixel).
+        graph: its full scene graph.
+        pixels: per object, the number of pixels it was fitted from.
+        notes: what was dropped or merged.
+        source: per object, its instance id - 1 (the object index in the rendered layout), or
+            -1 when fitted from labels alone.
+    """
+
+    layout: Layout
+    graph: SceneGraph
+    pixels: tuple[int, ...]
+    notes: tuple[str, ...] = field(default_factory=tuple)
+    source: tuple[int, ...] = field(default_factory=tuple)
+
+
+def _clean_outline(depth: np.ndarray, mask: np.ndarray, tolerance: float = 0.0) -> np.ndarray:
+    """Depth of a mask with its outline pixels replaced by the nearest interior pixel's.
+
+    The target's depth is anti-aliased (a pixel on an outline averages object and background),
+    while its labels come from the pixel centre. Replacing, rather than dropping, the outline
+    keeps the object's lateral extent (the ray through the pixel centre hits it) and takes the
+    depth from its inside.
+    """
+    from scipy import ndimage
+
+    inner = ndimage.binary_erosion(mask, structure=np.ones((3, 3), bool), border_value=0)
+    if not inner.any():
+        return depth
+    _, (ii, jj) = ndimage.distance_transform_edt(~inner, return_indices=True)
+    out = depth.copy()
+    edge = mask & ~inner
+    near = depth[ii[edge], jj[edge]]
+    far = depth[edge] - near > tolerance  # mixed with a background farther away
+    idx = np.flatnonzero(edge.ravel())[far]
+    out.ravel()[idx] = near[far]
+    return out
+
+
+def fit_box(points: np.ndarray, cls: str, room_size: Sequence[float],
+            settings: FitSettings | None = None) -> tuple[np.ndarray, int]:
+    """Fit an upright box to an object's visible points ``(N, 3)``: ``(box (6,), angle_bin)``."""
+    s = settings or FitSettings()
+    lo_p, hi_p = s.trim_percent, 100 - s.trim_percent
+    room = np.asarray(room_size, np.float64)
+    xy = points[:, :2]
+    fits = []
+    for k in range(6):  # 0..75 degrees; a box footprint repeats every 90
+        yaw = k * math.pi / 12
+        c, sn = math.cos(yaw), math.sin(yaw)
+        local = xy @ np.array([[c, -sn], [sn, c]])  # rotate by -yaw: (N, 2) in the object frame
+        lo, hi = np.percentile(local, lo_p, 0), np.percentile(local, hi_p, 0)
+        fits.append((float(np.prod(np.maximum(hi - lo, 1e-3))), k, lo, hi))
+    # Furniture mostly stands square to the walls, and a few visible points (front and a
+    # sliver of top) can make any angle look tightest: a turned yaw must earn its keep.
+    best = min(fits, key=lambda f: f[0])
+    if best[0] > s.turn_area_ratio * fits[0][0]:
+        best = fits[0]
+    _, k, lo, hi = best
+    zlo, zhi = np.percentile(points[:, 2], lo_p), np.percentile(points[:, 2], hi_p)
+    if zlo < s.floor_snap_m or cls not in RAISED_CLASSES:
+        zlo = 0.0  # furniture stands on the floor even when its foot is hidden
+    zhi = max(zhi, zlo + 0.02)
+    yaw = k * math.pi / 12
+    c, sn = math.cos(yaw), math.sin(yaw)
+    centre_local = (lo + hi) / 2
+    centre = np.array([c * centre_local[0] - sn * centre_local[1],
+                       sn * centre_local[0] + c * centre_local[1]])
+    size = np.maximum(hi - lo, 0.02)
+    # Of the four yaws sharing this footprint, face the room centre (canonical front is -Y).
+    to_centre = room[:2] / 2 - centre
+    best_bin, best_dot = k, -np.inf
+    for q in range(4):
+        b = k + 6 * q
+        a = b * math.pi / 12
+        front = np.array([math.sin(a), -math.cos(a)])  # -Y rotated by a
+        dot = float(front @ to_centre)
+        if dot > best_dot + 1e-9:
+            best_bin, best_dot = b, dot
+    if (best_bin - k) // 6 % 2 == 1:  # a quarter turn swaps width and depth
+        size = size[::-1]
+    box = np.array([centre[0] - size[0] / 2, centre[1] - size[1] / 2, zlo,
+                    centre[0] + size[0] / 2, centre[1] + size[1] / 2, zhi])
+    return box, best_bin % vocab.NUM_ANGLE_BINS
+
+
+def _segments(labels: np.ndarray, instances: np.ndarray | None, s: FitSettings,
+              notes: list[str]) -> list[tuple[str, np.ndarray]]:
+    """(class, mask, source index) per object."""
+    from scipy import ndimage
+
+    out = []
+    if instances is not None and np.any(instances > 0):
+        for inst in np.unique(instances[instances > 0]):
+            mask = instances == inst
+            labs = labels[mask]
+            labs = labs[labs > 0]
+            if labs.size == 0:
+                notes.append(f"instance {int(inst)} has no class label; dropped")
+                continue
+            cls = vocab.OBJECT_CLASSES[int(np.bincount(labs).argmax())]
+            out.append((cls, mask, int(inst) - 1))
+        return out
+    for lab in np.unique(labels[labels > 0]):
+        comps, n = ndimage.label(labels == lab, structure=np.ones((3, 3), bool))
+        for c in range(1, n + 1):
+            out.append((vocab.OBJECT_CLASSES[int(lab)], comps == c, -1))
+    return out
+
+
+def fit_views(depth: np.ndarray, labels: np.ndarray, camera: Camera,
+              room_size: Sequence[float], instances: np.ndarray | None = None,
+              settings: FitSettings | None = None) -> ExemplarFit:
+    """Fit a layout (and its full scene graph) to depth ``(H, W)`` + labels ``(H, W)``
+    (+ instances ``(H, W)``, object index + 1, 0 = none) seen by ``camera``."""
+    from ..data.relations import full_scene_graph
+
+    s = settings or FitSettings()
+    depth = np.asarray(depth, np.float64)
+    labels = np.asarray(labels, np.int64)
+    if labels.shape != depth.shape:
+        raise InputError(f"exemplar: labels {labels.shape} and depth {depth.shape} differ in size")
+    bad = sorted(set(np.unique(labels).tolist()) - set(range(len(vocab.OBJECT_CLASSES))))
+    if bad:
+        raise InputError(f"exemplar: label values {bad[:5]} are not class indices "
+                         f"0..{len(vocab.OBJECT_CLASSES) - 1}")
+    inst = None if instances is None else np.asarray(instances, np.int64)
+    points = backproject(depth, camera)
+    valid = np.isfinite(depth) & (depth > 0)
+    notes: list[str] = []
+    fitted = []
+    for cls, mask, src in _segments(labels, inst, s, notes):
+        mask = mask & valid
+        n = int(mask.sum())
+        if n < s.min_pixels:
+            notes.append(f"a {cls} of {n} pixel(s) (< {s.min_pixels}) was too small to fit; dropped")
+            continue
+        if n >= s.clean_min_pixels:
+            pts = backproject(_clean_outline(depth, mask, s.clean_tolerance_m), camera)[mask]
+        else:
+            pts = points[mask]
+        box, angle = fit_box(pts, cls, room_size, s)
+        fitted.append([cls, box, angle, n, src])
+    if inst is None:
+        fitted = _merge_split_objects(fitted, notes)
+    _grow_supports(fitted, s)
+    if not fitted:
+        raise InputError("exemplar: no object of at least "
+                         f"{s.min_pixels} pixels in the label image; nothing to fit")
+    boxes = np.array([f[1] for f in fitted])
+    bins = np.array([f[2] for f in fitted])
+    boxes = clip_boxes_to_room(boxes, bins, room_size)
+    layout = Layout.from_arrays(room_size, [f[0] for f in fitted], boxes, bins)
+    return ExemplarFit(layout, full_scene_graph(layout), tuple(f[3] for f in fitted), tuple(notes),
+                       tuple(f[4] for f in fitted))
+
+
+def _grow_supports(fitted: list, s: FitSettings) -> None:
+    """Grow (in place, in its own frame) the footprint of each raised object's support."""
+    for r in fitted:
+        cls, box, angle = r[0], r[1], r[2]
+        if cls not in RAISED_CLASSES or box[2] <= s.floor_snap_m:
+            continue
+        corners = footprint_corners(box[None], np.array([angle]))[0]  # (4, 2)
+        best = None
+        for f in fitted:
+            if f is r or f[0] in RAISED_CLASSES:
+                continue
+            gap = abs(f[1][5] - box[2])
+            if gap > s.support_gap_m:
+                continue
+            lo, hi = footprint_bounds(f[1][None], np.array([f[2]]))
+            centre = corners.mean(0)
+            dist = float(np.linalg.norm(np.clip(centre, lo[0], hi[0]) - centre))
+            if dist < 0.25 and (best is None or (dist, gap) < best[0]):
+                best = ((dist, gap), f)
+        if best is None:
+            continue
+        f = best[1]
+        fb = f[1]
+        yaw = f[2] * math.pi / 12
+        c, sn = math.cos(yaw), math.sin(yaw)
+        centre = (fb[:2] + fb[3:5]) / 2
+        local = (corners - centre) @ np.array([[c, -sn], [sn, c]])  # support frame
+        half = (fb[3:5] - fb[:2]) / 2
+        lo = np.minimum(-half, local.min(0) - 0.01)
+        hi = np.maximum(half, local.max(0) + 0.01)
+        mid = (lo + hi) / 2
+        new_centre = centre + np.array([c * mid[0] - sn * mid[1], sn * mid[0] + c * mid[1]])
+        size = hi - lo
+        f[1] = np.array([new_centre[0] - size[0] / 2, new_centre[1] - size[1] / 2, fb[2],
+                         new_centre[0] + size[0] / 2, new_centre[1] + size[1] / 2, fb[5]])
+
+
+def _merge_split_objects(fitted: list, notes: list[str]) -> list:
+    """Merge same-class fits whose footprints overlap (one object split by an occluder)."""
+    merged = True
+    while merged:
+        merged = False
+        for i in range(len(fitted)):
+            for j in range(i + 1, len(fitted)):
+                a, b = fitted[i], fitted[j]
+                if a[0] != b[0]:
+                    continue
+                lo, hi = footprint_bounds(np.array([a[1], b[1]]), np.array([a[2], b[2]]))
+                if np.all(np.maximum(lo[0], lo[1]) < np.minimum(hi[0], hi[1])):
+                    box = np.concatenate([np.minimum(a[1][:3], b[1][:3]),
+                                          np.maximum(a[1][3:], b[1][3:])])
+                    keep = a if a[3] >= b[3] else b
+                    notes.append(f"two overlapping {a[0]} regions merged into one object")
+                    fitted[i] = [a[0], box, keep[2], a[3] + b[3], -1]
+                    del fitted[j]
+                    merged = True
+                    break
+            if merged:
+                break
+    return fitted
