@@ -2,7 +2,7 @@
 
     python -m bench.refine [--targets DIR | --n 150 [--start 0]] [--workers N] [--steps 60] [--attempts 6]
                            [--resolution 128] [--seed 0] [--out DIR] [--variants ours,aov,...]
-                           [--scaling] [--checkpoint PATH]
+                           [--scaling] [--checkpoint PATH] [--backend {local,ray}] [--address ADDR]
 
 With ``--n`` it renders N target EXRs from held-out test rooms (ground truth in each header) into
 ``OUT/targets``; with ``--targets`` it reads any folder of target EXRs. Every target is refined
@@ -25,6 +25,9 @@ node), class-conditioned depth MSE and semantic CE; scene-graph accuracy after r
 median seconds per scene and per step. Writes ``results.md``, ``results.json`` and
 ``scenes.csv``. Workers are separate processes, each with a fixed thread count (1 by default)
 and a per-scene seed, so results do not depend on the number of workers.
+
+``--backend ray`` runs the same jobs on Ray actors instead of a local process pool (on this
+machine, or on a cluster with ``--address``; ``bench/refine_ray.py``), with the same results.
 
 ``--scaling`` adds a sweep of seconds per step against resolution and object count
 (``scaling.md``).
@@ -82,7 +85,7 @@ def _run_job(job: dict) -> dict:
     from pipeline.refine.run import load_inputs, refine_inputs
 
     settings = RefineSettings(**job["settings"])
-    inputs = load_inputs(job["target"], resolution=settings.resolution)
+    inputs = load_inputs(job.get("path", job["target"]), resolution=settings.resolution)
     t0 = time.perf_counter()
     result, m = refine_inputs(inputs, _WORKER["generator"], settings)
     row = {"scene": job["scene"], "target": job["target"], "variant": job["variant"],
@@ -198,8 +201,13 @@ def run_benchmark(*, targets: str | Path | None = None, n: int | None = None, st
                   spp: int | None = None, seed: int = 0, out: str | Path = "out/bench_refine",
                   variants=("ours", "aov", "paperloss", "paper"), checkpoint=None, scaling: bool = False,
                   variant: str = "llvm_ad_rgb", progress: bool = True,
+                  backend: str = "local", address: str | None = None,
                   command: str = "") -> dict:
-    """Run the benchmark; returns the summary (also written to ``out``)."""
+    """Run the benchmark; returns the summary (also written to ``out``).
+
+    ``backend="ray"`` runs the jobs on Ray actors (``bench.refine_ray``): a local instance, or
+    the cluster at ``address``; the rows are the same as the local backend's.
+    """
     from tqdm.auto import tqdm
 
     from pipeline.errors import InputError
@@ -216,6 +224,14 @@ def run_benchmark(*, targets: str | Path | None = None, n: int | None = None, st
         raise InputError("pass exactly one of --targets DIR and --n N")
     if workers < 1 or threads < 1:
         raise InputError(f"--workers and --threads must be >= 1, got {workers}, {threads}")
+    if backend not in ("local", "ray"):
+        raise InputError(f"--backend: unknown {backend!r}; use local or ray")
+    if address and backend != "ray":
+        raise InputError("--address is for --backend ray; add --backend ray or drop --address")
+    if backend == "ray":
+        from bench.refine_ray import require_ray
+
+        require_ray()  # fail before any target is rendered
     out = Path(out)
     checkpoint = str(checkpoint or DEFAULT_CHECKPOINT)
     load_generator(checkpoint, "cpu", kind="sln")  # fail early, in this process, on a bad checkpoint
@@ -239,12 +255,22 @@ def run_benchmark(*, targets: str | Path | None = None, n: int | None = None, st
     for v in variants:
         for i, p in enumerate(paths):
             s = dataclasses.replace(base, seed=seed + i, **VARIANTS[v][0])
-            jobs.append({"scene": i, "target": str(p), "variant": v,
+            jobs.append({"scene": i, "target": str(p), "path": str(Path(p).resolve()),
+                         "variant": v,
                          "settings": {k: (list(x) if isinstance(x, tuple) else x)
                                       for k, x in dataclasses.asdict(s).items()}})
     rows = []
     bar = tqdm(total=len(jobs), desc="scenes", unit="scene", disable=not progress)
-    if workers == 1:  # in this process; its thread counts are restored afterwards
+    if backend == "ray":
+        from bench.refine_ray import run_jobs
+
+        def on_row(row):
+            rows.append(row)
+            bar.update(1)
+
+        run_jobs(jobs, workers=workers, threads=threads, variant=variant,
+                 checkpoint=str(Path(checkpoint).resolve()), address=address, on_row=on_row)
+    elif workers == 1:  # in this process; its thread counts are restored afterwards
         import drjit as dr
         import torch
 
@@ -269,6 +295,7 @@ def run_benchmark(*, targets: str | Path | None = None, n: int | None = None, st
     summary = summarize(rows, list(variants))
     meta = {"scenes": len(paths), "steps": steps, "attempts": attempts, "resolution": resolution,
             "spp": base.spp, "workers": workers, "threads": threads, "seed": seed,
+            "backend": backend,
             "checkpoint": checkpoint, "variant": variant,
             "command": command or "python -m bench.refine",
             "wall_seconds": time.perf_counter() - t_start}
@@ -316,6 +343,10 @@ def main(argv=None) -> int:
     p.add_argument("--checkpoint", default=None)
     p.add_argument("--scaling", action="store_true", help="also sweep seconds per step")
     p.add_argument("--variant", default="llvm_ad_rgb", help="Mitsuba variant")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local process pool (default) or Ray actors (pip install -e '.[ray]')")
+    p.add_argument("--address", default=None,
+                   help="with --backend ray: a running cluster's address (default: start one here)")
     args = p.parse_args(argv)
     from pipeline.errors import InputError
 
@@ -328,6 +359,7 @@ def main(argv=None) -> int:
             steps=args.steps, attempts=args.attempts, resolution=args.resolution, spp=args.spp,
             seed=args.seed, out=args.out, variants=[v for v in args.variants.split(",") if v],
             checkpoint=args.checkpoint, scaling=args.scaling, variant=args.variant,
+            backend=args.backend, address=args.address,
             command="python -m bench.refine " + " ".join(sys.argv[1:] if argv is None else argv))
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)

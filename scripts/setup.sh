@@ -10,4 +10,8 @@ fi
 [ -x .venv/bin/python ] || python3 -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null
 .venv/bin/python -m pip install -q torch==2.13.0
-.venv/bin/python -m pip install -q -e '.[test]'
+# Ray (python -m bench.refine --backend ray) is optional: installed in CI (CI=true), where its
+# test must run, or with SLN_WITH_RAY=1.
+EXTRAS="test"
+if [ "${CI:-}" = "true" ] || [ "${SLN_WITH_RAY:-}" = "1" ]; then EXTRAS="test,ray"; fi
+.venv/bin/python -m pip install -q -e ".[$EXTRAS]"

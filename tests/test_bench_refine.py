@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -11,20 +12,26 @@ REPO = Path(__file__).resolve().parent.parent
 CHECKPOINT = REPO / "scenes" / "checkpoints" / "sln.pt"
 
 
-def test_benchmark_smoke(tmp_path, mitsuba_variant):
-    if not CHECKPOINT.is_file():
-        pytest.skip("the shipped checkpoint scenes/checkpoints/sln.pt is not there")
-    from bench.refine import run_benchmark
+def _tiny_targets(folder: Path, n: int, resolution: int = 24) -> Path:
+    """The n smallest of 20 procedural rooms as target EXRs: a fast test."""
     from pipeline.render.exr import write_target
     from pipeline.data.procedural import generate_room
     from pipeline.render.targets import make_target
 
-    targets = tmp_path / "targets"
-    targets.mkdir()
+    folder.mkdir()
     rooms = sorted((generate_room(910_000 + i) for i in range(20)),
-                   key=lambda lay: lay.num_objects)[:3]  # the smallest: a fast test
+                   key=lambda lay: lay.num_objects)[:n]
     for i, lay in enumerate(rooms):
-        write_target(targets / f"t{i}.exr", make_target(lay, resolution=24, spp=4, seed=i))
+        write_target(folder / f"t{i}.exr", make_target(lay, resolution=resolution, spp=4, seed=i))
+    return folder
+
+
+def test_benchmark_smoke(tmp_path, mitsuba_variant):
+    if not CHECKPOINT.is_file():
+        pytest.skip("the shipped checkpoint scenes/checkpoints/sln.pt is not there")
+    from bench.refine import run_benchmark
+
+    targets = _tiny_targets(tmp_path / "targets", 3)
     out = tmp_path / "bench"
     res = run_benchmark(targets=targets, workers=1, steps=2, attempts=1, resolution=24, spp=1,
                         out=out, variants=("ours", "aov", "paper"), progress=False)
@@ -42,6 +49,57 @@ def test_benchmark_smoke(tmp_path, mitsuba_variant):
     md = (out / "results.md").read_text()
     assert "| ours |" in md and "| aov |" in md and "| paper |" in md and "Table 2" in md
     assert res["summary"]["ours"]["scenes"] == 3
+
+
+TIMINGS = {"seconds", "seconds_per_step"}
+
+
+def test_ray_backend_matches_local(tmp_path, mitsuba_variant):
+    """The same jobs on 2 local Ray actors give exactly the local backend's per-scene rows."""
+    if not CHECKPOINT.is_file():
+        pytest.skip("the shipped checkpoint scenes/checkpoints/sln.pt is not there")
+    if os.environ.get("CI") == "true":
+        import ray  # CI installs the ray extra (scripts/setup.sh): missing Ray fails there
+    else:
+        ray = pytest.importorskip("ray")
+    from bench.refine import run_benchmark
+
+    targets = _tiny_targets(tmp_path / "targets", 2, resolution=32)
+    kw = dict(targets=targets, steps=2, attempts=1, resolution=32, spp=1, variants=("ours",),
+              variant=mitsuba_variant, progress=False)
+    local = run_benchmark(workers=1, out=tmp_path / "local", **kw)  # in this process
+    try:
+        remote = run_benchmark(workers=2, backend="ray", out=tmp_path / "ray", **kw)
+    finally:
+        ray.shutdown()
+    assert remote["meta"]["backend"] == "ray" and len(remote["rows"]) == 2
+    strip = [{k: v for k, v in r.items() if k not in TIMINGS} for r in local["rows"]]
+    assert strip == [{k: v for k, v in r.items() if k not in TIMINGS} for r in remote["rows"]]
+    local_csv, ray_csv = ([{k: v for k, v in r.items() if k not in TIMINGS}
+                           for r in csv.DictReader(open(tmp_path / b / "scenes.csv"))]
+                          for b in ("local", "ray"))
+    assert local_csv == ray_csv and len(local_csv) == 2
+
+
+def test_ray_backend_missing_ray(tmp_path, monkeypatch, capsys, mitsuba_variant):
+    """Without Ray, --backend ray is one line on stderr and exit status 2, before any work."""
+    import builtins
+
+    from bench.refine import main
+
+    real_import = builtins.__import__
+
+    def no_ray(name, *args, **kwargs):
+        if name == "ray" or name.startswith("ray."):
+            raise ImportError("No module named 'ray'")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_ray)
+    code = main(["--n", "1", "--backend", "ray", "--variant", mitsuba_variant,
+                 "--out", str(tmp_path / "o")])
+    assert code == 2
+    assert capsys.readouterr().err == "error: --backend ray needs Ray: pip install -e '.[ray]'\n"
+    assert not (tmp_path / "o").exists()
 
 
 def test_iou_ceiling_bounds(tmp_path, mitsuba_variant):
