@@ -540,9 +540,13 @@ def test_refine_target_writes_outputs_loss_falls(tmp_path, mitsuba_variant, chec
     m = json.loads((tmp_path / "o" / "metrics.json").read_text())
     for key in ("depth_mse", "semantic_ce", "scene_graph_accuracy", "iou_3d"):
         assert m["before"][key] is not None and m["after"][key] is not None
-    # the result is the best iterate, so its loss never exceeds the start's (that it *falls*,
-    # and the IoU rises, is the slow test below: 12 steps at 32^2 are too few to promise it)
-    assert m["loss"]["final"] <= m["loss"]["initial"]
+    # the result is the best iterate of the best attempt: the lowest loss on every attempt's
+    # curve, at the step it reports, and below the start (the best attempt fell 2.65 -> 1.35;
+    # that the IoU rises too is the slow test below: 12 steps at 32^2 cannot promise it)
+    best = run.result.losses[run.result.best_attempt]
+    assert m["loss"]["final"] == pytest.approx(float(np.nanmin(run.result.losses)), abs=1e-5)
+    assert m["loss"]["final"] == pytest.approx(float(best[m["loss"]["final_step"]]), abs=1e-5)
+    assert m["loss"]["final_step"] > 0 and m["loss"]["final"] < m["loss"]["initial"]
     assert m["seconds_per_step"] > 0
     again = read_target(tmp_path / "o" / "refined.exr")  # the target format, ground truth inside
     assert again.layout is not None and again.depth.shape == (32, 32)
