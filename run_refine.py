@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from pipeline import errors
 from pipeline.errors import InputError
 from pipeline.refine.settings import RefineSettings
 
@@ -62,9 +63,32 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def check_args(args: argparse.Namespace) -> None:
+    """The flags' limits (docs/formats.md, "Limits"), checked before anything is loaded."""
+    d = RefineSettings()
+    errors.check_seed(args.seed)
+    for name, hi in (("steps", errors.MAX_STEPS), ("attempts", errors.MAX_ATTEMPTS)):
+        if getattr(args, name) is not None:
+            errors.check_int(getattr(args, name), f"--{name}", 1, hi)
+    errors.check_int(args.threads, "--threads", 1, errors.MAX_THREADS)
+    res = args.resolution if args.resolution is not None else (
+        QUICK_DEFAULTS["resolution"] if args.target is None else d.resolution)
+    errors.check_image(res, args.spp if args.spp is not None else d.spp)
+    if not args.variant.endswith("_ad_rgb"):
+        raise InputError(f"--variant {args.variant!r} cannot refine: use an autodiff RGB "
+                         "variant, llvm_ad_rgb (CPU) or cuda_ad_rgb (GPU)")
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Exit status: 0; 2 on bad input; 130 on Ctrl-C, 143 on SIGTERM (one line, nothing
+    written, temporary files removed)."""
+    return errors.run_cli(lambda: _main(argv))
+
+
+def _main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        check_args(args)
         import mitsuba as mi
         import torch
 
@@ -82,7 +106,8 @@ def main(argv: list[str] | None = None) -> int:
                              "use cpu") from None
         import drjit as dr
 
-        from pipeline.refine.run import refine_target
+        from pipeline.io import claim_output
+        from pipeline.refine.run import DEFAULT_OUT, refine_target
 
         if args.threads < 1:
             raise InputError(f"--threads must be >= 1, got {args.threads}")
@@ -100,18 +125,21 @@ def main(argv: list[str] | None = None) -> int:
         chosen = {k: getattr(args, k) if getattr(args, k) is not None else
                   (QUICK_DEFAULTS[k] if quick else getattr(d, k))
                   for k in ("steps", "attempts", "resolution")}
-        if quick and any(getattr(args, k) is None for k in chosen):
-            print(f"default target: quick settings {chosen} (the full run: --steps {d.steps} "
-                  f"--attempts {d.attempts} --resolution {d.resolution})", file=sys.stderr)
-        run = refine_target(
-            target_path=args.target, graph_path=args.graph, checkpoint=args.checkpoint,
-            steps=chosen["steps"], attempts=chosen["attempts"],
-            resolution=chosen["resolution"], spp=args.spp,
-            seed=args.seed, variant=args.variant, device=args.device, out=args.out,
-            progress=not args.quiet,
-            settings=RefineSettings(repair_relations=args.repair_relations))
+        # --out is checked and held against a second run before the refinement starts
+        with claim_output(args.out if args.out is not None else DEFAULT_OUT, what="--out"):
+            if quick and any(getattr(args, k) is None for k in chosen):
+                print(f"default target: quick settings {chosen} (the full run: --steps "
+                      f"{d.steps} --attempts {d.attempts} --resolution {d.resolution})",
+                      file=sys.stderr)
+            run = refine_target(
+                target_path=args.target, graph_path=args.graph, checkpoint=args.checkpoint,
+                steps=chosen["steps"], attempts=chosen["attempts"],
+                resolution=chosen["resolution"], spp=args.spp,
+                seed=args.seed, variant=args.variant, device=args.device, out=args.out,
+                progress=not args.quiet,
+                settings=RefineSettings(repair_relations=args.repair_relations))
     except InputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {errors.one_line(exc)}", file=sys.stderr)
         return 2
     m = run.metrics
     print(f"wrote {', '.join(run.files)} to {run.out}")

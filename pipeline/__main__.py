@@ -7,11 +7,38 @@ Each command lives in ``pipeline/commands/<name>.py`` and defines ``HELP`` (one 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import pkgutil
 import sys
 
+from . import errors
 from .errors import InputError
+
+# Checked for every command before it runs (one line, exit 2; see docs/formats.md, "Limits"):
+# argument name -> (lowest, highest, commands it applies to; None: all that have it).
+INT_LIMITS = {
+    "seed": (0, errors.SEED_MAX, None),
+    "resolution": (1, errors.MAX_RESOLUTION, None),
+    "spp": (1, errors.MAX_SPP, None),
+    "n": (1, errors.MAX_LAYOUTS, ("sample", "generate", "exemplar")),
+    "threads": (1, errors.MAX_THREADS, None),
+}
+# Commands that render with Mitsuba at --resolution and --spp (the product is bounded too).
+RENDERING = ("render", "make_targets", "pictures")
+# Outputs claimed before the command runs (checked writable, locked against a second writer):
+# command -> [(argument, "dir" | "file", option name)]. Folders of the commands with
+# --overwrite must be new or empty unless it is given.
+OUTPUTS = {
+    "sample": [("out", "dir", "--out")], "generate": [("out", "dir", "--out")],
+    "exemplar": [("out", "dir", "--out")], "import": [("out", "dir", "--out")],
+    "evaluate": [("out", "dir", "--out")], "make_targets": [("out", "dir", "--out")],
+    "data": [("out", "dir", "--out")], "render": [("output", "file", "--output")],
+    "plot": [("out", "file", "--out")], "pictures": [("out", "file", "--out")],
+    "export": [("glb", "file", "--glb"), ("xml", "file", "--xml")],
+    "train": [("out", "file", "--out"), ("state", "file", "--state")],
+}
+EMPTY_UNLESS_OVERWRITE = ("sample", "generate", "exemplar", "import")
 
 
 def _command_modules() -> dict[str, str]:
@@ -28,7 +55,49 @@ def _command_names() -> list[str]:
     return sorted(_command_modules())
 
 
+def check_args(command: str, args: argparse.Namespace) -> None:
+    """The limits every command shares: seeds, image sizes, counts, the Mitsuba variant."""
+    for name, (lo, hi, only) in INT_LIMITS.items():
+        value = getattr(args, name, None)
+        if value is not None and (only is None or command in only):
+            flag = "-n" if name == "n" else f"--{name.replace('_', '-')}"
+            errors.check_int(value, f"{command}: {flag}", lo, hi)
+    if command in RENDERING and getattr(args, "kind", "rgb") == "rgb":
+        errors.check_image(getattr(args, "resolution", None), getattr(args, "spp", None),
+                           what=command)
+    variant = getattr(args, "variant", None)
+    if variant is not None and not (variant.endswith("_ad_rgb")):
+        raise InputError(f"{command}: --variant {variant!r} cannot render our targets; use an "
+                         "autodiff RGB variant: llvm_ad_rgb (CPU) or cuda_ad_rgb (GPU)")
+
+
+def claimed_outputs(command: str, args: argparse.Namespace) -> contextlib.ExitStack:
+    """Check and lock the command's outputs (see OUTPUTS) before it does any work."""
+    from .io import claim_output
+
+    stack = contextlib.ExitStack()
+    try:
+        seen = set()
+        for name, kind, flag in OUTPUTS.get(command, ()):
+            value = getattr(args, name, None)
+            if value is None or str(value) in seen:
+                continue
+            seen.add(str(value))
+            empty = command in EMPTY_UNLESS_OVERWRITE and not getattr(args, "overwrite", False)
+            stack.enter_context(claim_output(value, kind=kind, what=flag, must_be_empty=empty))
+    except BaseException:
+        stack.close()
+        raise
+    return stack
+
+
 def main(argv: list[str] | None = None) -> int:
+    """The command line: see the module docstring. Returns the exit status (errors: 2,
+    Ctrl-C: 130, SIGTERM: 143; one line on stderr each)."""
+    return errors.run_cli(lambda: _main(argv))
+
+
+def _main(argv: list[str] | None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     modules = _command_modules()
     names = sorted(modules)
@@ -51,11 +120,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     module = importlib.import_module(f"pipeline.commands.{modules[args.command]}")
-    try:
+    check_args(args.command, args)
+    with claimed_outputs(args.command, args):
         return int(module.run(args) or 0)
-    except InputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
 
 
 if __name__ == "__main__":

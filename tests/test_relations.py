@@ -394,15 +394,17 @@ def test_full_scene_graph_lists_every_pair_once_and_is_satisfied():
 
 def test_relation_satisfied_flags_wrong_relations_and_accepts_reverse_of_on():
     layout = bedroom()
-    graph = SceneGraph(tuple(GraphObject(c) for c in layout.classes), (
+    objects = tuple(GraphObject(c) for c in layout.classes)
+    graph = SceneGraph(objects, (
         (1, "right touching", 0),   # true: left night stand's right side touches the bed
-        (1, "left touching", 0),    # false
         (1, "surrounding", 3),      # true: reverse of "lamp on night stand"
-        (1, "on", 3),               # false
         (11, "inside", 0),          # true: pendant lamp above the bed
         (6, "right of", 9),         # true
     ))
-    assert relation_satisfied(layout, graph).tolist() == [True, False, True, False, True, True]
+    assert relation_satisfied(layout, graph).tolist() == [True, True, True, True]
+    # the opposites of the first two (one graph with both would be refused as contradictory)
+    wrong = SceneGraph(objects, ((1, "left touching", 0), (1, "on", 3)))
+    assert relation_satisfied(layout, wrong).tolist() == [False, False]
     empty = SceneGraph(graph.objects)
     assert relation_satisfied(layout, empty).shape == (0,)
 

@@ -30,7 +30,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..graph import vocab
-from ..errors import InputError, read_json_file
+from ..errors import MAX_LENGTH_M, MAX_OBJECTS, InputError, read_json_file
 
 LAYOUT_FORMAT = "sln-layout/1"
 OUTSIDE_TOLERANCE_M = 0.05  # boxes may stick out of the room by this much (rounding, rugs)
@@ -89,11 +89,21 @@ class Layout:
                 f"layout: room.size must be three positive finite numbers [X, Y, Z] in metres, "
                 f"got {list(self.room_size)}"
             )
+        if np.any(size > MAX_LENGTH_M):
+            raise InputError(f"layout: room.size {list(self.room_size)} exceeds the limit of "
+                             f"{MAX_LENGTH_M:g} m per side")
         if not self.objects:
             raise InputError("layout: 'objects' is empty; a layout needs at least one object")
-        if self._valid_fast(size, tolerance):
-            return
-        # Something is wrong: the per-object checks below name the first bad field.
+        if len(self.objects) > MAX_OBJECTS:
+            raise InputError(f"layout: {len(self.objects)} objects; the limit is {MAX_OBJECTS}")
+        with np.errstate(all="ignore"):  # absurd numbers are reported below, not warned about
+            if self._valid_fast(size, tolerance):
+                return
+            self._report(size, tolerance)
+
+    def _report(self, size: np.ndarray, tolerance: float) -> None:
+        """Something is wrong: name the first bad field (every object outside the room)."""
+        outside = []
         for i, o in enumerate(self.objects):
             where = f"layout: objects[{i}]"
             try:
@@ -107,6 +117,9 @@ class Layout:
                     f"{where}.box must be 6 finite numbers [minx, miny, minz, maxx, maxy, maxz], "
                     f"got {list(o.box)}"
                 )
+            if np.any(np.abs(b) > MAX_LENGTH_M):
+                raise InputError(f"{where}.box {list(o.box)} has coordinates beyond the limit "
+                                 f"of +-{MAX_LENGTH_M:g} m")
             if np.any(b[3:] <= b[:3]):
                 raise InputError(
                     f"{where}.box {np.round(b, 4).tolist()} is inverted or flat; each max must "
@@ -120,11 +133,26 @@ class Layout:
             lo, hi = footprint_bounds(b[None], np.array([o.angle_bin]))
             lo, hi = np.r_[lo[0], b[2]], np.r_[hi[0], b[5]]
             if np.any(lo < -tolerance) or np.any(hi > size + tolerance):
-                raise InputError(
-                    f"{where} ({o.cls}) box {np.round(b, 3).tolist()} at angle bin {o.angle_bin} "
-                    f"lies outside the room [0, 0, 0]..{size.tolist()} by more than {tolerance} m; "
-                    "move it inside"
-                )
+                outside.append((i, o, b, hi - lo))
+        if not outside:
+            return
+        i, o, b, extent = outside[0]
+        where = f"layout: objects[{i}] ({o.cls}) box {np.round(b, 3).tolist()} at angle bin " \
+                f"{o.angle_bin}"
+        big = [k for k in range(3) if extent[k] > size[k] + tolerance]
+        if big:
+            k = big[0]
+            msg = (f"{where} lies outside the room [0, 0, 0]..{size.tolist()}: it is "
+                   f"{extent[k]:.3g} m along {'XYZ'[k]}, larger than the room; shrink it or "
+                   "enlarge room.size")
+        else:
+            msg = (f"{where} lies outside the room [0, 0, 0]..{size.tolist()} by more than "
+                   f"{tolerance} m; move it inside")
+        if len(outside) > 1:
+            more = ", ".join(f"objects[{j}] ({q.cls})" for j, q, _, _ in outside[1:6])
+            msg += (f"; {len(outside) - 1} more outside: {more}"
+                    + (", ..." if len(outside) > 6 else ""))
+        raise InputError(msg)
 
     def _valid_fast(self, size: np.ndarray, tolerance: float) -> bool:
         """All of :meth:`validate`'s per-object checks at once (vectorized); False when any
@@ -244,6 +272,8 @@ class Layout:
         objects = data.get("objects")
         if not isinstance(objects, list):
             raise InputError("layout: missing 'objects' list")
+        if len(objects) > MAX_OBJECTS:
+            raise InputError(f"layout: {len(objects)} objects; the limit is {MAX_OBJECTS}")
         objs = []
         for i, item in enumerate(objects):
             where = f"layout: objects[{i}]"

@@ -53,4 +53,16 @@ def load_checkpoint_file(path, *, what: str = "checkpoint") -> dict:
     try:
         return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # corrupt or foreign file: report it as bad input
-        raise InputError(f"cannot read {what} {str(path)!r}: {exc}") from None
+        raise InputError(f"cannot read {what} {str(path)!r} ({_short_reason(exc)}); pass a "
+                         "checkpoint written by `python -m pipeline train`") from None
+
+
+def _short_reason(exc: Exception) -> str:
+    """One short line out of torch.load's several paragraphs."""
+    text = str(exc)
+    prefix = ""
+    if "WeightsUnpickler error:" in text:  # the rest is advice about weights_only=False
+        prefix, text = "not a torch checkpoint: ", text.split("WeightsUnpickler error:", 1)[1]
+    lines = [line.strip() for line in text.splitlines() if line.strip()]
+    first = prefix + (lines[0] if lines else type(exc).__name__)
+    return first if len(first) <= 160 else first[:157] + "..."

@@ -292,6 +292,8 @@ def load_generator(checkpoint: str | Path | None = None, device: str | torch.dev
     try:
         gen = LayoutGenerator.load(path, device=device)
     except InputError as exc:
+        if str(path) in str(exc):
+            raise
         raise InputError(f"checkpoint {str(path)!r}: {exc}") from None
     except Exception as exc:  # torch.load of a foreign or truncated file raises many kinds
         first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]

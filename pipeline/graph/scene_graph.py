@@ -23,7 +23,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from . import vocab
-from ..errors import InputError
+from ..errors import MAX_OBJECTS, MAX_RELATIONS, InputError
 
 SCENE_GRAPH_FORMAT = "sln-scene-graph/1"
 
@@ -62,6 +62,7 @@ class SceneGraph:
     def validate(self) -> None:
         if not self.objects:
             raise InputError("scene graph: 'objects' is empty; list at least one object")
+        _check_counts(len(self.objects), len(self.relations))
         for i, node in enumerate(self.objects):
             _check(vocab.class_index, node.cls, f"scene graph: objects[{i}].class")
             _check(vocab.attribute_index, node.attribute, f"scene graph: objects[{i}].attribute")
@@ -81,6 +82,33 @@ class SceneGraph:
             if (s, p, o) in seen:
                 raise InputError(f"{where}: duplicate relation {[s, p, o]}; list each once")
             seen.add((s, p, o))
+        self._check_contradictions()
+
+    def _check_contradictions(self) -> None:
+        """Relations that cannot all hold at once (see :data:`ORDERS`): an InputError naming
+        them, e.g. ``relations 0 (a left of b) and 3 (b left of a) contradict each other``."""
+        for order, (what, edges) in ORDERS.items():
+            succ: dict[int, list[tuple[int, int]]] = {}
+            for t, (s, p, o) in enumerate(self.relations):
+                flip = edges.get(p)
+                if flip is not None:
+                    a, b = (o, s) if flip else (s, o)
+                    succ.setdefault(a, []).append((b, t))
+            if not succ:
+                continue
+            cycle = _find_cycle(succ)
+            if cycle:
+                names = [f"{t} ({self._name(self.relations[t][0])} {self.relations[t][1]} "
+                         f"{self._name(self.relations[t][2])})" for t in sorted(cycle)]
+                listed = (" and ".join(names) if len(names) == 2
+                          else ", ".join(names[:-1]) + " and " + names[-1])
+                raise InputError(f"scene graph: relations {listed} contradict each other ("
+                                 f"{what}); drop one")
+
+    def _name(self, i: int) -> str:
+        cls = self.objects[i].cls
+        same = sum(1 for o in self.objects if o.cls == cls)
+        return f"{cls}#{i}" if same > 1 else cls
 
     # ------------------------------------------------------------------------------- tensors
     @property
@@ -137,6 +165,11 @@ class SceneGraph:
             raise InputError("scene graph: 'objects' must be a list")
         if not isinstance(relations, list):
             raise InputError("scene graph: 'relations' must be a list of [subject, predicate, object]")
+        if "room" in data or any(isinstance(o, dict) and "box" in o for o in objects[:MAX_OBJECTS]):
+            raise InputError("scene graph: this is a layout (it has a room and boxes), not a "
+                             "scene graph; pass a scene graph, or print a layout's graph with "
+                             "`python -m pipeline relations LAYOUT.json`")
+        _check_counts(len(objects), len(relations))
         if objects and all(isinstance(o, str) for o in objects):
             return cls.from_words(objects, relations)
         nodes = []
@@ -204,6 +237,60 @@ class SceneGraph:
                     )
             triples.append((index[s], p, index[o]))
         return cls(tuple(nodes), tuple(triples))
+
+
+# Relations that order their two objects: a cycle of such edges cannot hold. Each entry is
+# (what the order means, {predicate: False if subject < object, True if object < subject}).
+# "X touching" names the subject's side (docs/relations.md): "a right touching b" puts a at
+# smaller X, like "a left of b". Containment is strict: "on" and "inside" nest the subject's
+# footprint strictly inside the object's, "surrounding" the object's inside the subject's.
+ORDERS: dict[str, tuple[str, dict[str, bool]]] = {
+    "x": ("they would put an object both left and right of another along X",
+          {"left of": False, "right touching": False, "right of": True, "left touching": True}),
+    "y": ("they would put an object both in front of and behind another along Y",
+          {"in front of": False, "behind touching": False, "behind": True,
+           "front touching": True}),
+    "nesting": ("on, inside and surrounding nest footprints strictly; no object can be "
+                "nested in itself",
+                {"on": False, "inside": False, "surrounding": True}),
+}
+
+
+def _find_cycle(succ: dict[int, list[tuple[int, int]]]) -> list[int]:
+    """The relation indices of one directed cycle of ``succ`` (node -> [(next, relation)]), or
+    [] when there is none. Iterative depth-first search."""
+    state: dict[int, int] = {}  # 1: on the current path, 2: done
+    for root in sorted(succ):
+        if state.get(root):
+            continue
+        path_nodes, path_edges = [root], []
+        iters = [iter(succ.get(root, ()))]
+        state[root] = 1
+        while iters:
+            step = next(iters[-1], None)
+            if step is None:
+                state[path_nodes.pop()] = 2
+                iters.pop()
+                if path_edges:
+                    path_edges.pop()
+                continue
+            nxt, t = step
+            if state.get(nxt) == 1:
+                start = path_nodes.index(nxt)
+                return path_edges[start:] + [t]
+            if not state.get(nxt):
+                state[nxt] = 1
+                path_nodes.append(nxt)
+                path_edges.append(t)
+                iters.append(iter(succ.get(nxt, ())))
+    return []
+
+
+def _check_counts(objects: int, relations: int) -> None:
+    if objects > MAX_OBJECTS:
+        raise InputError(f"scene graph: {objects} objects; the limit is {MAX_OBJECTS}")
+    if relations > MAX_RELATIONS:
+        raise InputError(f"scene graph: {relations} relations; the limit is {MAX_RELATIONS}")
 
 
 def _check(fn, value, where: str) -> None:

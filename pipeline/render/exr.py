@@ -45,7 +45,7 @@ import numpy as np
 
 from ..graph import vocab
 from .camera import Camera
-from ..errors import InputError
+from ..errors import MAX_LENGTH_M, InputError, captured_output, parse_json
 from ..io import atomic_file
 from .palette import LABEL_COLOURS
 from ..data.layout import Layout
@@ -129,6 +129,10 @@ class TargetImage:
         if (depth < 0).any():
             i, j = np.argwhere(depth < 0)[0]
             raise InputError(f"target: depth is negative ({depth[i, j]}) at row {i}, column {j}")
+        if (depth > MAX_LENGTH_M).any():
+            i, j = np.argwhere(depth > MAX_LENGTH_M)[0]
+            raise InputError(f"target: depth {float(depth[i, j]):g} m at row {i}, column {j} "
+                             f"exceeds the limit of {MAX_LENGTH_M:g} m")
         num_classes = len(self.vocabulary.get("object_classes", ()))
         if num_classes == 0:
             raise InputError("target: vocabulary has no 'object_classes'")
@@ -146,9 +150,14 @@ class TargetImage:
                     f"target: instance ids must be 0..{n} (object index + 1 for the "
                     f"{n} graph objects), found {int(instances.max())}"
                 )
-        size = tuple(float(v) for v in self.room_size)
-        if len(size) != 3 or not all(np.isfinite(size)) or min(size) <= 0:
-            raise InputError(f"target: room size must be three positive numbers, got {self.room_size!r}")
+        try:
+            size = tuple(float(v) for v in self.room_size)
+        except (TypeError, ValueError):
+            size = ()
+        if len(size) != 3 or not all(np.isfinite(size)) or min(size) <= 0 \
+                or max(size) > MAX_LENGTH_M:
+            raise InputError(f"target: room size must be three positive numbers of at most "
+                             f"{MAX_LENGTH_M:g} m, got {self.room_size!r}")
         if self.layout is not None:
             if not np.allclose(self.layout.room_size, size, atol=1e-4):
                 raise InputError(
@@ -225,12 +234,7 @@ def _json_attr(header: dict, key: str, where: str) -> Any:
         value = value.decode("utf-8", "replace")
     if not isinstance(value, str):
         raise InputError(f"{where}: header attribute {key!r} must be a JSON string, got {type(value).__name__}")
-    try:
-        return json.loads(value)
-    except json.JSONDecodeError as exc:
-        raise InputError(
-            f"{where}: header attribute {key!r} is not valid JSON ({exc.msg} at character {exc.pos})"
-        ) from None
+    return parse_json(value, where=f"{where}: header attribute {key!r}")
 
 
 def read_target(path: str | Path) -> TargetImage:
@@ -242,14 +246,22 @@ def read_target(path: str | Path) -> TargetImage:
     where = f"target {str(path)!r}"
     if not path.exists():
         raise InputError(f"{where} does not exist; check the path")
+    if not path.is_file():
+        kind = "a folder" if path.is_dir() else "not a regular file"
+        raise InputError(f"{where} is {kind}; pass a target EXR file")
     try:
-        with OpenEXR.File(str(path), separate_channels=True) as f:
-            header = dict(f.header())
-            channels = {name: ch for name, ch in f.channels().items()}
-            pixels = {name: ch.pixels for name, ch in channels.items()}
-            sampling = {name: (ch.xSampling, ch.ySampling) for name, ch in channels.items()}
+        # OpenEXR prints its own lines about corrupt files (fds 1, 2): they become our reason
+        with captured_output() as printed:
+            with OpenEXR.File(str(path), separate_channels=True) as f:
+                header = dict(f.header())
+                channels = {name: ch for name, ch in f.channels().items()}
+                pixels = {name: ch.pixels for name, ch in channels.items()}
+                sampling = {name: (ch.xSampling, ch.ySampling) for name, ch in channels.items()}
     except Exception as exc:  # OpenEXR raises plain RuntimeErrors for corrupt files
-        raise InputError(f"{where} is not a readable OpenEXR file ({str(exc).splitlines()[0]})") from None
+        lines = [ln.strip() for ln in "".join(printed).splitlines() if ln.strip()]
+        reason = (lines[0].removeprefix(f"{path}:").strip() if lines
+                  else (str(exc).splitlines() or [type(exc).__name__])[0])
+        raise InputError(f"{where} is not a readable OpenEXR file, or truncated: {reason}") from None
 
     missing = [k for k in REQUIRED_ATTRIBUTES if k not in header]
     if missing:
@@ -258,7 +270,7 @@ def read_target(path: str | Path) -> TargetImage:
             "`python -m pipeline render` or pipeline.render.exr.write_target"
         )
     fmt = header["sln.format"]
-    fmt = fmt.decode() if isinstance(fmt, bytes) else fmt
+    fmt = fmt.decode("utf-8", "replace") if isinstance(fmt, bytes) else fmt
     if fmt != TARGET_FORMAT:
         raise InputError(f"{where}: sln.format is {fmt!r}; expected {TARGET_FORMAT!r}")
     try:
@@ -275,11 +287,17 @@ def read_target(path: str | Path) -> TargetImage:
     except InputError as exc:
         msg = str(exc)
         raise InputError(msg if msg.startswith(where) else f"{where}: {msg}") from None
-    room = np.asarray(header["sln.roomSize"], dtype=np.float64).reshape(-1)
+    try:
+        room = np.asarray(header["sln.roomSize"], dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        room = np.zeros(0)
     if room.shape != (3,):
         raise InputError(f"{where}: sln.roomSize must be a V3d (X, Y, Z), got {header['sln.roomSize']!r}")
     if "worldToCamera" in header:
-        stored = np.asarray(header["worldToCamera"], dtype=np.float64)
+        try:
+            stored = np.asarray(header["worldToCamera"], dtype=np.float64)
+        except (TypeError, ValueError):
+            stored = np.zeros(0)
         if stored.shape != (4, 4) or not np.allclose(stored, camera.world_to_camera_openexr(), atol=1e-4):
             raise InputError(
                 f"{where}: worldToCamera does not match the camera in sln.camera; the header was "
