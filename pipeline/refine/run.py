@@ -27,7 +27,7 @@ from ..generator.checkpoint import DEFAULT_CHECKPOINT
 from ..generator.sampling import load_generator
 from ..graph import vocab
 from ..graph.scene_graph import SceneGraph, load_scene_graph
-from ..io import atomic_dir
+from ..io import atomic_dir, check_output_path
 from ..render.targets import DEFAULT_TARGET_PATH
 from ..resources import WORK_ROOT
 from .loop import RefineResult, refine
@@ -87,7 +87,7 @@ def _resample(target, resolution: int):
     nh, nw = max(1, round(h * scale)), max(1, round(w * scale))
     if (nh, nw) == (h, w):
         return np.asarray(target.depth, np.float32), np.asarray(target.labels, np.int64), \
-            np.asarray(target.instances, np.int64), cam
+            None if target.instances is None else np.asarray(target.instances, np.int64), cam
 
     def near(a, dtype):
         t = torch.as_tensor(np.asarray(a).astype(np.float64))[None, None]
@@ -95,7 +95,21 @@ def _resample(target, resolution: int):
 
     cam = dataclasses.replace(cam, width=nw, height=nh)
     return near(target.depth, np.float32), near(target.labels, np.int64), \
-        near(target.instances, np.int64), cam
+        None if target.instances is None else near(target.instances, np.int64), cam
+
+
+def check_render_size(inputs, settings) -> None:
+    """The render (the target's aspect, longer side ``--resolution``) must be at least as large
+    as the largest pool scale on its shorter side."""
+    h, w = np.asarray(inputs.depth).shape
+    scale = max(settings.pool_scales)
+    if min(h, w) < scale:
+        need = -(-scale * settings.resolution // min(h, w))
+        cam = inputs.target.camera
+        raise InputError(
+            f"{inputs.target_path}: at --resolution {settings.resolution} the {cam.width} x "
+            f"{cam.height} target renders at {w} x {h}, smaller than the largest pool scale "
+            f"({scale} px) on its short side; pass --resolution {need} or more")
 
 
 # ------------------------------------------------------------------------------------ core
@@ -126,8 +140,12 @@ def load_inputs(target_path, graph_path=None, *, resolution: int = 128) -> Refin
     from ..render.exr import read_target
 
     target_path = Path(target_path) if target_path is not None else DEFAULT_TARGET
-    if not target_path.is_file():
+    if not target_path.exists():
         raise InputError(f"target {str(target_path)!r} does not exist; pass a target EXR "
+                         "(see README, 'Refinement')")
+    if not target_path.is_file():
+        kind = "a folder" if target_path.is_dir() else "not a regular file"
+        raise InputError(f"target {str(target_path)!r} is {kind}; pass a target EXR file "
                          "(see README, 'Refinement')")
     target = read_target(target_path)  # validated; InputError on a bad file
     if graph_path is not None:
@@ -211,9 +229,9 @@ def refine_target(target_path: str | Path | None = None, graph_path: str | Path 
         base, steps=steps, attempts=attempts, resolution=resolution, seed=seed,
         progress=progress, **({} if spp is None else {"spp": spp}))
     out = Path(out) if out is not None else DEFAULT_OUT
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {str(out)!r} is a file; pass a folder")
+    check_output_path(out, what="--out")  # before the work: a file, under a file, read-only
     inputs = load_inputs(target_path, graph_path, resolution=settings.resolution)
+    check_render_size(inputs, settings)
     checkpoint = Path(checkpoint) if checkpoint is not None else DEFAULT_CHECKPOINT
     gen = load_generator(checkpoint, device, kind="sln")
     result, metrics = refine_inputs(inputs, gen, settings)
