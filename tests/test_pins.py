@@ -73,7 +73,7 @@ def test_a_step_on_the_size_term_brings_sizes_back_to_the_start():
 
 def test_a_step_on_the_depth_term_brings_the_depth_to_the_target():
     tdepth = torch.where(LABELS == 0, 4.0, torch.where(LABELS == BED, 2.0, 2.5)).double()
-    weights = losses.one_hot_labels(LABELS, C, torch.float64)  # the render shows the target's classes
+    weights = losses.one_hot_labels(LABELS, C, torch.float64)  # the render shows these classes
     assert float(losses.depth_loss(tdepth, weights, tdepth, LABELS)) == pytest.approx(0.0, abs=1e-9)
     depth = (tdepth + torch.linspace(-0.5, 0.7, 16, dtype=torch.float64).reshape(4, 4)
              ).requires_grad_()
@@ -116,8 +116,8 @@ def test_a_step_on_the_point_term_moves_the_box_onto_its_points():
     _step(centers, term, lr=0.2)
     assert mean_distance(centers.detach()) < before
     # inside the points' cloud, the term is (nearly) zero
-    inside = point_box_terms(points, torch.tensor([[2.0, 2.0, 0.3]]), torch.tensor([[0.6, 0.6, 0.6]]),
-                             yaw, torch.tensor([STAND]))
+    inside = point_box_terms(points, torch.tensor([[2.0, 2.0, 0.3]]),
+                             torch.tensor([[0.6, 0.6, 0.6]]), yaw, torch.tensor([STAND]))
     assert float(inside) == pytest.approx(0.0, abs=1e-9)
 
 
@@ -308,7 +308,8 @@ def test_repair_layout_makes_a_violated_relation_hold():
     assert relation_satisfied(out, graph).all()
     assert not np.allclose(out.boxes, original)
     np.testing.assert_array_equal(layout.boxes, original)  # the input is untouched
-    np.testing.assert_allclose(out.boxes[:, 3:] - out.boxes[:, :3], original[:, 3:] - original[:, :3])
+    np.testing.assert_allclose(out.boxes[:, 3:] - out.boxes[:, :3],
+                               original[:, 3:] - original[:, :3])
     assert out.classes == layout.classes and out.objects[1].attribute == "tall"
     assert np.abs(out.boxes - original).max() < 0.1  # a nudge, not a new layout
 
@@ -335,7 +336,8 @@ def test_improvement_percent_signs_hand_computed():
         labels=torch.tensor([[0, BED], [0, BED]]),
         semantics=torch.full((C, 2, 2), 1.0 / C, dtype=torch.float64))
     refined_views = SimpleNamespace(
-        depth=torch.full((2, 2), 2.5, dtype=torch.float64), labels=torch.zeros(2, 2, dtype=torch.long),
+        depth=torch.full((2, 2), 2.5, dtype=torch.float64),
+        labels=torch.zeros(2, 2, dtype=torch.long),
         semantics=losses.one_hot_labels(torch.zeros(2, 2, dtype=torch.long), C, torch.float64))
     attempt = SimpleNamespace(best_loss=0.5, best_step=3)
     result = SimpleNamespace(initial=initial, refined=refined, initial_views=initial_views,
