@@ -13,6 +13,7 @@ bounded JSON reader; the command-line edge (one-line messages, exit codes, SIGIN
 from __future__ import annotations
 
 import contextlib
+import io
 import json
 import os
 import signal
@@ -168,8 +169,8 @@ def read_json_file(path: str | Path, *, what: str) -> object:
 @contextlib.contextmanager
 def captured_output() -> Iterator[list[str]]:
     """Capture what C/C++ libraries print on file descriptors 1 and 2 (OpenEXR prints its own
-    lines about corrupt files, on both). Yields a list that holds the captured text (stderr's,
-    then stdout's) once the block ends."""
+    lines about corrupt files, on both) and through ``sys.stdout`` / ``sys.stderr``. Yields a
+    list that holds the captured texts (stderr's first) once the block ends."""
     box: list[str] = []
     saved: dict[int, int] = {}
     try:
@@ -182,7 +183,9 @@ def captured_output() -> Iterator[list[str]]:
             os.close(fd)
         yield box
         return
-    with tempfile.TemporaryFile() as err, tempfile.TemporaryFile() as out:
+    py_err, py_out = io.StringIO(), io.StringIO()  # bindings may print through sys.stdout
+    with tempfile.TemporaryFile() as err, tempfile.TemporaryFile() as out, \
+            contextlib.redirect_stderr(py_err), contextlib.redirect_stdout(py_out):
         os.dup2(err.fileno(), 2)
         os.dup2(out.fileno(), 1)
         try:
@@ -199,17 +202,28 @@ def captured_output() -> Iterator[list[str]]:
             for tmp in (err, out):
                 tmp.seek(0)
                 box.append(tmp.read().decode("utf-8", "replace"))
+            box += [py_err.getvalue(), py_out.getvalue()]
 
 
 # ------------------------------------------------------------------------ the command line
+def worker_ignores_interrupts() -> None:
+    """Initializer of worker processes: Ctrl-C reaches the whole process group, and only the
+    parent reports it (the pool's exit then terminates the workers), so workers ignore it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 class Terminated(BaseException):
     """SIGTERM arrived. Like KeyboardInterrupt it is no Exception, so ``except Exception``
     never swallows it, and it unwinds through ``finally`` blocks (temporary outputs removed)."""
 
 
-_pending: list[int] = []
+_received: int | None = None     # the first SIGINT/SIGTERM of this run_cli
+_pending = False                 # it arrived inside signals_deferred: raise at its end
 _defer_depth = 0
 _handlers_installed = False
+_reminders = 0
+REMINDER_S = 1.0                 # a signal swallowed by library code is raised again this often
+MAX_REMINDERS = 30
 
 
 def _stop_listening() -> None:
@@ -225,54 +239,105 @@ def _raise_for(signum: int) -> None:
 
 
 def _on_signal(signum, frame) -> None:
+    global _received, _pending
+    if _received is None:
+        _received = signum
+        _stop_listening()
+        # Library code may catch the exception (Dr.Jit turns it into a RuntimeError, a
+        # finalizer only reports it): raise it again every REMINDER_S until run_cli has it.
+        if hasattr(signal, "setitimer"):
+            signal.signal(signal.SIGALRM, _on_reminder)
+            signal.setitimer(signal.ITIMER_REAL, REMINDER_S, REMINDER_S)
     if _defer_depth:
-        _pending.append(signum)
+        _pending = True
         return
-    _stop_listening()
-    _raise_for(signum)
+    _raise_for(_received)
+
+
+def _on_reminder(signum, frame) -> None:
+    global _reminders, _pending
+    if _received is None or not _handlers_installed:
+        return
+    _reminders += 1
+    if _reminders > MAX_REMINDERS:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        return
+    if _defer_depth:
+        _pending = True
+        return
+    _raise_for(_received)
+
+
+def raise_if_signalled() -> None:
+    """Raise the SIGINT/SIGTERM this run received, if any (the atomic writers call it before
+    they commit: nothing is written after a signal, even one that library code swallowed)."""
+    if _received is not None and _handlers_installed:
+        _raise_for(_received)
 
 
 @contextlib.contextmanager
 def signals_deferred() -> Iterator[None]:
     """SIGINT/SIGTERM arriving inside take effect when the block ends (used around the atomic
     writers' final renames and clean-up). Only with :func:`run_cli`'s handlers installed."""
-    global _defer_depth
+    global _defer_depth, _pending
     _defer_depth += 1
     try:
         yield
     finally:
         _defer_depth -= 1
         if _defer_depth == 0 and _pending:
-            signum = _pending[0]
-            _pending.clear()
-            if _handlers_installed:
-                _stop_listening()
-                _raise_for(signum)
+            _pending = False
+            if _handlers_installed and _received is not None:
+                _raise_for(_received)
+
+
+def _quiet_unraisable(hook):
+    def quiet(info):  # "Exception ignored in ...": a signal raised inside a finalizer
+        if isinstance(info.exc_value, (KeyboardInterrupt, Terminated)):
+            return
+        hook(info)
+    return quiet
 
 
 def run_cli(main: Callable[[], int | None]) -> int:
     """Run a command-line ``main`` and return its exit status.
 
     InputError: ``error: <one line>``, 2. Ctrl-C: ``interrupted``, 130. SIGTERM:
-    ``terminated``, 143. A closed stdout (``| head``): silent, 141. Other exceptions pass.
+    ``terminated``, 143 (also when library code wrapped or swallowed the interrupt). A closed
+    stdout (``| head``): silent, 141. Other exceptions pass.
     """
-    global _handlers_installed
+    global _handlers_installed, _received, _pending, _reminders
     previous = {}
+    hook = sys.unraisablehook
+    _received, _pending, _reminders = None, False, 0
     if threading.current_thread() is threading.main_thread():
         for sig in (signal.SIGINT, signal.SIGTERM):
             previous[sig] = signal.signal(sig, _on_signal)
+        if hasattr(signal, "SIGALRM"):
+            previous[signal.SIGALRM] = signal.getsignal(signal.SIGALRM)
         _handlers_installed = True
-    try:
-        return int(main() or 0)
-    except InputError as exc:
-        print(f"error: {one_line(exc)}", file=sys.stderr, flush=True)
-        return 2
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr, flush=True)
-        return 130
-    except Terminated:
+        sys.unraisablehook = _quiet_unraisable(hook)
+
+    def signalled() -> int:
+        if _received == signal.SIGINT:
+            print("interrupted", file=sys.stderr, flush=True)
+            return 130
         print("terminated", file=sys.stderr, flush=True)
         return 143
+
+    try:
+        status = int(main() or 0)
+    except (KeyboardInterrupt, Terminated) as exc:
+        if _received is None:  # a KeyboardInterrupt without our handler (another thread's)
+            print("terminated" if isinstance(exc, Terminated) else "interrupted",
+                  file=sys.stderr, flush=True)
+            return 143 if isinstance(exc, Terminated) else 130
+        return signalled()
+    except InputError as exc:
+        if _received is not None:
+            return signalled()
+        print(f"error: {one_line(exc)}", file=sys.stderr, flush=True)
+        return 2
     except BrokenPipeError:
         try:  # stdout's reader went away: no "Exception ignored" at exit either
             devnull = os.open(os.devnull, os.O_WRONLY)
@@ -280,8 +345,19 @@ def run_cli(main: Callable[[], int | None]) -> int:
         except (OSError, ValueError, AttributeError):
             pass
         return 141
+    except BaseException:
+        if _received is not None:  # e.g. Dr.Jit's RuntimeError around our KeyboardInterrupt
+            return signalled()
+        raise
     finally:
+        if hasattr(signal, "setitimer") and _handlers_installed:
+            signal.setitimer(signal.ITIMER_REAL, 0)
         for sig, handler in previous.items():
-            signal.signal(sig, handler)
+            signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+        if _handlers_installed:
+            sys.unraisablehook = hook
         _handlers_installed = False
-        _pending.clear()
+        _pending = False
+    if _received is not None:  # swallowed by library code; the writers refused to commit
+        return signalled()
+    return status

@@ -28,7 +28,7 @@ import tempfile
 from pathlib import Path
 from typing import Iterator
 
-from .errors import InputError, one_line, signals_deferred
+from .errors import InputError, one_line, raise_if_signalled, signals_deferred
 
 FILE_MODE = 0o644
 DIR_MODE = 0o755
@@ -54,6 +54,7 @@ def atomic_file(path: str | os.PathLike) -> Iterator[Path]:
     done = False
     try:
         yield tmp
+        raise_if_signalled()  # a signal that library code swallowed: write nothing
         with signals_deferred():
             os.chmod(tmp, FILE_MODE)
             os.replace(tmp, path)
@@ -136,6 +137,7 @@ def atomic_dir(out: str | os.PathLike, *, overwrite: bool = False, merge: bool =
                          f"{exc.strerror or one_line(exc)}; choose a writable place") from None
     try:
         yield tmp
+        raise_if_signalled()  # a signal that library code swallowed: write nothing
         with signals_deferred():  # old or new output, never half of each
             _set_modes(tmp)
             if merge and out.is_dir():

@@ -222,8 +222,13 @@ def method_seeds(seed: int, name: str, num_graphs: int) -> list[int]:
             for g in range(num_graphs)]
 
 
-def load_layout_folder(folder: str | Path, n: int | None = None) -> list[Layout]:
-    """The layouts ``*.json`` of a folder, in name order (the first ``n`` when given)."""
+def load_layout_folder(folder: str | Path, n: int | None = None, *, skip_invalid: bool = False,
+                       log: Callable[[str], None] | None = None) -> list[Layout]:
+    """The layouts ``*.json`` of a folder, in name order (the first ``n`` files when given).
+
+    With ``skip_invalid`` an invalid file is left out with a line to ``log`` (``skipped FILE:
+    reason``) instead of stopping the run; a folder without one valid layout is still an error.
+    """
     folder = Path(folder)
     if not folder.exists():
         raise InputError(f"--layouts folder {str(folder)!r} does not exist; pass a folder of "
@@ -238,7 +243,19 @@ def load_layout_folder(folder: str | Path, n: int | None = None) -> list[Layout]
                          "write layouts there (format sln-layout/1)")
     if n is not None:
         files = files[:n]
-    return [load_layout(p) for p in files]
+    if not skip_invalid:
+        return [load_layout(p) for p in files]
+    layouts = []
+    for p in files:
+        try:
+            layouts.append(load_layout(p))
+        except InputError as exc:
+            if log is not None:
+                log(f"skipped {p}: {exc}")
+    if not layouts:
+        raise InputError(f"--layouts folder {str(folder)!r}: none of its {len(files)} files is a "
+                         "valid layout (each was skipped)")
+    return layouts
 
 
 # ------------------------------------------------------------------------------------ core
@@ -412,6 +429,7 @@ def evaluate(
     log: Callable[[str], None] | None = None, graph_mix: str = "paper",
     size_ranges: dict | str | None = "dataset",
     wrap_method: Callable[[LayoutMethod], LayoutMethod] | None = None,
+    skip_invalid: bool = False,
 ) -> EvaluationResult:
     """Build the graphs and methods and run :func:`evaluate_methods`.
 
@@ -431,6 +449,8 @@ def evaluate(
             trained on), given ranges, or None (no size-plausibility column).
         wrap_method: applied to every built method (``pipeline.apps.evaluate_layouts`` adds
             the peer metrics this way).
+        skip_invalid: with ``graphs_dir``, leave out invalid files (one ``log`` line each)
+            instead of stopping at the first.
     """
     _check_seed(seed)
     if n is not None and (not isinstance(n, (int, np.integer)) or n < 1):
@@ -450,7 +470,7 @@ def evaluate(
     settings = EvaluationSettings(samples=samples, diversity_graphs=diversity_graphs,
                                   graph_mix=graph_mix, size_ranges=size_ranges)
     if graphs_dir is not None:
-        references = load_layout_folder(graphs_dir, n)
+        references = load_layout_folder(graphs_dir, n, skip_invalid=skip_invalid, log=log)
         source = f"{len(references)} layouts from {graphs_dir}"
     else:
         from ..data import dataset  # imported only where needed: the folder path does without it

@@ -125,29 +125,50 @@ def _layout_files(folder, n: int | None, what: str) -> list[Path]:
     return files[:n] if n is not None else files
 
 
-def load_answered_graphs(layouts_dir, graphs_dir, n: int | None = None
+def load_answered_graphs(layouts_dir, graphs_dir, n: int | None = None, *,
+                         skip_invalid: bool = False, log: Callable[[str], None] | None = None
                          ) -> tuple[list[Layout], list[SceneGraph], list[str]]:
-    """The layouts of ``layouts_dir`` and, by file name, the graphs they answer."""
+    """The layouts of ``layouts_dir`` and, by file name, the graphs they answer.
+
+    With ``skip_invalid`` a pair with an invalid or missing file is left out with a line to
+    ``log`` (``skipped FILE: reason``) instead of stopping at the first.
+    """
     files = _layout_files(layouts_dir, n, "--layouts")
     gdir = Path(graphs_dir)
     if not gdir.is_dir():
         raise InputError(f"--graphs {str(gdir)!r} is not a folder; pass the folder of "
                          "sln-scene-graph/1 files the layouts answer")
-    layouts, graphs = [], []
+    layouts, graphs, names = [], [], []
     for f in files:
-        g = gdir / f.name
-        if not g.is_file():
-            raise InputError(f"--graphs {str(gdir)!r} has no {f.name} for layout {f}; graphs "
-                             "are matched to layouts by file name")
-        lay = ev.load_layout(f)
-        graph = load_scene_graph(g)
-        if [o.cls for o in graph.objects] != lay.classes:
-            raise InputError(f"{f}: its objects {lay.classes} differ from those of graph {g} "
-                             f"({[o.cls for o in graph.objects]}); a layout must list the "
-                             "graph's objects in the graph's order")
+        try:
+            lay, graph = _answered_pair(f, gdir)
+        except InputError as exc:
+            if not skip_invalid:
+                raise
+            if log is not None:
+                log(f"skipped {f}: {exc}")
+            continue
         layouts.append(lay)
         graphs.append(graph)
-    return layouts, graphs, [f.stem for f in files]
+        names.append(f.stem)
+    if not layouts:
+        raise InputError(f"--layouts {str(layouts_dir)!r}: none of its {len(files)} layouts "
+                         "has a valid answered graph (each was skipped)")
+    return layouts, graphs, names
+
+
+def _answered_pair(f: Path, gdir: Path) -> tuple[Layout, SceneGraph]:
+    g = gdir / f.name
+    if not g.is_file():
+        raise InputError(f"--graphs {str(gdir)!r} has no {f.name} for layout {f}; graphs "
+                         "are matched to layouts by file name")
+    lay = ev.load_layout(f)
+    graph = load_scene_graph(g)
+    if [o.cls for o in graph.objects] != lay.classes:
+        raise InputError(f"{f}: its objects {lay.classes} differ from those of graph {g} "
+                         f"({[o.cls for o in graph.objects]}); a layout must list the "
+                         "graph's objects in the graph's order")
+    return lay, graph
 
 
 def ckl_reference_counts(source) -> dict | None:
@@ -185,10 +206,11 @@ def _with_peers(result: ev.EvaluationResult, wrapped: dict, ckl_ref) -> ev.Evalu
 def evaluate_layouts(*, layouts_dir, graphs_dir=None, n: int | None = None, seed: int = 0,
                      samples: int = 10, methods: Sequence[str] | None = None,
                      ckl_reference="dataset", log: Callable[[str], None] | None = None,
-                     **kwargs) -> ev.EvaluationResult:
+                     skip_invalid: bool = False, **kwargs) -> ev.EvaluationResult:
     """See the module docstring. ``kwargs`` go to :func:`pipeline.apps.evaluate.evaluate`
     (``--layouts`` alone) or :func:`pipeline.apps.evaluate.build_methods` (``checkpoint_dir``,
-    ``device``) with ``--graphs``."""
+    ``device``) with ``--graphs``. ``skip_invalid``: leave out invalid files (one ``log``
+    line each) instead of stopping at the first."""
     wrapped: dict[str, RecordingMethod] = {}
 
     def wrap(method, with_ref=True):
@@ -196,12 +218,15 @@ def evaluate_layouts(*, layouts_dir, graphs_dir=None, n: int | None = None, seed
         return wrapped[method.name]
 
     if graphs_dir is None:
-        ev.load_layout_folder(layouts_dir, n)  # bad input fails before the slow reads
+        # bad input fails before the slow reads (skipped files are reported by evaluate)
+        ev.load_layout_folder(layouts_dir, n, skip_invalid=skip_invalid)
         ckl_ref = ckl_reference_counts(ckl_reference)
         result = ev.evaluate(graphs_dir=layouts_dir, n=n, seed=seed, samples=samples,
-                             methods=methods, log=log, wrap_method=wrap, **kwargs)
+                             methods=methods, log=log, wrap_method=wrap,
+                             skip_invalid=skip_invalid, **kwargs)
         return _with_peers(result, wrapped, ckl_ref)
-    layouts, graphs, names = load_answered_graphs(layouts_dir, graphs_dir, n)
+    layouts, graphs, names = load_answered_graphs(layouts_dir, graphs_dir, n,
+                                                  skip_invalid=skip_invalid, log=log)
     ckl_ref = ckl_reference_counts(ckl_reference)
     size_ranges = kwargs.pop("size_ranges", "dataset")
     if size_ranges == "dataset":

@@ -5,6 +5,8 @@ import argparse
 import sys
 import time
 
+from ..errors import InputError
+
 HELP = "score Random, Perturbed, GCN, GCN+noise and 3D-SLN layouts on held-out scene graphs"
 
 
@@ -40,6 +42,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "against the training split's cut-offs, as in training)")
     parser.add_argument("--device", default="cpu", help="torch device of the models (cpu, cuda)")
     parser.add_argument("--quiet", action="store_true", help="do not print the table")
+    parser.add_argument("--skip-invalid", action="store_true",
+                        help="with --layouts/--graphs: leave out invalid files, one 'skipped "
+                             "FILE: reason' line each on stderr (default: stop at the first)")
     parser.add_argument("--graph-mix", choices=("paper", "mixed"), default="paper",
                         help="paper: whole rooms, one partner per object (default, as the paper); "
                              "mixed: graphs of every size and density")
@@ -60,6 +65,8 @@ def run(args: argparse.Namespace) -> int:
     log = lambda line: print(line, file=sys.stderr)  # noqa: E731
     t0 = time.perf_counter()
     if layouts is None:
+        if args.skip_invalid:
+            raise InputError("--skip-invalid applies to --layouts (and --graphs) folders only")
         result = evaluate(
             split=args.split, n=args.n, seed=args.seed, samples=args.samples,
             checkpoint_dir=args.checkpoints, methods=methods,
@@ -73,7 +80,8 @@ def run(args: argparse.Namespace) -> int:
         result = el.evaluate_layouts(
             layouts_dir=layouts, graphs_dir=graphs, n=args.n, seed=args.seed,
             samples=args.samples, methods=methods if graphs is None or methods else (),
-            ckl_reference=args.ckl_reference, log=log, checkpoint_dir=args.checkpoints,
+            ckl_reference=args.ckl_reference, log=log, skip_invalid=args.skip_invalid,
+            checkpoint_dir=args.checkpoints,
             device=args.device, diversity_graphs=args.diversity_graphs, **extra)
         md, js = el.write_results(result, args.out)
     if not args.quiet:

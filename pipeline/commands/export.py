@@ -8,8 +8,11 @@ per-class materials, a ceiling area light and the refinement camera; render it w
 from __future__ import annotations
 
 import argparse
+import contextlib
+from pathlib import Path
 
 from ..errors import InputError
+from ..io import atomic_file
 
 HELP = "export a layout as a GLB scene (trimesh) and/or a Mitsuba scene XML"
 
@@ -36,10 +39,19 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--glb {args.glb!r} must end in .glb")
     if args.xml and not args.xml.lower().endswith(".xml"):
         raise InputError(f"--xml {args.xml!r} must end in .xml")
+    if args.glb and args.xml and Path(args.glb).absolute() == Path(args.xml).absolute():
+        raise InputError("export: --glb and --xml name the same file")
     layout = load_layout(args.layout)
     settings = ExportSettings(walls=not args.no_walls, spp=args.spp)
-    if args.glb:
-        print(f"wrote {layout_to_glb(layout, args.glb, settings)}")
-    if args.xml:
-        print(f"wrote {layout_to_mitsuba_xml(layout, args.xml, resolution=args.resolution, settings=settings)}")
+    # Both or neither: the GLB is written under a temporary name and moved into place only
+    # once the XML (and its mesh folder) are written.
+    with contextlib.ExitStack() as stack:
+        if args.glb:
+            layout_to_glb(layout, stack.enter_context(atomic_file(args.glb)), settings)
+        if args.xml:
+            layout_to_mitsuba_xml(layout, args.xml, resolution=args.resolution,
+                                  settings=settings)
+    for path in (args.glb, args.xml):
+        if path:
+            print(f"wrote {path}")
     return 0

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, read_json_file
+from ..errors import (MAX_SAMPLES_PER_IMAGE, InputError, check_image, check_seed,
+                      read_json_file)
 from ..io import atomic_file
 
 HELP = "render a layout into a target EXR (depth, labels, camera, scene graph) and PNG previews"
@@ -59,21 +60,23 @@ def render_target(*, layout, output: str | Path, resolution: int = 128, spp: int
     from ..render.exr import TargetImage, colorize_depth, colorize_labels, write_target
     from ..render.renderer import RenderSettings, objects_around_camera, render_layout
 
-    if isinstance(resolution, bool) or not isinstance(resolution, int) or not 1 <= resolution <= 4096:
-        raise InputError(f"render: --resolution must be an integer in 1..4096, got {resolution!r}")
-    if isinstance(spp, bool) or not isinstance(spp, int) or not 1 <= spp <= 65536:
-        raise InputError(f"render: --spp must be an integer in 1..65536, got {spp!r}")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise InputError(f"render: --seed must be a non-negative integer, got {seed!r}")
+    check_image(resolution, spp, what="render")
+    check_seed(seed, "render: --seed")
     output = Path(output)
     if output.suffix.lower() != ".exr":
         raise InputError(f"render: output {str(output)!r} must end in .exr")
     camera = camera if camera is not None else Camera.for_room(layout.room_size, resolution)
+    if camera.width * camera.height * spp > MAX_SAMPLES_PER_IMAGE:
+        raise InputError(f"render: the {camera.width} x {camera.height} camera at --spp {spp} is "
+                         f"{camera.width * camera.height * spp:,} samples; the limit is "
+                         f"{MAX_SAMPLES_PER_IMAGE:,}: lower --spp or the camera's size")
     blocked = objects_around_camera(layout, camera)
     if blocked:
         names = ", ".join(f"{i} ({layout.objects[i].cls})" for i in blocked)
         print(f"warning: the camera at {[round(v, 3) for v in camera.origin]} is inside object(s) "
-              f"{names}; the target will show their inside", file=sys.stderr)
+              f"{names}; the target will show their inside; to view from elsewhere pass "
+              "--camera CAMERA.json (sln-camera/1: origin, target, up, fov_deg, width, height; "
+              "docs/formats.md, 'Camera')", file=sys.stderr)
     views = render_layout(layout, camera, RenderSettings(spp=spp, seed=seed))
     target = TargetImage.from_views(views, _scene_graph(layout), layout.room_size, layout)
 

@@ -30,6 +30,7 @@ import gzip
 import io
 import json
 import os
+import sys
 import time
 from collections import Counter
 from dataclasses import dataclass
@@ -196,12 +197,27 @@ def _ensure_lines(directory: Path, split: str, n: int, seed: int, settings, work
     if len(lines) >= n:
         return lines, 0, 0.0, count
     have = len(lines)
+    _note_slow(f"generating {n - have} procedural rooms of the {split} split", n - have,
+               directory)
     t0 = time.perf_counter()
     lines = lines + procedural.generate_json_lines(seed, have, n, settings=settings,
                                                    workers=workers)
     elapsed = time.perf_counter() - t0
     write_layout_lines(path, _header(split, seed, len(lines), settings), lines)
     return lines, n - have, elapsed, len(lines)
+
+
+# Measured on two busy cores (docs/data.md): about 2 ms of wall time per room to generate and
+# as much again for the statistics. Longer jobs than NOTE_ROOMS rooms say so on stderr first.
+NOTE_ROOMS = 2000
+SECONDS_PER_ROOM = 0.002
+
+
+def _note_slow(what: str, rooms: int, directory: Path) -> None:
+    if rooms >= NOTE_ROOMS:
+        minutes = max(1, round(rooms * SECONDS_PER_ROOM / 60))
+        print(f"note: {what} (once, about {minutes} min on two cores; cached in {directory})",
+              file=sys.stderr, flush=True)
 
 
 def write_split(out_dir, split: str, n: int | None = None, *, seed: int | None = None,
@@ -235,6 +251,8 @@ def write_split(out_dir, split: str, n: int | None = None, *, seed: int | None =
     t0 = time.perf_counter()
     st: dict = {}
     if stats:
+        _note_slow(f"computing the statistics of {n} rooms of the {split} split", int(n),
+                   directory)
         st = compute_stats_from_lines(lines, split=split, seed=seed, settings=settings,
                                       workers=workers)
         st["timing"] = {"generated_rooms": generated, "generation_s": round(gen_s, 3),
@@ -378,7 +396,10 @@ def compute_stats_from_lines(lines: Sequence[str], *, split: str, seed: int | No
     else:
         import multiprocessing as mp
 
-        with mp.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
+        from ..errors import worker_ignores_interrupts
+
+        with mp.get_context("spawn").Pool(min(workers, len(jobs)),
+                                          initializer=worker_ignores_interrupts) as pool:
             parts = pool.map(_partial_from_lines, jobs)
     return _merge_stats(parts, split, seed, settings)
 

@@ -140,7 +140,9 @@ def generate_json_lines(split_seed: int, start: int, stop: int, *,
 
     # fork would copy the parent's threads' state (torch, BLAS); spawn is clean and the
     # workers import only this module's light dependencies.
-    with mp.get_context("spawn").Pool(workers) as pool:
+    from ...errors import worker_ignores_interrupts
+
+    with mp.get_context("spawn").Pool(workers, initializer=worker_ignores_interrupts) as pool:
         return [line for part in pool.imap(_json_chunk, jobs) for line in part]
 
 
