@@ -16,6 +16,7 @@ import contextlib
 import io
 import json
 import os
+import reprlib
 import signal
 import stat
 import sys
@@ -52,6 +53,19 @@ class InputError(ValueError):
 def one_line(message: object) -> str:
     """``message`` as one line (a library's multi-line text joined with spaces)."""
     return " ".join(part.strip() for part in str(message).splitlines() if part.strip())
+
+
+def short_repr(value: object, limit: int = 80) -> str:
+    """A bounded, one-line ``repr`` for messages: nested (even 100,000 levels deep), huge or
+    multi-line values (numpy arrays) do not blow up the message or the stack."""
+    r = reprlib.Repr()
+    r.maxlevel, r.maxstring, r.maxother, r.maxlong = 3, 40, 40, 24
+    r.maxlist = r.maxtuple = r.maxdict = r.maxset = 6
+    try:
+        text = one_line(r.repr(value))
+    except Exception:  # noqa: BLE001 -- a broken __repr__
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def check_int(value, name: str, lo: int, hi: int, *, hint: str = "") -> int:

@@ -30,7 +30,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..graph import vocab
-from ..errors import MAX_LENGTH_M, MAX_OBJECTS, InputError, read_json_file
+from ..errors import MAX_LENGTH_M, MAX_OBJECTS, InputError, read_json_file, short_repr
 
 LAYOUT_FORMAT = "sln-layout/1"
 OUTSIDE_TOLERANCE_M = 0.05  # boxes may stick out of the room by this much (rounding, rugs)
@@ -74,11 +74,15 @@ class Layout:
     objects: tuple[LayoutObject, ...]
 
     def __post_init__(self):
-        object.__setattr__(self, "room_size", tuple(float(v) for v in self.room_size))
-        objs = tuple(
-            LayoutObject(o.cls, tuple(float(v) for v in o.box), int(o.angle_bin), o.attribute)
-            for o in self.objects
-        )
+        try:
+            object.__setattr__(self, "room_size", tuple(float(v) for v in self.room_size))
+            objs = tuple(
+                LayoutObject(o.cls, tuple(float(v) for v in o.box), int(o.angle_bin), o.attribute)
+                for o in self.objects
+            )
+        except OverflowError:
+            raise InputError(f"layout: a number of room.size or of a box is too large (the "
+                             f"limit is {MAX_LENGTH_M:g} m)") from None
         object.__setattr__(self, "objects", objs)
         self.validate()
 
@@ -164,7 +168,7 @@ class Layout:
         try:
             b = np.array([o.box for o in objs], dtype=float)  # (O, 6)
             bins = np.array([o.angle_bin for o in objs], dtype=np.int64)  # (O,)
-        except (ValueError, TypeError):
+        except (ValueError, TypeError, OverflowError):
             return False
         if b.shape != (len(objs), 6) or not np.all(np.isfinite(b)):
             return False
@@ -262,13 +266,16 @@ class Layout:
             raise InputError(f"layout: expected a JSON object, got {type(data).__name__}")
         fmt = data.get("format", LAYOUT_FORMAT)
         if fmt != LAYOUT_FORMAT:
-            raise InputError(f"layout: unsupported format {fmt!r}; expected {LAYOUT_FORMAT!r}")
+            raise InputError(f"layout: unsupported format {short_repr(fmt)}; expected "
+                             f"{LAYOUT_FORMAT!r}")
         room = data.get("room")
         if not isinstance(room, dict) or "size" not in room:
             raise InputError('layout: missing "room": {"size": [X, Y, Z]} (metres)')
         size = room["size"]
         if not isinstance(size, list) or len(size) != 3 or not all(_is_number(v) for v in size):
-            raise InputError(f"layout: room.size must be [X, Y, Z] numbers, got {size!r}")
+            raise InputError(f"layout: room.size must be [X, Y, Z] numbers, got "
+                             f"{short_repr(size)}")
+        size = [_length(v, "layout: room.size") for v in size]
         objects = data.get("objects")
         if not isinstance(objects, list):
             raise InputError("layout: missing 'objects' list")
@@ -278,22 +285,41 @@ class Layout:
         for i, item in enumerate(objects):
             where = f"layout: objects[{i}]"
             if not isinstance(item, dict) or "class" not in item or "box" not in item:
-                raise InputError(f"{where} must have 'class' and 'box', got {item!r}")
+                raise InputError(f"{where} must have 'class' and 'box', got {short_repr(item)}")
             box = item["box"]
             if not isinstance(box, list) or len(box) != 6 or not all(_is_number(v) for v in box):
                 raise InputError(
-                    f"{where}.box must be 6 numbers [minx, miny, minz, maxx, maxy, maxz], got {box!r}"
+                    f"{where}.box must be 6 numbers [minx, miny, minz, maxx, maxy, maxz], got "
+                    f"{short_repr(box)}"
                 )
+            box = [_length(v, f"{where}.box") for v in box]
             angle = item.get("angle_bin", 0)
             if not isinstance(angle, int) or isinstance(angle, bool):
-                raise InputError(f"{where}.angle_bin must be an integer 0..23, got {angle!r}")
-            objs.append(LayoutObject(str(item["class"]), tuple(box), angle,
-                                     str(item.get("attribute", "none"))))
+                raise InputError(f"{where}.angle_bin must be an integer 0..23, got "
+                                 f"{short_repr(angle)}")
+            if not 0 <= angle < vocab.NUM_ANGLE_BINS:
+                raise InputError(f"{where}.angle_bin {short_repr(angle)} is out of range; use "
+                                 f"0..{vocab.NUM_ANGLE_BINS - 1}")
+            cls_name, attribute = item["class"], item.get("attribute", "none")
+            for key, value in (("class", cls_name), ("attribute", attribute)):
+                if not isinstance(value, str):
+                    raise InputError(f"{where}.{key} must be a name (a string), got "
+                                     f"{short_repr(value)}")
+            objs.append(LayoutObject(cls_name, tuple(box), angle, attribute))
         return cls(tuple(size), tuple(objs))
 
 
 def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _length(v, where: str) -> float:
+    """A JSON number as a float; an integer beyond the float range is refused here."""
+    try:
+        return float(v)
+    except OverflowError:
+        raise InputError(f"{where} holds {short_repr(v)}, beyond the limit of "
+                         f"{MAX_LENGTH_M:g} m") from None
 
 
 def load_layout(path) -> Layout:

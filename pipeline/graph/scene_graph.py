@@ -23,7 +23,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from . import vocab
-from ..errors import MAX_OBJECTS, MAX_RELATIONS, InputError
+from ..errors import MAX_OBJECTS, MAX_RELATIONS, InputError, short_repr
 
 SCENE_GRAPH_FORMAT = "sln-scene-graph/1"
 
@@ -156,7 +156,8 @@ class SceneGraph:
             )
         fmt = data.get("format", SCENE_GRAPH_FORMAT)
         if fmt != SCENE_GRAPH_FORMAT:
-            raise InputError(f"scene graph: unsupported format {fmt!r}; expected {SCENE_GRAPH_FORMAT!r}")
+            raise InputError(f"scene graph: unsupported format {short_repr(fmt)}; expected "
+                             f"{SCENE_GRAPH_FORMAT!r}")
         if "objects" not in data:
             raise InputError("scene graph: missing key 'objects'; add a list of objects")
         objects = data["objects"]
@@ -177,9 +178,14 @@ class SceneGraph:
             if not isinstance(item, dict) or "class" not in item:
                 raise InputError(
                     f"scene graph: objects[{i}] must be {{\"class\": ..., \"attribute\": ...}} "
-                    f"or a word like 'nightstand:1', got {item!r}"
+                    f"or a word like 'nightstand:1', got {short_repr(item)}"
                 )
-            nodes.append(GraphObject(str(item["class"]), str(item.get("attribute", "none"))))
+            cls_name, attribute = item["class"], item.get("attribute", "none")
+            for key, value in (("class", cls_name), ("attribute", attribute)):
+                if not isinstance(value, str):
+                    raise InputError(f"scene graph: objects[{i}].{key} must be a name (a "
+                                     f"string), got {short_repr(value)}")
+            nodes.append(GraphObject(cls_name, attribute))
         triples = []
         for t, rel in enumerate(relations):
             if (not isinstance(rel, (list, tuple)) or len(rel) != 3
@@ -188,7 +194,7 @@ class SceneGraph:
                     or not isinstance(rel[1], str)):
                 raise InputError(
                     f"scene graph: relations[{t}] must be [subject_index, predicate, "
-                    f"object_index], got {rel!r}"
+                    f"object_index], got {short_repr(rel)}"
                 )
             triples.append((rel[0], rel[1], rel[2]))
         return cls(tuple(nodes), tuple(triples))
@@ -226,7 +232,7 @@ class SceneGraph:
             ):
                 raise InputError(
                     f"scene graph: relations[{t}] must be [subject_name, predicate, "
-                    f"object_name], got {rel!r}"
+                    f"object_name], got {short_repr(rel)}"
                 )
             s, p, o = rel
             for role, name in (("subject", s), ("object", o)):

@@ -90,6 +90,9 @@ def check_vocabulary(stored: dict, *, source: str) -> None:
     for key, value in current.items():
         if key not in stored:
             raise ValueError(f"{source}: vocabulary lacks {key!r}; it was made by another program")
+        if isinstance(value, list) and not isinstance(stored[key], (list, tuple)):
+            raise ValueError(f"{source}: vocabulary {key!r} must be a list of names, got "
+                             f"{type(stored[key]).__name__}; it was made by another program")
         if list(stored[key]) != value if isinstance(value, list) else stored[key] != value:
             raise ValueError(
                 f"{source}: its vocabulary {key!r} does not match this version of sln-mitsuba "

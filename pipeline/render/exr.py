@@ -45,7 +45,7 @@ import numpy as np
 
 from ..graph import vocab
 from .camera import Camera
-from ..errors import MAX_LENGTH_M, InputError, captured_output, parse_json
+from ..errors import MAX_LENGTH_M, InputError, captured_output, parse_json, short_repr
 from ..io import atomic_file
 from .palette import LABEL_COLOURS
 from ..data.layout import Layout
@@ -157,7 +157,7 @@ class TargetImage:
         if len(size) != 3 or not all(np.isfinite(size)) or min(size) <= 0 \
                 or max(size) > MAX_LENGTH_M:
             raise InputError(f"target: room size must be three positive numbers of at most "
-                             f"{MAX_LENGTH_M:g} m, got {self.room_size!r}")
+                             f"{MAX_LENGTH_M:g} m, got {short_repr(self.room_size)}")
         if self.layout is not None:
             if not np.allclose(self.layout.room_size, size, atol=1e-4):
                 raise InputError(
@@ -271,8 +271,8 @@ def read_target(path: str | Path) -> TargetImage:
         )
     fmt = header["sln.format"]
     fmt = fmt.decode("utf-8", "replace") if isinstance(fmt, bytes) else fmt
-    if fmt != TARGET_FORMAT:
-        raise InputError(f"{where}: sln.format is {fmt!r}; expected {TARGET_FORMAT!r}")
+    if not isinstance(fmt, str) or fmt != TARGET_FORMAT:
+        raise InputError(f"{where}: sln.format is {short_repr(fmt)}; expected {TARGET_FORMAT!r}")
     try:
         camera = Camera.from_json(_json_attr(header, "sln.camera", where))
         vocabulary = _json_attr(header, "sln.vocabulary", where)
@@ -292,7 +292,8 @@ def read_target(path: str | Path) -> TargetImage:
     except (TypeError, ValueError):
         room = np.zeros(0)
     if room.shape != (3,):
-        raise InputError(f"{where}: sln.roomSize must be a V3d (X, Y, Z), got {header['sln.roomSize']!r}")
+        raise InputError(f"{where}: sln.roomSize must be a V3d (X, Y, Z), got "
+                         f"{short_repr(header['sln.roomSize'])}")
     if "worldToCamera" in header:
         try:
             stored = np.asarray(header["worldToCamera"], dtype=np.float64)
