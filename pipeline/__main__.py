@@ -67,8 +67,9 @@ def check_args(command: str, args: argparse.Namespace) -> None:
                            what=command)
     variant = getattr(args, "variant", None)
     if variant is not None and not (variant.endswith("_ad_rgb")):
-        raise InputError(f"{command}: --variant {variant!r} cannot render our targets; use an "
-                         "autodiff RGB variant: llvm_ad_rgb (CPU) or cuda_ad_rgb (GPU)")
+        raise InputError(f"{command}: --variant {variant!r} cannot be used (our renderer "
+                         "needs an autodiff RGB variant): use llvm_ad_rgb (CPU) or cuda_ad_rgb "
+                         "(GPU)")
 
 
 def claimed_outputs(command: str, args: argparse.Namespace) -> contextlib.ExitStack:

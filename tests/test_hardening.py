@@ -258,10 +258,14 @@ def test_refine_flags_outside_their_limits(outdir, capsys, flags, match):
     (["--resolution", "100000"], r"render: --resolution must be an integer in 1\.\.4096"),
     (["--spp", "1000000000"], r"render: --spp must be an integer in 1\.\.65536"),
     (["--spp", "10000"], r"163,840,000 samples per image"),
-    (["--variant", "scalar_rgb"], r"--variant 'scalar_rgb' cannot render our targets"),
+    (["--variant", "scalar_rgb"], r"--variant 'scalar_rgb' cannot be used .*llvm_ad_rgb"),
 ])
 def test_render_flags_outside_their_limits(outdir, capsys, flags, match):
     refused(*cli(capsys, "render", LAYOUT, "-o", outdir / "t.exr", *flags), match, outdir)
+
+
+def test_folder_as_exemplar_input_is_not_called_missing(tmp_path, capsys):
+    refused(*cli(capsys, "exemplar", tmp_path, "--print-graph"), r"is a folder; give a layout")
 
 
 def test_garbage_checkpoint_is_one_short_line(tmp_path, outdir, capsys):

@@ -22,6 +22,10 @@ def exemplar_graph(path: str | Path, settings: FitSettings | None = None) -> Exe
     from ..data.relations import full_scene_graph
 
     path = Path(path)
+    if path.exists() and not path.is_file():
+        kind = "a folder" if path.is_dir() else "not a regular file"
+        raise InputError(f"exemplar: input {str(path)!r} is {kind}; give a layout JSON or a "
+                         "target EXR file")
     if not path.is_file():
         raise InputError(f"exemplar: input {str(path)!r} does not exist; give a layout JSON or "
                          "a target EXR")
