@@ -444,6 +444,14 @@ def test_target_without_instance_channel_refines(bad_targets, outdir, capsys):
     assert rc == 0 and (outdir / "res" / "metrics.json").is_file()
 
 
+@pytest.mark.slow
+def test_the_largest_seed_refines(outdir, capsys):
+    # before: `run_refine.py --seed 4295` failed, the render seed overflowing 32 bits
+    rc, _ = refine_cli(capsys, TARGET, "--seed", 2**32 - 1, "--steps", 1, "--attempts", 1,
+                       "--resolution", 16, "--quiet", "--out", outdir / "res")
+    assert rc == 0 and (outdir / "res" / "metrics.json").is_file()
+
+
 # --------------------------------------------------------------------- silent surprises
 def test_evaluate_skips_and_reports_invalid_files(tmp_path, outdir, capsys):
     from pipeline.apps.evaluate import load_layout_folder
