@@ -56,11 +56,22 @@ VARIANTS = {
     "sil1": ({"silhouette_spp": 1}, "ours, 1 edge sample per pixel in the silhouette pass"),
     "paper": ({"init": "posterior"}, "paper protocol: start from the GT layout's posterior"),
     "plain": ({"delta": 1.0}, "ours + plain per-pixel depth MSE (weight 1)"),
+    "sequential": ({"batched": False}, "ours, attempts one after another (one renderer and "
+                                       "decoder pass each; no coarse phase or dropping)"),
+    "fit": ({"init": "fit"}, "ours from boxes fitted to the target's pixels, encoded (init fit)"),
+    "nophysics": ({"relation_weight": 0.0, "penetration_weight": 0.0, "outside_weight": 0.0},
+                  "ours without the relation / penetration / room hinges"),
+    "norelation": ({"relation_weight": 0.0}, "ours without the relation hinge"),
+    "nopenetration": ({"penetration_weight": 0.0}, "ours without the penetration hinge"),
+    "nooutside": ({"outside_weight": 0.0}, "ours without the room hinge"),
+    "noschedule": ({"coarse_fraction": 0.0, "keep_attempts": 0},
+                   "ours with every attempt at full resolution for every step"),
 }
 METRICS = (("iou_3d", "3D IoU", True), ("depth_mse", "Depth MSE", False),
            ("semantic_ce", "Semantic CE", False),
            ("semantic_ce_optim", "Semantic CE at the optimization's temperature", False))
 
+PARTS = ("warmup", "decode", "render", "loss", "backward", "optimizer", "bookkeeping")
 _WORKER: dict = {}
 
 
@@ -94,9 +105,11 @@ def _run_job(job: dict) -> dict:
            "loss_initial": m["loss"]["initial"], "loss_final": m["loss"]["final"]}
     for key in ("iou_3d", "depth_mse", "depth_mse_plain", "semantic_ce", "semantic_ce_optim",
                 "pixel_accuracy",
-                "scene_graph_accuracy", "scene_graph_accuracy_with_room"):
+                "scene_graph_accuracy", "scene_graph_accuracy_with_room", "objects_in_collision"):
         row[f"{key}_pre"] = m["before"][key]
         row[f"{key}_post"] = m["after"][key]
+    for part, sec in m.get("seconds_by_part", {}).items():
+        row[f"seconds_{part}"] = sec
     return row
 
 
@@ -122,6 +135,17 @@ def summarize(rows: list[dict], variants: list[str]) -> dict:
             entry[key] = {"pre": pre, "post": post, "improvement_percent": imp}
         entry["scene_graph_accuracy_pre"] = _mean(r["scene_graph_accuracy_pre"] for r in rs)
         entry["scene_graph_accuracy_post"] = _mean(r["scene_graph_accuracy_post"] for r in rs)
+        entry["collision_pre"] = _mean(r.get("objects_in_collision_pre") for r in rs)
+        entry["collision_post"] = _mean(r.get("objects_in_collision_post") for r in rs)
+        entry["sg_kept_share"] = _mean(float(r["scene_graph_accuracy_post"] >=
+                                             r["scene_graph_accuracy_pre"] - 1e-9) for r in rs)
+        entry["collision_kept_share"] = _mean(
+            float(r.get("objects_in_collision_post", 0) <= r.get("objects_in_collision_pre", 0)
+                  + 1e-9) for r in rs)
+        parts = sorted({k for r in rs for k in r if k.startswith("seconds_") and
+                        k != "seconds_per_step"})
+        entry["mean_seconds_by_part"] = {k[len("seconds_"):]: _mean(r.get(k) for r in rs)
+                                         for k in parts}
         entry["median_seconds_per_scene"] = statistics.median(r["seconds"] for r in rs)
         entry["median_seconds_per_step"] = statistics.median(r["seconds_per_step"] for r in rs)
         out[v] = entry
@@ -135,19 +159,29 @@ def _f(v, nd=4):
 def results_markdown(summary: dict, meta: dict) -> str:
     head = ("| variant | scenes | 3D IoU pre | post | impr. % | depth MSE pre | post | impr. % "
             "| sem. CE pre | post | impr. % | sem. CE (T=3) pre | post | impr. % "
-            "| SG acc. post | s/scene (median) | s/step (median) |")
+            "| SG acc. pre | post | SG kept % | Col_obj pre | post | Col kept % "
+            "| s/scene (median) | s/step (median) |")
     lines = [f"# Refinement benchmark ({meta['scenes']} targets, {meta['steps']} steps x "
              f"{meta['attempts']} attempts, {meta['resolution']}^2, spp {meta['spp']}, "
              f"{meta['workers']} workers x {meta['threads']} threads)", "",
              f"Command: `{meta['command']}`  ", f"Wall time: {meta['wall_seconds']:.1f} s", "",
-             head, "|" + "---|" * 17]
+             head, "|" + "---|" * 22]
     for v, e in summary.items():
         cells = [v, str(e["scenes"])]
         for key, _, _ in METRICS:
             cells += [_f(e[key]["pre"]), _f(e[key]["post"]), _f(e[key]["improvement_percent"], 1)]
-        cells += [_f(e["scene_graph_accuracy_post"], 3), _f(e["median_seconds_per_scene"], 2),
+        pct = lambda x: _f(None if x is None else 100 * x, 0)  # noqa: E731
+        cells += [_f(e["scene_graph_accuracy_pre"], 3), _f(e["scene_graph_accuracy_post"], 3),
+                  pct(e["sg_kept_share"]), _f(e["collision_pre"], 3), _f(e["collision_post"], 3),
+                  pct(e["collision_kept_share"]), _f(e["median_seconds_per_scene"], 2),
                   _f(e["median_seconds_per_step"], 3)]
         lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", "Mean seconds per scene by part (warm-up = starts + 3D point warm-up; backward "
+              "includes the render gradients):", "",
+              "| variant | " + " | ".join(PARTS) + " |", "|" + "---|" * (len(PARTS) + 1)]
+    for v, e in summary.items():
+        lines.append("| " + " | ".join([v] + [_f(e["mean_seconds_by_part"].get(k), 2)
+                                              for k in PARTS]) + " |")
     lines += ["", "Paper (Table 2, 150 scenes, GPU, ~3 min/scene): 3D IoU 0.2353 -> 0.3035 (+28.9%), "
               "depth MSE 0.0525 -> 0.0480 (-8.64%), semantic CE 2.9471 -> 2.8504 (-3.28%).", "",
               "Semantic CE is computed from soft semantics at temperature 0.1 (sharp: about 0.1-0.2 "
@@ -202,6 +236,7 @@ def run_benchmark(*, targets: str | Path | None = None, n: int | None = None, st
                   variants=("ours", "aov", "paperloss", "paper"), checkpoint=None, scaling: bool = False,
                   variant: str = "llvm_ad_rgb", progress: bool = True,
                   backend: str = "local", address: str | None = None,
+                  split: str = "test", overrides: dict | None = None,
                   command: str = "") -> dict:
     """Run the benchmark; returns the summary (also written to ``out``).
 
@@ -241,7 +276,7 @@ def run_benchmark(*, targets: str | Path | None = None, n: int | None = None, st
         if n < 1:
             raise InputError(f"--n must be >= 1, got {n}")
         paths = write_held_out_targets(out / "targets", n, resolution=resolution, seed=seed,
-                                       start=start)
+                                       start=start, split=split)
     else:
         paths = sorted(Path(targets).glob("*.exr"))
         if not Path(targets).is_dir() or not paths:
@@ -250,7 +285,8 @@ def run_benchmark(*, targets: str | Path | None = None, n: int | None = None, st
     for p in paths:  # validate every target before spending time
         load_inputs(p, resolution=resolution)
     base = RefineSettings(steps=steps, attempts=attempts, resolution=resolution, seed=seed,
-                          progress=False, **({} if spp is None else {"spp": spp}))
+                          progress=False, **({} if spp is None else {"spp": spp}),
+                          **(overrides or {}))
     jobs = []
     for v in variants:
         for i, p in enumerate(paths):
@@ -324,12 +360,46 @@ def run_benchmark(*, targets: str | Path | None = None, n: int | None = None, st
     return {"meta": meta, "summary": summary, "rows": rows, "scaling": scaling_rows}
 
 
+def _overrides(text: str) -> dict:
+    """``"a=1,b=0.5,c=true"`` -> RefineSettings field values (InputError on an unknown field)."""
+    from pipeline.errors import InputError
+    from pipeline.refine.settings import RefineSettings
+
+    fields = {f.name: f for f in dataclasses.fields(RefineSettings)}
+    out = {}
+    for item in (x for x in text.split(",") if x.strip()):
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or key not in fields:
+            raise InputError(f"--set: {item!r} is not KEY=VALUE of a RefineSettings field "
+                             f"({', '.join(sorted(fields))})")
+        default = getattr(RefineSettings(), key)
+        try:
+            if isinstance(default, bool):
+                if value.strip().lower() not in ("true", "false", "1", "0"):
+                    raise ValueError(value)
+                out[key] = value.strip().lower() in ("true", "1")
+            elif isinstance(default, int):
+                out[key] = int(value)
+            elif isinstance(default, float):
+                out[key] = float(value)
+            else:
+                out[key] = value.strip()
+        except ValueError:
+            raise InputError(f"--set: {key}={value!r} is not a {type(default).__name__}") from None
+    return out
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m bench.refine", description=__doc__.splitlines()[0])
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--targets", help="folder of target EXRs")
     src.add_argument("--n", type=int, help="render N held-out test targets")
-    p.add_argument("--start", type=int, default=0, help="first test room with --n (0)")
+    p.add_argument("--start", type=int, default=0, help="first held-out room with --n (0)")
+    p.add_argument("--split", choices=("test", "val"), default="test",
+                   help="held-out split of --n's rooms: test to judge, val to tune on (test)")
+    p.add_argument("--set", default="", metavar="KEY=VALUE,...",
+                   help="RefineSettings fields for every row (tuning), e.g. relation_weight=2")
     p.add_argument("--workers", type=int, default=max(1, os.cpu_count() or 1))
     p.add_argument("--threads", type=int, default=1, help="threads per worker (1)")
     p.add_argument("--steps", type=int, default=60)
@@ -359,7 +429,8 @@ def main(argv=None) -> int:
             steps=args.steps, attempts=args.attempts, resolution=args.resolution, spp=args.spp,
             seed=args.seed, out=args.out, variants=[v for v in args.variants.split(",") if v],
             checkpoint=args.checkpoint, scaling=args.scaling, variant=args.variant,
-            backend=args.backend, address=args.address,
+            backend=args.backend, address=args.address, split=args.split,
+            overrides=_overrides(args.set),
             command="python -m bench.refine " + " ".join(sys.argv[1:] if argv is None else argv))
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)

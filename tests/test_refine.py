@@ -329,17 +329,19 @@ def _fake_refine(settings, gen=None, **kw):
     return res, gen, truth
 
 
-def test_refine_loop_mechanics(monkeypatch):
+@pytest.mark.parametrize("batched", [True, False])
+def test_refine_loop_mechanics(monkeypatch, batched):
     made = []
     real_adam = torch.optim.Adam
     monkeypatch.setattr(torch.optim, "Adam", lambda *a, **k: made.append(1) or real_adam(*a, **k))
     settings = RefineSettings(steps=20, attempts=3, resolution=16, pool_scales=(1, 2),
                               lr_latent=0.1, lr_decoder=1e-2, progress=False, point_weight=0.0,
-                              point_warmup_steps=0)
+                              point_warmup_steps=0, batched=batched)
     gen = _TinyGenerator()
     before = [p.detach().clone() for p in gen.decoder.parameters()]
     res, _, truth = _fake_refine(settings, gen)
-    assert len(made) == 3  # one optimizer per attempt, kept across its 20 steps
+    # sequential: one optimizer per attempt, kept across its 20 steps; batched: one for all
+    assert len(made) == (1 if batched else 3)
     assert gen.encode_calls == 0  # the prior start never looks at the target's layout
     for p, q in zip(gen.decoder.parameters(), before):  # the caller's model is untouched
         assert torch.equal(p.detach(), q) and p.grad is None
@@ -352,6 +354,58 @@ def test_refine_loop_mechanics(monkeypatch):
     # seeded: the same settings give the same losses
     again, _, _ = _fake_refine(settings)
     np.testing.assert_array_equal(res.losses, again.losses)
+
+
+@pytest.mark.parametrize("optimize", ["latent+decoder", "latent"])
+def test_batched_attempts_move_as_the_sequential_ones(optimize):
+    """Lock step (one decode of all decoder copies, one loss, one Adam over the stacks) gives
+    each attempt the losses it has when run alone, step by step, with every loss term on."""
+    points = _points_of(Layout.from_arrays(ROOM, [o.cls for o in GRAPH.objects],
+                                           [[0.6, 0.6, 0.0, 1.6, 1.8, 0.75],
+                                            [2.4, 2.0, 0.0, 3.4, 3.2, 0.75]], [0, 0]))
+    base = dict(steps=12, attempts=3, resolution=16, pool_scales=(1, 2), lr_latent=0.1,
+                lr_decoder=1e-2, progress=False, point_weight=5.0, point_warmup_steps=5,
+                relation_weight=1.0, penetration_weight=1.0, outside_weight=1.0,
+                optimize=optimize, box_offsets=True)
+    seq, _, _ = _fake_refine(RefineSettings(**base, batched=False), points=points)
+    bat, _, _ = _fake_refine(RefineSettings(**base, batched=True), points=points)
+    np.testing.assert_allclose(bat.losses, seq.losses, rtol=2e-4, atol=1e-6)
+    for a, b in zip(bat.attempts, seq.attempts):
+        for k in a.terms:
+            np.testing.assert_allclose(a.terms[k], b.terms[k], rtol=2e-4, atol=1e-6)
+    assert bat.best_attempt == seq.best_attempt
+    assert seq.losses[:, -1].max() < seq.losses[:, 0].min()  # it did optimize
+
+
+def test_coarse_phase_and_dropping():
+    renders = []
+
+    def make(sizes, resolution=None):
+        renders.append(resolution)
+        return _TopDown([o.cls for o in GRAPH.objects], res=resolution or 16)
+
+    truth = Layout.from_arrays(ROOM, [o.cls for o in GRAPH.objects],
+                               [[0.6, 0.6, 0.0, 1.6, 1.8, 0.75], [2.4, 2.0, 0.0, 3.4, 3.2, 0.75]],
+                               [0, 0])
+    tdepth, tlabels = _target_of(truth)
+    settings = RefineSettings(steps=10, attempts=4, resolution=16, pool_scales=(1, 2),
+                              lr_latent=0.1, progress=False, point_weight=0.0,
+                              point_warmup_steps=0, coarse_fraction=0.4, keep_attempts=2,
+                              drop_fraction=0.5)
+    assert settings.coarse_steps == 4 and settings.coarse_resolution == 8
+    assert settings.drop_step == 5
+    res = refine_mod.refine(_TinyGenerator(), GRAPH, tdepth, tlabels, make, _Params, settings,
+                            room_size=ROOM, ground_truth=truth)
+    assert renders.count(8) == 4 and renders.count(None) == 4  # one renderer per attempt and size
+    live = ~np.isnan(res.losses[:, -1])
+    assert live.sum() == 2  # two attempts went on after step 5 ...
+    ranked = np.argsort(res.losses[:, 4], kind="stable")[:2]
+    assert sorted(np.nonzero(live)[0].tolist()) == sorted(ranked.tolist())  # ... the best two
+    assert np.all(~np.isnan(res.losses[~live][:, :5])) and np.all(np.isnan(res.losses[~live][:, 5:]))
+    assert live[res.best_attempt]
+    for a, rec in enumerate(res.attempts):
+        assert rec.best_step >= (4 if live[a] else 0)  # winners: full-resolution iterates only
+        assert np.isfinite(rec.best_loss) == bool(live[a])
 
 
 def test_refine_latent_only_and_posterior_protocol():
@@ -582,6 +636,68 @@ def test_repair_relations_option_delivers_a_repaired_layout(tmp_path, mitsuba_va
     assert m["after"]["scene_graph_accuracy"] >= before_repair
     saved = read_target(tmp_path / "o" / "refined.exr").layout  # the delivered, repaired one
     np.testing.assert_allclose(saved.boxes, run.result.refined.boxes, atol=1e-6)
+
+
+def test_fit_start_places_the_seen_objects_where_the_target_shows_them(
+        tmp_path, mitsuba_variant, checkpoint, small_target):
+    """init="fit": the boxes fitted to the target's pixels, encoded, are each attempt's start;
+    the start is far closer to the truth than a prior sample (0 refinement steps: the start
+    is what is measured)."""
+    from pipeline.eval.metrics import mean_iou_3d
+    from pipeline.render.exr import read_target
+
+    truth = read_target(small_target).layout
+    starts = {}
+    for init in ("prior", "fit"):
+        run = _core(target_path=small_target, checkpoint=checkpoint, out=tmp_path / init,
+                    steps=0, attempts=2, resolution=32, spp=2, seed=0,
+                    settings=RefineSettings(init=init, point_warmup_steps=0, box_offsets=True))
+        starts[init] = np.mean([mean_iou_3d(a.initial, truth) for a in run.result.attempts])
+        assert run.metrics["settings"]["init"] == init
+    assert starts["fit"] > starts["prior"] + 0.05, starts  # 32 px: 3 of 7 objects are fitted
+    from pipeline.refine.run import fitted_target, load_inputs
+
+    fit = fitted_target(load_inputs(small_target, resolution=32))
+    seen = [i for i in fit.source if i >= 0]
+    assert seen
+    for a in run.result.attempts:  # every attempt starts with the seen objects on their fits
+        for f, i in enumerate(fit.source):
+            np.testing.assert_allclose(a.initial.boxes[i], fit.layout.boxes[f], atol=2e-3)
+
+
+def test_physical_terms_hand_cases():
+    """The hinges in metres: a pair overlapping by 0.2 m costs 0.2 / O; an 'on' pair 0.1 m off
+    its support's top costs that; a box 0.3 m through the wall costs 0.3 / O."""
+    from pipeline.graph.scene_graph import SceneGraph
+    from pipeline.refine.physics import graph_geometry, physical_terms
+
+    graph = SceneGraph.from_json({"objects": ["wardrobe", "desk", "nightstand", "table_lamp"],
+                                  "relations": [["table_lamp", "on", "nightstand"]]})
+    geom = graph_geometry(graph, (4.0, 4.0, 2.6))
+    assert {tuple(p) for p in geom.pairs.tolist()} == {(0, 1), (0, 2), (0, 3), (1, 2), (1, 3)}  # not (2, 3)
+    centers = torch.tensor([[1.0, 1.0, 1.0], [1.9, 1.0, 0.4], [3.0, 3.0, 0.3], [3.0, 3.0, 0.95]])
+    sizes = torch.tensor([[1.0, 0.6, 2.0], [1.0, 0.6, 0.8], [0.5, 0.4, 0.6], [0.3, 0.3, 0.5]])
+    yaw = torch.zeros(4)
+    t = physical_terms(geom, centers, sizes, yaw)
+    # wardrobe x 0.5..1.5, desk x 1.4..2.4: 0.1 m overlap in x (the cheapest axis)
+    assert float(t["penetration"]) == pytest.approx(0.1 / 4, abs=1e-6)
+    # lamp bottom 0.70 vs stand top 0.60: 0.10 m, minus the 5 cm on-height margin
+    from pipeline.generator.box_losses import HingeMargins
+
+    m = HingeMargins()
+    assert float(t["relation"]) == pytest.approx(0.10 - m.on_height, abs=1e-5)
+    assert float(t["outside"]) == pytest.approx(0.0, abs=1e-7)
+    t2 = physical_terms(geom, centers + torch.tensor([[-0.8, 0, 0], [0, 0, 0], [0, 0, 0],
+                                                      [0, 0, 0]]), sizes, yaw)
+    assert float(t2["outside"]) == pytest.approx(0.3 / 4, abs=1e-6)  # x from -0.3
+    # batched: one value per candidate
+    tb = physical_terms(geom, torch.stack([centers, centers]), torch.stack([sizes, sizes]),
+                        torch.stack([yaw, yaw]))
+    assert tb["penetration"].shape == (2,)
+    # the gradient of the penetration pushes the pair apart along x
+    c = centers.clone().requires_grad_()
+    physical_terms(geom, c, sizes, yaw)["penetration"].backward()
+    assert c.grad[0, 0] > 0 and c.grad[1, 0] < 0  # descent moves the wardrobe -x, the desk +x
 
 
 @pytest.mark.slow

@@ -16,13 +16,19 @@ from .losses import image_metrics
 
 # --------------------------------------------------------------------------------- metrics
 def layout_metrics(layout: Layout, graph: SceneGraph, ground_truth: Layout | None) -> dict:
-    """Scene-graph accuracy (with and without room edges) and 3D IoU against ground truth."""
-    from ..eval.metrics import mean_iou_3d, scene_graph_accuracy
+    """Scene-graph accuracy (with and without room edges), the share of objects in an
+    interpenetrating pair (PhyScene's Col_obj; pairs the graph stacks and rugs exempt) and 3D
+    IoU against ground truth."""
+    from ..eval.metrics import (graph_overlap_exempt, mean_iou_3d, objects_in_collision,
+                                scene_graph_accuracy)
 
     acc = scene_graph_accuracy(layout, graph)
+    colliding = objects_in_collision(layout.boxes, layout.angle_bins,
+                                     exempt=graph_overlap_exempt(graph))
     out = {
         "scene_graph_accuracy": _num(acc.accuracy),
         "scene_graph_accuracy_with_room": _num(acc.accuracy_with_room),
+        "objects_in_collision": _num(float(np.mean(colliding)) if len(colliding) else 0.0),
         "iou_3d": None,
     }
     if ground_truth is not None and ground_truth.classes == layout.classes:
@@ -62,6 +68,7 @@ def run_metrics(result: RefineResult, graph, tdepth, tlabels, ground_truth) -> d
                  "per_attempt_final": [_num(float(a.best_loss)) for a in result.attempts]},
         "best_attempt": result.best_attempt,
         "seconds_per_step": _num(result.seconds_per_step),
+        "seconds_by_part": {k: _num(v) for k, v in result.seconds_by_part.items()},
         "seconds_refine": _num(result.seconds_total),
     }
 

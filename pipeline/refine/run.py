@@ -169,6 +169,7 @@ def load_inputs(target_path, graph_path=None, *, resolution: int = 128) -> Refin
 def refine_inputs(inputs: RefineInputs, generator, settings: RefineSettings
                   ) -> tuple[RefineResult, dict]:
     """Refine one validated target; returns the result and its before/after metrics."""
+    from ..render.attempts import AttemptsRenderer
     from ..render.renderer import LayoutParams, LayoutRenderer, RenderSettings
 
     if settings.init == "posterior" and inputs.ground_truth is None:
@@ -180,18 +181,50 @@ def refine_inputs(inputs: RefineInputs, generator, settings: RefineSettings
                                      seed=settings.seed,
                                      semantic_temperature=settings.semantic_temperature)
 
-    def make_renderer(sizes):
-        return LayoutRenderer(inputs.room_size, classes, inputs.camera, render_settings,
+    def camera_at(resolution):
+        camera = inputs.camera
+        if resolution is not None:  # the coarse phase: same view, longer side = resolution
+            scale = resolution / max(camera.width, camera.height)
+            camera = camera.with_resolution(max(1, round(camera.width * scale)),
+                                            max(1, round(camera.height * scale)))
+        return camera
+
+    def make_renderer(sizes, resolution=None):
+        return LayoutRenderer(inputs.room_size, classes, camera_at(resolution), render_settings,
                               sizes=sizes)
 
-    points = None
+    def for_attempts(sizes, resolution=None):  # all attempts in one scene
+        return AttemptsRenderer(inputs.room_size, classes, camera_at(resolution),
+                                render_settings, sizes=sizes)
+
+    make_renderer.for_attempts = for_attempts
+
+    points = fitted = None
     if settings.point_weight > 0 or settings.point_warmup_steps > 0:
         points = target_points(inputs.depth, inputs.labels, inputs.camera, seed=settings.seed)
+    if settings.init == "fit":
+        fitted = fitted_target(inputs)
     result = refine(generator, inputs.graph, inputs.depth, inputs.labels, make_renderer,
                     LayoutParams, settings, room_size=inputs.room_size,
-                    ground_truth=inputs.ground_truth, points=points)
+                    ground_truth=inputs.ground_truth, points=points, fitted=fitted)
     return result, run_metrics(result, inputs.graph, inputs.depth, inputs.labels,
                                inputs.ground_truth)
+
+
+def fitted_target(inputs: RefineInputs):
+    """Boxes fitted to the target's pixels (:func:`pipeline.render.lift.fit_views`, at the
+    target's own resolution, with its instance image when it has one): ``init="fit"``'s start."""
+    from ..render.lift import fit_views
+
+    target = inputs.target
+    instances = getattr(target, "instances", None)
+    if instances is not None and not np.any(np.asarray(instances) > 0):
+        instances = None
+    try:
+        return fit_views(np.asarray(target.depth), np.asarray(target.labels), target.camera,
+                         inputs.room_size, instances=instances)
+    except InputError:  # no object big enough to fit: the starts stay prior samples
+        return False
 
 
 def refine_target(target_path: str | Path | None = None, graph_path: str | Path | None = None,

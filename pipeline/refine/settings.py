@@ -10,7 +10,7 @@ from ..errors import InputError
 
 
 OPTIMIZE_CHOICES = ("latent", "latent+decoder")
-INIT_CHOICES = ("prior", "posterior")
+INIT_CHOICES = ("prior", "posterior", "fit")
 MASK_CHOICES = ("straight_through", "hard", "soft")
 
 
@@ -93,7 +93,33 @@ class RefineSettings:
             scene-graph accuracy): paper's loss alone 0.180 / 88 % / 0.79; + point term
             (weight 5) 0.231 / 93 % / 0.81; + 50 latent warm-up steps 0.244 / 88 % / 0.85 (weight
             0); both, 100 warm-up steps (the defaults) 0.282 / 87 % / 0.80.
-        seed: seeds prior samples and render noise; same seed, same result.
+        batched: all attempts step together (:mod:`pipeline.refine.batched`): one decoder
+            pass for all their decoder copies, one loss evaluation, one optimizer step, and the
+            schedule below. False: the attempts run one after another
+            (:func:`pipeline.refine.loop.refine_sequential`), the comparison path.
+        coarse_fraction: the first ``round(coarse_fraction * steps)`` steps render at
+            ``resolution // coarse_factor`` (against the target resampled to it, nearest
+            neighbour); the rest at full resolution. Only full-resolution iterates compete
+            for an attempt's best. Batched path only; 0 = off.
+        coarse_factor: the coarse phase's resolution divisor.
+        keep_attempts: after ``round(drop_fraction * steps)`` steps only the ``keep_attempts``
+            attempts with the lowest loss go on; the others stop there and cannot win. 0 = all
+            attempts run every step. Batched path only.
+        drop_fraction: when the attempts are cut to ``keep_attempts``.
+        relation_weight, penetration_weight, outside_weight: weights of the physical hinges
+            (:mod:`pipeline.refine.physics`, metres): the graph's relations, interpenetration of
+            pairs the graph does not stack, boxes leaving the room. 0 = off.
+        box_offsets: per-object offsets on top of the decoded boxes (centre shift, log size
+            factor, yaw shift; :func:`pipeline.refine.decoding.apply_offsets`), optimized with
+            the latents at ``lr_offsets``. The decoder cannot reproduce an arbitrary layout
+            from a latent code (boxes fitted to a target, encoded and decoded again, lose most
+            of their fit: 3D IoU 0.46 -> 0.17 on the default target), so ``init="fit"`` puts
+            its starts there with offsets; they also let refinement move single objects the
+            latent space couples to others.
+        lr_offsets: Adam learning rate of the offsets.
+        fit_posterior_scale: with ``init="fit"``, the posterior noise scale of the starts
+            (0: every attempt starts at the posterior mean of its start layout).
+        seed: seeds prior samples and render noise; same seed, same result (0 .. 2^32 - 1).
         progress: show a tqdm bar (step, attempt, loss).
     """
 
@@ -125,8 +151,37 @@ class RefineSettings:
     point_weight: float = 5.0
     point_warmup_steps: int = 100
     point_warmup_lr: float = 0.05
+    batched: bool = True
+    coarse_fraction: float = 0.0
+    coarse_factor: int = 2
+    keep_attempts: int = 0
+    drop_fraction: float = 0.5
+    relation_weight: float = 0.0
+    penetration_weight: float = 0.0
+    outside_weight: float = 0.0
+    box_offsets: bool = False
+    lr_offsets: float = 0.01
+    fit_posterior_scale: float = 1.0
     seed: int = 0
     progress: bool = True
+
+    @property
+    def coarse_steps(self) -> int:
+        """Steps rendered at the coarse resolution (0 without a coarse phase)."""
+        if not self.batched or self.coarse_fraction <= 0 or self.coarse_factor <= 1:
+            return 0
+        return min(self.steps, int(round(self.coarse_fraction * self.steps)))
+
+    @property
+    def coarse_resolution(self) -> int:
+        return max(8, self.resolution // self.coarse_factor)
+
+    @property
+    def drop_step(self) -> int | None:
+        """The step from which only ``keep_attempts`` attempts go on (None: no dropping)."""
+        if not self.batched or self.keep_attempts <= 0 or self.keep_attempts >= self.attempts:
+            return None
+        return min(self.steps, max(1, int(round(self.drop_fraction * self.steps))))
 
     def __post_init__(self):
         object.__setattr__(self, "pool_scales", tuple(int(s) for s in self.pool_scales))
@@ -137,9 +192,10 @@ class RefineSettings:
                                                 or self.silhouette_spp < 1):
             raise InputError(f"refine settings: silhouette_spp must be None or an integer >= 1, "
                              f"got {self.silhouette_spp!r}")
-        for name in ("steps", "attempts", "resolution", "spp", "point_warmup_steps"):
+        for name in ("steps", "attempts", "resolution", "spp", "point_warmup_steps",
+                     "coarse_factor", "keep_attempts"):
             value = getattr(self, name)
-            low = 0 if name in ("steps", "point_warmup_steps") else 1
+            low = 0 if name in ("steps", "point_warmup_steps", "keep_attempts") else 1
             if not isinstance(value, (int, np.integer)) or value < low:
                 raise InputError(f"refine settings: {name} must be an integer >= {low}, got {value!r}")
         if self.optimize not in OPTIMIZE_CHOICES:
@@ -163,9 +219,23 @@ class RefineSettings:
         for name in ("lr_latent", "lr_decoder", "alpha", "beta", "gamma", "yaw_temperature",
                      "min_size_m", "semantic_temperature", "lr_final_fraction", "delta",
                      "point_weight", "point_warmup_lr",
-                     "metric_semantic_temperature"):
+                     "metric_semantic_temperature", "relation_weight", "penetration_weight",
+                     "outside_weight", "fit_posterior_scale", "lr_offsets"):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0 or (
                     name in ("yaw_temperature", "semantic_temperature",
                              "metric_semantic_temperature") and value == 0):
                 raise InputError(f"refine settings: {name} must be a finite number >= 0, got {value!r}")
+        for name in ("coarse_fraction", "drop_fraction"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and 0 <= value <= 1):
+                raise InputError(f"refine settings: {name} must be a number in [0, 1], got {value!r}")
+        if not isinstance(self.seed, (int, np.integer)) or not 0 <= self.seed < 2 ** 32:
+            raise InputError(f"refine settings: seed must be an integer in 0 .. 2^32 - 1, got "
+                             f"{self.seed!r}")
+
+
+def render_seed(seed: int, attempt: int, step: int) -> int:
+    """The render noise seed of one step of one attempt: distinct per (attempt, step), and
+    always below 2^31 whatever the run's seed (Mitsuba's seeds are 32-bit)."""
+    return (int(seed) * 1_000_003 + attempt * 10_007 + step) % (2 ** 31 - 1)

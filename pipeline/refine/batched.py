@@ -1,0 +1,242 @@
+"""All attempts of a refinement in lock step (``RefineSettings.batched``, the default).
+
+Each step decodes every live attempt in one vectorized pass (:class:`AttemptDecoders`: one
+decoder copy per attempt), renders them (one renderer per attempt and resolution: meshes are
+retrieved by each attempt's starting proportions, as the paper does), evaluates the loss of all
+of them as one (A,) tensor, back-propagates once and takes one Adam step over the stacked
+latents and decoder copies. Adam is elementwise, so every attempt moves exactly as it would
+alone; the sequential path (:func:`pipeline.refine.loop.refine_sequential`) is kept to check
+that and to compare speed.
+
+Lock step also lets the run spend its steps where they pay:
+
+* a coarse phase (``coarse_fraction``): the first steps render at ``resolution //
+  coarse_factor``, where a render costs about a quarter, against the target resampled to that
+  size; the 3D point term and the hinges do not depend on the resolution;
+* early dropping (``keep_attempts``, ``drop_fraction``): from that step on only the attempts
+  with the lowest loss go on rendering.
+
+An attempt's result is its lowest-loss full-resolution iterate (losses at two resolutions are
+not comparable); the live attempt with the lowest such loss wins.
+"""
+from __future__ import annotations
+
+import math
+import time
+from typing import Callable, Sequence
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from ..graph.scene_graph import SceneGraph
+from .decoding import AttemptDecoders, adam, apply_offsets, layout_from_tensors
+from .losses import PHYSICS_TERMS, refinement_loss
+from .physics import GraphGeometry, physical_terms
+from .points import TargetPoints, point_box_terms
+from .records import AttemptRecord, detached_views
+from .settings import RefineSettings, render_seed
+
+TERM_NAMES = ("size", "depth", "semantic", "points") + PHYSICS_TERMS
+
+
+def resample_target(depth: torch.Tensor, labels: torch.Tensor, resolution: int
+                    ) -> tuple[torch.Tensor, torch.Tensor]:
+    """Target depth and labels (H, W) at ``resolution`` on the longer side, nearest neighbour
+    (labels stay labels), as the renderer's camera at that size sees them."""
+    h, w = depth.shape
+    scale = resolution / max(h, w)
+    size = (max(1, round(h * scale)), max(1, round(w * scale)))
+    if size == (h, w):
+        return depth, labels
+    d = F.interpolate(depth[None, None].double(), size=size, mode="nearest")[0, 0]
+    lab = F.interpolate(labels[None, None].double(), size=size, mode="nearest")[0, 0]
+    return d.to(depth.dtype), lab.round().to(labels.dtype)
+
+
+def lr_factor(settings: RefineSettings, t: int) -> float:
+    """Learning-rate multiplier at optimizer step ``t``: a linear warm-up over
+    ``warmup_steps`` (Adam's first steps move every weight by the full rate, which can throw a
+    good start far off), then cosine decay to ``lr_final_fraction``."""
+    ramp = min(1.0, (t + 1) / (settings.warmup_steps + 1))
+    cos = 0.5 * (1 + math.cos(math.pi * min(t, settings.steps) / max(settings.steps, 1)))
+    return ramp * (settings.lr_final_fraction + (1 - settings.lr_final_fraction) * cos)
+
+
+class StepClock:
+    """Seconds spent per part of a step, summed over the run (the benchmark's breakdown)."""
+
+    PARTS = ("decode", "render", "loss", "backward", "optimizer", "bookkeeping")
+
+    def __init__(self):
+        self.seconds = {k: 0.0 for k in self.PARTS}
+        self._t = time.perf_counter()
+
+    def lap(self, part: str) -> None:
+        now = time.perf_counter()
+        self.seconds[part] += now - self._t
+        self._t = now
+
+
+def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: torch.Tensor,
+                   make_renderer: Callable, params_type: Callable, settings: RefineSettings, *,
+                   room_size: Sequence[float], z_prior: torch.Tensor, z_start: torch.Tensor,
+                   start_offsets: torch.Tensor | None, points: TargetPoints | None, object_classes: torch.Tensor,
+                   geometry: GraphGeometry | None, bar=None):
+    """Run all attempts in lock step.
+
+    Args: as :func:`pipeline.refine.loop.refine`, plus ``z_prior`` (A, O, 64), the attempts'
+    starts as drawn (their decode is each attempt's "initial" layout), ``z_start`` (A, O, 64)
+    after the point warm-up, ``start_offsets`` (A, O, 7) per-object box offsets to start from
+    (None: no offsets, :func:`pipeline.refine.decoding.apply_offsets`), ``object_classes``
+    (O,) and ``geometry`` (None: no hinges).
+    ``make_renderer(sizes, resolution=r)`` is called with ``resolution`` only for the coarse
+    phase.
+
+    Returns ``(records, start_views, final_views, renderers, step_seconds, clock)``: per
+    attempt its AttemptRecord, its first full-resolution render, the render of its result and
+    its full-resolution renderer; the seconds of each optimizer step; the StepClock.
+    """
+    a_count = settings.attempts
+    decoders = AttemptDecoders(generator, a_count,
+                               train=settings.optimize == "latent+decoder")
+    z = torch.nn.Parameter(z_start.detach().clone())  # (A, O, 64)
+    groups = [{"params": [z], "lr": settings.lr_latent}]
+    offsets = None
+    if start_offsets is not None:
+        offsets = torch.nn.Parameter(start_offsets.detach().clone())  # (A, O, 7)
+        groups.append({"params": [offsets], "lr": settings.lr_offsets})
+    if decoders.train:
+        groups.append({"params": decoders.parameters(), "lr": settings.lr_decoder})
+    optimizer = adam(groups)
+    schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda t: lr_factor(settings, t))
+    with torch.no_grad():  # each attempt's start: its prior sample (before any warm-up)
+        c0, s0, y0 = apply_offsets(*decoders(graph, z_prior, room_size, settings),
+                                   offsets)  # (A, O, 3), (A, O)
+    initial_sizes = s0.detach().clone()
+    initial = [layout_from_tensors(c0[a], s0[a], y0[a], graph, room_size) for a in range(a_count)]
+    sizes_np = initial_sizes.cpu().numpy().astype(np.float64)
+
+    fine = settings.resolution
+    coarse = settings.coarse_resolution if settings.coarse_steps else fine
+    renderers = {}  # resolution -> one renderer per attempt; built when first needed
+    targets = {fine: (tdepth, tlabels)}
+    if coarse != fine:
+        targets[coarse] = resample_target(tdepth, tlabels, coarse)
+
+    steps = settings.steps
+    losses = np.full((a_count, steps + 1), np.nan)
+    terms = {k: np.full((a_count, steps + 1), np.nan) for k in TERM_NAMES}
+    best = [None] * a_count  # per attempt: (loss, step, layout, views) of its best iterate
+    start_views = [None] * a_count
+    live = list(range(a_count))
+    step_seconds = []
+    clock = StepClock()
+    drop_step = settings.drop_step
+    for step in range(steps + 1):
+        final = step == steps
+        t0 = time.perf_counter()
+        res = coarse if step < settings.coarse_steps else fine
+        if drop_step is not None and step == drop_step and len(live) > settings.keep_attempts:
+            last = losses[live, step - 1]
+            live = [live[k] for k in np.argsort(last, kind="stable")[:settings.keep_attempts]]
+            live.sort()
+        idx = torch.tensor(live)
+        if res not in renderers:
+            renderers.clear()  # a live scene slows every render (pipeline.render.attempts)
+            renderers[res] = _attempt_renderers(make_renderer, sizes_np,
+                                                None if res == fine else res)
+        with torch.set_grad_enabled(not final):
+            everyone = len(live) == a_count
+            centers, sizes, yaw = apply_offsets(
+                *decoders(graph, z if everyone else z[idx], room_size, settings,
+                          active=None if everyone else idx),
+                None if offsets is None else offsets if everyone else offsets[idx])
+            clock.lap("decode")
+            views = [renderers[res][a](params_type(centers=centers[k], sizes=sizes[k],
+                                                   yaw=yaw[k]),
+                                       seed=render_seed(settings.seed, a, step))
+                     for k, a in enumerate(live)]
+            clock.lap("render")
+            point_term = None
+            if settings.point_weight > 0:
+                point_term = torch.stack([point_box_terms(points, centers[k], sizes[k], yaw[k],
+                                                          object_classes)
+                                          for k in range(len(live))])
+            physics = physical_terms(geometry, centers, sizes, yaw) if geometry is not None \
+                else None
+            td, tl = targets[res]
+            lt = refinement_loss(torch.stack([v.depth for v in views]),
+                                 torch.stack([v.semantics for v in views]),
+                                 sizes, initial_sizes[idx], td, tl, settings,
+                                 cand_labels=torch.stack([torch.as_tensor(v.labels)
+                                                          for v in views]),
+                                 point_term=point_term, physics=physics)
+            clock.lap("loss")
+        values = lt.per_candidate()
+        for k, a in enumerate(live):
+            losses[a, step] = values["total"][k]
+            for name in TERM_NAMES:
+                terms[name][a, step] = values[name][k]
+        if res == fine:
+            for k, a in enumerate(live):
+                if start_views[a] is None:
+                    start_views[a] = detached_views(views[k], renderers[fine][a],
+                                                    settings.metric_semantic_temperature)
+                keep = (final and not settings.keep_best_step) or (settings.keep_best_step and (
+                    best[a] is None or values["total"][k] < best[a][0]))
+                if keep:
+                    best[a] = (float(values["total"][k]), step,
+                               layout_from_tensors(centers[k], sizes[k], yaw[k], graph, room_size),
+                               detached_views(views[k], renderers[fine][a],
+                                              settings.metric_semantic_temperature))
+        if drop_step is not None and step + 1 == drop_step and not final:
+            _remember_dropped(best, live, losses, step, centers, sizes, yaw, graph, room_size,
+                              views, renderers[res], settings, res == fine)
+        clock.lap("bookkeeping")
+        if not final:
+            optimizer.zero_grad(set_to_none=True)
+            lt.total.sum().backward()  # attempts are independent: the sum's gradient is each one's
+            clock.lap("backward")
+            optimizer.step()
+            schedule.step()
+            clock.lap("optimizer")
+            step_seconds.append(time.perf_counter() - t0)
+            if bar is not None:
+                bar.update(len(live))
+                bar.set_postfix(live=len(live), res=res, step=step + 1,
+                                loss=f"{float(np.nanmin(losses[live, step])):.4f}")
+    records = []
+    for a in range(a_count):
+        loss, best_step, layout, views_a = best[a]
+        alive = a in live
+        records.append(AttemptRecord(initial[a], layout, losses[a].copy(),
+                                     {k: v[a].copy() for k, v in terms.items()}, best_step,
+                                     loss if alive else math.inf))
+        if start_views[a] is None:  # dropped during the coarse phase: no full-resolution view
+            start_views[a] = views_a
+    finals = [b[3] for b in best]
+    return records, start_views, finals, renderers[fine], step_seconds, clock
+
+
+def _attempt_renderers(make_renderer, sizes: np.ndarray, resolution: int | None) -> list:
+    """One renderer per attempt (sizes (A, O, 3)): views of one shared scene when
+    ``make_renderer`` offers ``for_attempts(sizes, resolution=)`` (an
+    :class:`pipeline.render.attempts.AttemptsRenderer`), else one ``make_renderer`` call each."""
+    kw = {} if resolution is None else {"resolution": resolution}
+    many = getattr(make_renderer, "for_attempts", None)
+    if many is not None:
+        shared = many(sizes, **kw)
+        return [shared.attempt(a) for a in range(len(sizes))]
+    return [make_renderer(sizes[a], **kw) for a in range(len(sizes))]
+
+
+def _remember_dropped(best, live, losses, step, centers, sizes, yaw, graph, room_size, views,
+                      renderers, settings, at_fine: bool) -> None:
+    """Before the cut, give every attempt that may be dropped a result if it has none yet (a
+    coarse-phase iterate: it cannot win, but its record must hold a layout)."""
+    for k, a in enumerate(live):
+        if best[a] is None:
+            best[a] = (float(losses[a, step]), step,
+                       layout_from_tensors(centers[k], sizes[k], yaw[k], graph, room_size),
+                       detached_views(views[k], renderers[a], settings.metric_semantic_temperature))

@@ -1,0 +1,320 @@
+"""From latent codes to renderer inputs, for one attempt or all attempts at once.
+
+:func:`decoded_params` turns a decoder's room-normalized boxes and angle logits into metric
+centres, sizes and a differentiable yaw; :class:`AttemptDecoders` holds one decoder copy per
+attempt and decodes all of them in one vectorized pass; :func:`initial_latents` draws the
+starts (prior, posterior, or the encoding of boxes fitted to the target: ``init="fit"``);
+:func:`point_warmup` moves them towards the target's 3D points before any render.
+"""
+from __future__ import annotations
+
+import copy
+from typing import Sequence
+
+import numpy as np
+import torch
+
+from ..data.layout import Layout, footprint_bounds, yaw_to_bin
+from ..errors import InputError
+from ..graph import vocab
+from ..graph.scene_graph import SceneGraph
+from .losses import circular_soft_argmax, size_l1
+from .points import TargetPoints, point_box_terms
+from .settings import RefineSettings
+
+
+def boxes_to_metric(boxes_norm: torch.Tensor, room_size: Sequence[float], min_size_m: float = 0.05
+                    ) -> tuple[torch.Tensor, torch.Tensor]:
+    """Room-normalized boxes (..., O, 6) [min xyz, max xyz] -> centres, sizes (..., O, 3), metres.
+
+    A box whose max lies below its min is read with its sides swapped (as
+    ``pipeline.generator.model.sanitize_boxes`` does for sampling); sides are floored at ``min_size_m``
+    (no box ever inverts) and capped at the room's size.
+    """
+    room = torch.as_tensor(np.asarray(room_size, dtype=np.float64), dtype=boxes_norm.dtype,
+                           device=boxes_norm.device)
+    lo, hi = boxes_norm[..., :3] * room, boxes_norm[..., 3:] * room
+    sizes = torch.minimum((hi - lo).abs().clamp(min=min_size_m), room)  # never beyond the room
+    return (lo + hi) / 2, sizes
+
+
+def decoded_params(generator, graph: SceneGraph, z: torch.Tensor, room_size: Sequence[float],
+                   settings: RefineSettings) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Decode latents ``z`` (O, 64) or (A, O, 64) into differentiable renderer inputs: centres
+    and sizes (..., O, 3) in metres (:func:`boxes_to_metric`) and the circular soft-argmax yaw
+    (..., O)."""
+    boxes_norm, logits = generator.decode(graph, z, room_size)
+    centers, sizes = boxes_to_metric(boxes_norm.to(torch.float32), room_size, settings.min_size_m)
+    return centers, sizes, circular_soft_argmax(logits.to(torch.float32), settings.yaw_temperature)
+
+
+def object_class_indices(graph: SceneGraph) -> torch.Tensor:
+    """(O,) int64 class index of each object of the graph."""
+    return torch.tensor([vocab.CLASS_INDEX[o.cls] for o in graph.objects])
+
+
+def layout_from_tensors(centers, sizes, yaw, graph: SceneGraph, room_size) -> Layout:
+    """A validated Layout: yaw snapped to the nearest bin; a box whose rotated footprint is
+    wider than the room shrunk (about its centre) until it fits; boxes moved inside the room."""
+    c = centers.detach().cpu().to(torch.float64).numpy()
+    s = sizes.detach().cpu().to(torch.float64).numpy()
+    bins = yaw_to_bin(yaw.detach().cpu().to(torch.float64).numpy())
+    room = np.asarray(room_size, dtype=np.float64)
+    s = np.minimum(s, room)
+    lo, hi = footprint_bounds(np.concatenate([c - s / 2, c + s / 2], 1), bins)  # (O, 2) each
+    shrink = np.minimum(1.0, (room[:2] / np.maximum(hi - lo, 1e-9)).min(1))  # (O,)
+    s[:, :2] *= shrink[:, None]
+    return Layout.from_arrays(
+        room_size, [o.cls for o in graph.objects], np.concatenate([c - s / 2, c + s / 2], 1), bins,
+        [o.attribute for o in graph.objects], clip_to_room=True,
+    )
+
+
+def initial_latents(generator, graph: SceneGraph, settings: RefineSettings,
+                    ground_truth: Layout | None = None, fitted=None, *,
+                    return_layouts: bool = False) -> torch.Tensor:
+    """(attempts, O, 64) starting codes.
+
+    ``init="prior"``: prior samples given the graph only. ``"posterior"`` (the paper's
+    protocol; it sees the answer): samples of the encoder's posterior of ``ground_truth``.
+    ``"fit"``: boxes fitted to the target's pixels (``fitted``, a
+    :class:`pipeline.render.lift.ExemplarFit` of the target) replace the prior sample's boxes of
+    the objects they were fitted to (:func:`fitted_start_layouts`), and each attempt starts
+    from a sample of the posterior of that layout: the seen objects where the target shows
+    them, the unseen ones where the prior put them. ``return_layouts``: return those A start
+    layouts instead (``init="fit"`` only).
+    """
+    if settings.init == "prior" or (settings.init == "fit" and fitted is False):
+        z = generator.prior_sample(graph, settings.attempts, settings.seed, prior=settings.prior)
+        return torch.as_tensor(z).detach().clone()
+    gen = torch.Generator(device="cpu").manual_seed(settings.seed)
+    if settings.init == "fit":
+        if fitted is None:
+            raise InputError("refine: init='fit' needs the boxes fitted to the target "
+                             "(fitted=fit_views(...), or False when nothing could be fitted: "
+                             "the starts are then prior samples); or use init='prior'")
+        z_prior = torch.as_tensor(generator.prior_sample(graph, settings.attempts, settings.seed,
+                                                         prior=settings.prior)).detach()
+        with torch.no_grad():
+            boxes, logits = generator.decode(graph, z_prior, fitted.layout.room_size)
+        layouts = fitted_start_layouts(generator, graph, boxes, logits, fitted)
+        if return_layouts:
+            return layouts
+        out = []
+        for layout in layouts:
+            with torch.no_grad():
+                mu, logvar = generator.encode(graph, layout)
+            noise = torch.randn(tuple(mu.shape), generator=gen, dtype=mu.dtype).to(mu.device)
+            out.append(mu + settings.fit_posterior_scale * torch.exp(0.5 * logvar) * noise)
+        return torch.stack(out).detach()
+    if ground_truth is None:
+        raise InputError(
+            "refine: init='posterior' (the paper's protocol) needs the ground-truth layout; the "
+            "target has none, use init='prior' or init='fit'"
+        )
+    with torch.no_grad():
+        mu, logvar = generator.encode(graph, ground_truth)
+    noise = torch.randn((settings.attempts,) + tuple(mu.shape), generator=gen, dtype=mu.dtype)
+    return (mu[None] + torch.exp(0.5 * logvar)[None] * noise.to(mu.device)).detach()
+
+
+def fitted_start_layouts(generator, graph: SceneGraph, boxes_norm: torch.Tensor,
+                         angle_logits: torch.Tensor, fitted) -> list[Layout]:
+    """One start layout per prior sample: its boxes, with each object the target shows replaced
+    by the box fitted to its pixels.
+
+    Args:
+        boxes_norm: (A, O, 6) decoded room-normalized boxes; angle_logits: (A, O, 24).
+        fitted: the target's :class:`pipeline.render.lift.ExemplarFit`. A fitted object is
+            matched to a graph node by its instance id when that node has its class (a target
+            rendered from the graph's own layout), else to the nearest unmatched node of its
+            class (Hungarian assignment on footprint-centre distance, per class).
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    classes = [o.cls for o in graph.objects]
+    room = fitted.layout.room_size
+    fit_boxes = np.asarray(fitted.layout.boxes, np.float64)  # (F, 6)
+    fit_bins = np.asarray(fitted.layout.angle_bins, np.int64)
+    out = []
+    for a in range(boxes_norm.shape[0]):
+        start = generator.to_layout(graph, boxes_norm[a], angle_logits[a], room)
+        boxes = np.array(start.boxes, np.float64)
+        bins = np.array(start.angle_bins, np.int64)
+        taken = np.zeros(len(classes), bool)
+        rest = []
+        for f, (cls, src) in enumerate(zip(fitted.layout.classes, fitted.source)):
+            if 0 <= src < len(classes) and classes[src] == cls and not taken[src]:
+                boxes[src], bins[src], taken[src] = fit_boxes[f], fit_bins[f], True
+            else:
+                rest.append(f)
+        for cls in sorted(set(fitted.layout.classes[f] for f in rest)):
+            fs = [f for f in rest if fitted.layout.classes[f] == cls]
+            nodes = [i for i, c in enumerate(classes) if c == cls and not taken[i]]
+            if not nodes:
+                continue
+            fc = (fit_boxes[fs, :2] + fit_boxes[fs, 3:5]) / 2
+            nc = (boxes[nodes, :2] + boxes[nodes, 3:5]) / 2
+            rows, cols = linear_sum_assignment(((fc[:, None] - nc[None]) ** 2).sum(-1))
+            for r, c in zip(rows, cols):
+                i = nodes[c]
+                boxes[i], bins[i], taken[i] = fit_boxes[fs[r]], fit_bins[fs[r]], True
+        out.append(Layout.from_arrays(room, classes, boxes, bins,
+                                      [o.attribute for o in graph.objects], clip_to_room=True))
+    return out
+
+
+def apply_offsets(centers: torch.Tensor, sizes: torch.Tensor, yaw: torch.Tensor,
+                  offsets: torch.Tensor | None):
+    """Decoded boxes moved by per-object offsets (``RefineSettings.box_offsets``).
+
+    Shapes: centers, sizes (..., O, 3) metres; yaw (..., O); offsets (..., O, 7): centre shift
+    (metres), log size factor, yaw shift (radians). None: unchanged.
+    """
+    if offsets is None:
+        return centers, sizes, yaw
+    return (centers + offsets[..., :3], sizes * torch.exp(offsets[..., 3:6]),
+            yaw + offsets[..., 6])
+
+
+def offsets_to(layouts: Sequence[Layout], centers: torch.Tensor, sizes: torch.Tensor,
+               yaw: torch.Tensor) -> torch.Tensor:
+    """(A, O, 7) offsets that move decoded boxes (centers, sizes (A, O, 3), yaw (A, O)) exactly
+    onto ``layouts`` (A layouts of the same O objects): the inverse of :func:`apply_offsets`."""
+    import math
+
+    boxes = torch.tensor(np.stack([lay.boxes for lay in layouts]), dtype=centers.dtype)
+    bins = torch.tensor(np.stack([lay.angle_bins for lay in layouts]), dtype=centers.dtype)
+    c = (boxes[..., :3] + boxes[..., 3:]) / 2
+    s = (boxes[..., 3:] - boxes[..., :3]).clamp(min=1e-3)
+    dyaw = torch.remainder(bins * (2 * math.pi / vocab.NUM_ANGLE_BINS) - yaw + math.pi,
+                           2 * math.pi) - math.pi  # the short way round
+    return torch.cat([c - centers, torch.log(s / sizes), dyaw[..., None]], -1).detach()
+
+
+class AttemptDecoders:
+    """One decoder copy per attempt, all decoded in one vectorized pass.
+
+    The copies start equal to ``generator``'s decoder (which is never modified) and are stacked:
+    every decoder weight of shape ``S`` becomes one leaf tensor of shape ``(A, *S)``
+    (:meth:`parameters`), and ``torch.func.vmap`` over ``torch.func.functional_call`` decodes
+    attempt ``a`` with slice ``a``. Their gradients are therefore exactly those of A separate
+    copies, and an elementwise optimizer (Adam) over the stacks moves each slice as it would
+    move that attempt's own copy. With ``train=False`` the weights are shared and frozen: one
+    plain batched decode.
+    """
+
+    def __init__(self, generator, attempts: int, *, train: bool):
+        self._gen = decoder_copy(generator)
+        self.train = train
+        module = _decoder_module(self._gen)
+        for p in module.parameters():
+            p.requires_grad_(False)
+        self._wrapper = _DecodeCall(module, self._gen)
+        self._stacked = {}
+        if train:
+            for name, p in self._wrapper.named_parameters():
+                self._stacked[name] = p.detach()[None].repeat(
+                    (attempts,) + (1,) * p.dim()).clone().requires_grad_(True)
+
+    def parameters(self) -> list[torch.Tensor]:
+        """The stacked (A, ...) decoder weights (empty with ``train=False``)."""
+        return list(self._stacked.values())
+
+    def __call__(self, graph: SceneGraph, z: torch.Tensor, room_size: Sequence[float],
+                 settings: RefineSettings, active: torch.Tensor | None = None):
+        """Decode ``z`` (A', O, 64), attempt ``active[k]``'s copy for row k (default: all, in
+        order): centres, sizes (A', O, 3) metres and yaw (A', O) (:func:`decoded_params`)."""
+        if not self.train:
+            return decoded_params(self._gen, graph, z, room_size, settings)
+        from torch.func import functional_call, vmap
+
+        params = self._stacked if active is None else {
+            k: v[active] for k, v in self._stacked.items()}
+        self._wrapper.bind(graph, room_size)
+        boxes, logits = vmap(lambda p, zz: functional_call(self._wrapper, p, (zz,)))(params, z)
+        centers, sizes = boxes_to_metric(boxes.to(torch.float32), room_size, settings.min_size_m)
+        return centers, sizes, circular_soft_argmax(logits.to(torch.float32),
+                                                    settings.yaw_temperature)
+
+
+class _DecodeCall(torch.nn.Module):
+    """``forward(z (O, 64)) -> generator.decode(graph, z, room_size)``, with the decoder module
+    registered as a child so that ``functional_call`` can swap its weights."""
+
+    def __init__(self, decoder: torch.nn.Module, generator):
+        super().__init__()
+        self.decoder = decoder
+        self._generator = [generator]  # a list: not a registered submodule
+        self._args = None
+
+    def bind(self, graph, room_size) -> None:
+        self._args = (graph, room_size)
+
+    def forward(self, z):
+        graph, room_size = self._args
+        return self._generator[0].decode(graph, z, room_size)
+
+
+def _decoder_module(generator) -> torch.nn.Module:
+    """The nn.Module that owns the decoder weights of a generator."""
+    for owner in (generator, getattr(generator, "model", None)):
+        module = getattr(owner, "decoder", None)
+        if isinstance(module, torch.nn.Module):
+            return module
+    raise TypeError("refine: the generator exposes no decoder module")
+
+
+def decoder_copy(generator):
+    """A per-attempt deep copy of the generator (so decoder updates never touch the caller's),
+    in eval mode (batch-norm running statistics; a single room is no batch)."""
+    clone = copy.deepcopy(generator)
+    for obj in (clone, getattr(clone, "model", None)):
+        if isinstance(obj, torch.nn.Module):
+            obj.eval()
+    return clone
+
+
+def point_warmup(generator, graph: SceneGraph, z: torch.Tensor, points: TargetPoints,
+                 settings: RefineSettings, room_size: Sequence[float]) -> torch.Tensor:
+    """Latent codes ``z`` (A, O, 64) moved by ``settings.point_warmup_steps`` Adam steps on
+    ``alpha * size L1 + point term`` (no render), a new (A, O, 64) tensor.
+
+    The decoder is a frozen copy of ``generator``'s (no weight gradients: half the backward
+    cost), and all A attempts decode in one batched pass; their losses are summed, and Adam is
+    elementwise, so each attempt moves exactly as it would alone.
+    """
+    frozen = decoder_copy(generator)
+    for p in decoder_parameters(frozen):
+        p.requires_grad_(False)
+    object_classes = object_class_indices(graph)
+    with torch.no_grad():
+        _, start_sizes, _ = decoded_params(frozen, graph, z, room_size, settings)  # (A, O, 3)
+    latents = torch.nn.Parameter(z.detach().clone())
+    optimizer = adam([{"params": [latents], "lr": settings.point_warmup_lr}])
+    for _ in range(settings.point_warmup_steps):
+        centers, sizes, yaw = decoded_params(frozen, graph, latents, room_size, settings)
+        loss = sum(settings.alpha * size_l1(s, s0) + point_box_terms(points, c, s, y, object_classes)
+                   for c, s, y, s0 in zip(centers, sizes, yaw, start_sizes))
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+    return latents.detach()
+
+
+def adam(groups) -> torch.optim.Optimizer:
+    """Adam with the fused kernel (one pass over all 1.4 M decoder weights: 1.5 ms a step on a
+    CPU core instead of 6.5 ms for the per-tensor loop)."""
+    return torch.optim.Adam(groups, fused=True)
+
+
+def decoder_parameters(generator) -> list[torch.nn.Parameter]:
+    if hasattr(generator, "decoder_parameters"):
+        return list(generator.decoder_parameters())
+    if hasattr(generator, "decoder"):
+        return list(generator.decoder.parameters())
+    if hasattr(generator, "model") and hasattr(generator.model, "decoder"):
+        return list(generator.model.decoder.parameters())
+    raise TypeError("refine: the generator exposes no decoder parameters")
+
+
