@@ -11,8 +11,9 @@ channels changed. Inputs of the kinds that broke before are kept as files in
 ``tests/fixtures/fuzz_corpus/`` (the large ones are made here, not committed).
 
 Hypothesis runs derandomized (the same examples on every run) with few examples, so the file
-takes well under a minute. Cases that fail today while the readers are being hardened are
-marked ``xfail(strict=False)`` with the exception they raise.
+takes well under a minute. Every case passes: the cases that once failed (an ``angle_bin``
+beyond int64, integers beyond the float range, 100,000-deep documents in error messages, a
+vocabulary entry that is not a list, array-valued header attributes) are kept as regressions.
 """
 from __future__ import annotations
 
@@ -303,7 +304,6 @@ def test_broken_json_text_raises_input_error_or_loads(text):
 # ---------------------------------------------------------- the kinds that broke before
 HUGE_INTS = st.one_of(st.integers(2**63, 2**64 + 1), st.integers(-2**64, -2**63 - 1),
                       st.sampled_from([2**63, 10**19, 10**30, 10**309, -10**309, 10**400]))
-HARDENING = "fails today with a non-InputError; the readers are being hardened (issue 15)"
 
 
 @FEW
@@ -320,19 +320,12 @@ def layouts_with_a_huge_angle_bin(draw):
     return doc
 
 
-@pytest.mark.xfail(strict=False, reason=f"{HARDENING}: an angle_bin beyond int64 but within the "
-                   "20-digit JSON limit (2**63 .. 10**20 - 1) raises OverflowError in "
-                   "Layout._valid_fast (np.int64)")
 @FEW
 @given(layouts_with_a_huge_angle_bin())
 def test_layout_files_with_an_angle_bin_beyond_int64_raise_input_error(doc):
     check_reader(load_layout, as_file(_dump(doc)))
 
 
-@pytest.mark.xfail(strict=False, reason=f"{HARDENING}: Layout.from_json of a Python int beyond "
-                   "the float range (box, room size) or int64 (angle_bin) raises OverflowError "
-                   "(the JSON readers refuse more than 20 digits since 509921e; the Python API "
-                   "does not)")
 @FEW
 @given(mutated(valid_layouts(), values=HUGE_INTS, ops=("replace",), where=_is_number))
 def test_layout_objects_with_huge_integers_raise_input_error(doc):
@@ -473,8 +466,6 @@ def test_mutated_exr_json_attributes_load_or_raise_input_error(data):
     read_mutated(header, ch)
 
 
-@pytest.mark.xfail(strict=False, reason=f"{HARDENING}: vocab.check_vocabulary calls list() on "
-                   "the stored value: TypeError for a number or null")
 @FEW
 @given(st.data())
 def test_mutated_exr_vocabulary_raises_input_error(data):
@@ -497,8 +488,6 @@ def _attribute_values():
                      st.sampled_from(["{}", "[]", "null", "sln-target/1", "NaN"]))
 
 
-@pytest.mark.xfail(strict=False, reason=f"{HARDENING}: an array sln.format raises ValueError "
-                   "(ambiguous truth value); an M33 sln.roomSize gives a multi-line message")
 @SETTINGS
 @given(st.data())
 def test_exr_header_attributes_of_any_type_load_or_raise_input_error(data):
@@ -522,17 +511,9 @@ def _corpus_reader(name: str):
     raise AssertionError(f"corpus file {name} must start with graph_ or layout_")
 
 
-CORPUS_XFAIL = {  # file -> what it raises today
-    "layout_angle_bin_2_pow_63.json": "OverflowError: Python int too large to convert to C long "
-                                      "(Layout._valid_fast, np.int64)",
-}
-
-
 def _corpus_cases():
     for path in sorted(CORPUS.glob("*.json")):
-        marks = [pytest.mark.xfail(strict=False, reason=f"{HARDENING}: {CORPUS_XFAIL[path.name]}")
-                 ] if path.name in CORPUS_XFAIL else []
-        yield pytest.param(path, marks=marks, id=path.name)
+        yield pytest.param(path, id=path.name)
 
 
 def test_the_corpus_is_there():
@@ -556,7 +537,6 @@ def _two(index: str) -> str:
             f'"relations": [[{index}, "right touching", 0]]}}')
 
 
-LARGE_XFAIL: dict[str, str] = {}  # name -> what it raises today (none since 509921e)
 LARGE = {  # name -> (reader, text maker, must it fail); made here, too big (or deep) to commit
     "graph_deep_100000": (load_scene_graph, lambda: _deep(100_000), True),
     "layout_deep_100000": (load_layout, lambda: _deep(100_000), True),
@@ -585,9 +565,7 @@ LARGE = {  # name -> (reader, text maker, must it fail); made here, too big (or 
 }
 
 
-@pytest.mark.parametrize("name", [
-    pytest.param(n, marks=[pytest.mark.xfail(strict=False, reason=f"{HARDENING}: {LARGE_XFAIL[n]}")]
-                 if n in LARGE_XFAIL else [], id=n) for n in LARGE])
+@pytest.mark.parametrize("name", list(LARGE))
 def test_large_inputs_raise_one_line_input_error(name, tmp_path):
     read, make, must_fail = LARGE[name]
     path = tmp_path / f"{name}.json"
@@ -625,21 +603,7 @@ PYTHON_CASES = {  # name -> (reader, document maker); the Python API, no JSON te
         "room": {"size": [4, 4, 2.6]},
         "objects": [{"class": "double_bed", "box": [10**400, 1, 0, 2, 3, 0.6]}]}),
 }
-PYTHON_XFAIL = {
-    "graph_class_deep": "RecursionError from repr() in the error message",
-    "graph_object_deep": "RecursionError from repr() in the error message",
-    "graph_relation_deep": "RecursionError from repr() in the error message",
-    "layout_class_deep": "RecursionError from repr() in the error message",
-    "layout_room_deep": "RecursionError from repr() in the error message",
-    "layout_angle_bin_2_pow_63": "OverflowError (Layout._valid_fast, np.int64)",
-    "layout_box_10_pow_400": "OverflowError: int too large to convert to float",
-}
-
-
-@pytest.mark.parametrize("name", [
-    pytest.param(n, marks=[pytest.mark.xfail(strict=False,
-                                             reason=f"{HARDENING}: {PYTHON_XFAIL[n]}")]
-                 if n in PYTHON_XFAIL else [], id=n) for n in PYTHON_CASES])
+@pytest.mark.parametrize("name", list(PYTHON_CASES))
 def test_python_documents_raise_one_line_input_error(name):
     read, make = PYTHON_CASES[name]
     with pytest.raises(InputError) as info:
@@ -647,7 +611,7 @@ def test_python_documents_raise_one_line_input_error(name):
     assert "\n" not in str(info.value)
 
 
-EXR_CASES = {  # name -> (header edit, what it raises today or None)
+EXR_CASES = {  # name -> (header edit, what it raised before the hardening of issue 15, or None)
     "room_size_string": (lambda h: h.update({"sln.roomSize": "4 3.6 2.7"}), None),
     "room_size_matrix": (lambda h: h.update({"sln.roomSize": np.eye(3)}),
                          "a multi-line message (the array's repr)"),
@@ -688,9 +652,7 @@ EXR_CASES = {  # name -> (header edit, what it raises today or None)
 }
 
 
-@pytest.mark.parametrize("name", [
-    pytest.param(n, marks=[pytest.mark.xfail(strict=False, reason=f"{HARDENING}: {why}")]
-                 if why else [], id=n) for n, (_, why) in EXR_CASES.items()])
+@pytest.mark.parametrize("name", list(EXR_CASES))
 def test_exr_regression_cases_raise_one_line_input_error(name):
     from pipeline.render.exr import read_target
 
