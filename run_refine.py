@@ -4,7 +4,8 @@
     python run_refine.py [TARGET.exr] [--graph GRAPH.json] [--checkpoint PATH] [--steps 60]
                          [--attempts 6] [--resolution 128] [--spp N] [--seed 0]
                          [--variant llvm_ad_rgb] [--device cpu] [--threads 1] [--out DIR]
-                         [--repair-relations] [--quiet]
+                         [--init prior|fit|posterior] [--sequential] [--repair-relations]
+                         [--quiet]
 
 With no TARGET it refines the shipped ``scenes/targets/default.exr``, with quick settings
 (30 steps x 6 attempts at 64 x 64, unless given) so that it finishes in under a minute on two
@@ -59,6 +60,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--repair-relations", action="store_true",
                    help="post-process the refined layout like sampled ones (relation repair, "
                         "settling) and render it again; see README")
+    p.add_argument("--init", choices=("prior", "fit", "posterior"), default=None,
+                   help=f"where the attempts start ({d.init}): prior samples given the graph; "
+                        "boxes fitted to the target's pixels, encoded (fit); or the paper's "
+                        "protocol, the posterior of the target's own layout (needs it)")
+    p.add_argument("--sequential", action="store_true",
+                   help="run the attempts one after another (the comparison path; slower)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
 
@@ -137,14 +144,17 @@ def _main(argv: list[str] | None = None) -> int:
                 resolution=chosen["resolution"], spp=args.spp,
                 seed=args.seed, variant=args.variant, device=args.device, out=args.out,
                 progress=not args.quiet,
-                settings=RefineSettings(repair_relations=args.repair_relations))
+                settings=RefineSettings(repair_relations=args.repair_relations,
+                                        batched=not args.sequential,
+                                        **({} if args.init is None else {"init": args.init})))
     except InputError as exc:
         print(f"error: {errors.one_line(exc)}", file=sys.stderr)
         return 2
     m = run.metrics
     print(f"wrote {', '.join(run.files)} to {run.out}")
     rows = [("3D IoU", "iou_3d"), ("depth MSE (class-cond.)", "depth_mse"),
-            ("semantic CE", "semantic_ce"), ("scene-graph accuracy", "scene_graph_accuracy")]
+            ("semantic CE", "semantic_ce"), ("scene-graph accuracy", "scene_graph_accuracy"),
+            ("objects in collision", "objects_in_collision")]
     fmt = lambda v: "n/a" if v is None else f"{v:.4f}"  # noqa: E731
     print(f"{'metric':26s} {'before':>8s} {'after':>8s} {'improve %':>9s}")
     for name, key in rows:

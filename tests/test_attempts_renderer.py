@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from pipeline.errors import InputError
 from pipeline.render.camera import Camera
 
 ROOM = (4.0, 3.6, 2.7)
@@ -87,3 +88,27 @@ def test_attempts_do_not_see_each_other(mitsuba_variant):
         assert set(np.unique(v.instances).tolist()) <= {0, 1, 2}
     with pytest.raises(IndexError):
         shared.attempt(3)
+
+
+def test_one_scene_renders_at_two_resolutions(mitsuba_variant):
+    """A coarse phase switches sensors of the same scene: the 16 px render is the 32 px view
+    at half the size (same camera, fewer pixels)."""
+    from pipeline.render.attempts import AttemptsRenderer
+    from pipeline.render.renderer import LayoutRenderer, RenderSettings
+
+    settings = RenderSettings(spp=16, sampler="stratified", integrator="aov")
+    sizes = np.array([p[1] for p in POSES])
+    cam32, cam16 = Camera.for_room(ROOM, 32), Camera.for_room(ROOM, 16)
+    shared = AttemptsRenderer(ROOM, CLASSES, cam32, settings, sizes=sizes, extra_cameras=[cam16])
+    alone16 = LayoutRenderer(ROOM, CLASSES, cam16, settings, sizes=sizes[2])
+    shared.use_resolution(16)
+    with torch.no_grad():
+        v = shared.attempt(2)(_params(POSES[2]), seed=1)
+        ref = alone16(_params(POSES[2]), seed=1)
+    assert v.depth.shape == (16, 16) and v.camera.width == 16
+    np.testing.assert_allclose(v.depth, ref.depth, atol=1e-5)
+    shared.use_resolution(32)
+    with torch.no_grad():
+        assert shared.attempt(2)(_params(POSES[2]), seed=1).depth.shape == (32, 32)
+    with pytest.raises(InputError):
+        shared.use_resolution(64)

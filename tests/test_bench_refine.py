@@ -9,7 +9,6 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
-CHECKPOINT = REPO / "scenes" / "checkpoints" / "sln.pt"
 
 
 def _tiny_targets(folder: Path, n: int, resolution: int = 24) -> Path:
@@ -26,9 +25,7 @@ def _tiny_targets(folder: Path, n: int, resolution: int = 24) -> Path:
     return folder
 
 
-def test_benchmark_smoke(tmp_path, mitsuba_variant):
-    if not CHECKPOINT.is_file():
-        pytest.skip("the shipped checkpoint scenes/checkpoints/sln.pt is not there")
+def test_benchmark_smoke(tmp_path, mitsuba_variant, shipped_checkpoint):
     from bench.refine import run_benchmark
 
     targets = _tiny_targets(tmp_path / "targets", 3)
@@ -51,13 +48,12 @@ def test_benchmark_smoke(tmp_path, mitsuba_variant):
     assert res["summary"]["ours"]["scenes"] == 3
 
 
-TIMINGS = {"seconds", "seconds_per_step"}
+def _timing(key: str) -> bool:
+    return key.startswith("seconds")  # seconds, seconds_per_step, seconds_<part>
 
 
-def test_ray_backend_matches_local(tmp_path, mitsuba_variant):
+def test_ray_backend_matches_local(tmp_path, mitsuba_variant, shipped_checkpoint):
     """The same jobs on 2 local Ray actors give exactly the local backend's per-scene rows."""
-    if not CHECKPOINT.is_file():
-        pytest.skip("the shipped checkpoint scenes/checkpoints/sln.pt is not there")
     if os.environ.get("CI") == "true":
         import ray  # CI installs the ray extra (scripts/setup.sh): missing Ray fails there
     else:
@@ -73,9 +69,9 @@ def test_ray_backend_matches_local(tmp_path, mitsuba_variant):
     finally:
         ray.shutdown()
     assert remote["meta"]["backend"] == "ray" and len(remote["rows"]) == 2
-    strip = [{k: v for k, v in r.items() if k not in TIMINGS} for r in local["rows"]]
-    assert strip == [{k: v for k, v in r.items() if k not in TIMINGS} for r in remote["rows"]]
-    local_csv, ray_csv = ([{k: v for k, v in r.items() if k not in TIMINGS}
+    strip = [{k: v for k, v in r.items() if not _timing(k)} for r in local["rows"]]
+    assert strip == [{k: v for k, v in r.items() if not _timing(k)} for r in remote["rows"]]
+    local_csv, ray_csv = ([{k: v for k, v in r.items() if not _timing(k)}
                            for r in csv.DictReader(open(tmp_path / b / "scenes.csv"))]
                           for b in ("local", "ray"))
     assert local_csv == ray_csv and len(local_csv) == 2
@@ -102,9 +98,7 @@ def test_ray_backend_missing_ray(tmp_path, monkeypatch, capsys, mitsuba_variant)
     assert not (tmp_path / "o").exists()
 
 
-def test_iou_ceiling_bounds(tmp_path, mitsuba_variant):
-    if not CHECKPOINT.is_file():
-        pytest.skip("the shipped checkpoint scenes/checkpoints/sln.pt is not there")
+def test_iou_ceiling_bounds(tmp_path, mitsuba_variant, shipped_checkpoint):
     from bench.iou_ceiling import iou_ceiling
     from pipeline.render.exr import write_target
     from pipeline.data.procedural import generate_room

@@ -308,8 +308,8 @@ class _TinyGenerator:
         return torch.cat([center - half, center + half], -1), out[..., 3:]
 
 
-def _target_of(layout):
-    r = _TopDown(layout.classes)
+def _target_of(layout, res=16):
+    r = _TopDown(layout.classes, res=res)
     c = torch.as_tensor(layout.boxes[:, :3] + layout.boxes[:, 3:], dtype=torch.float32) / 2
     s = torch.as_tensor(layout.boxes[:, 3:] - layout.boxes[:, :3], dtype=torch.float32)
     v = r(_Params(c, s, torch.zeros(len(c))))
@@ -323,7 +323,8 @@ def _fake_refine(settings, gen=None, **kw):
                                [[0.6, 0.6, 0.0, 1.6, 1.8, 0.75], [2.4, 2.0, 0.0, 3.4, 3.2, 0.75]],
                                [0, 0])
     tdepth, tlabels = _target_of(truth)
-    res = refine_mod.refine(gen, GRAPH, tdepth, tlabels, lambda sizes: _TopDown(truth.classes),
+    res = refine_mod.refine(gen, GRAPH, tdepth, tlabels,
+                            lambda sizes, resolution=16: _TopDown(truth.classes, res=resolution),
                             _Params,
                             settings, room_size=ROOM, ground_truth=truth, **kw)
     return res, gen, truth
@@ -336,7 +337,8 @@ def test_refine_loop_mechanics(monkeypatch, batched):
     monkeypatch.setattr(torch.optim, "Adam", lambda *a, **k: made.append(1) or real_adam(*a, **k))
     settings = RefineSettings(steps=20, attempts=3, resolution=16, pool_scales=(1, 2),
                               lr_latent=0.1, lr_decoder=1e-2, progress=False, point_weight=0.0,
-                              point_warmup_steps=0, batched=batched)
+                              point_warmup_steps=0, batched=batched, coarse_fraction=0.0,
+                              keep_attempts=0)
     gen = _TinyGenerator()
     before = [p.detach().clone() for p in gen.decoder.parameters()]
     res, _, truth = _fake_refine(settings, gen)
@@ -366,7 +368,7 @@ def test_batched_attempts_move_as_the_sequential_ones(optimize):
     base = dict(steps=12, attempts=3, resolution=16, pool_scales=(1, 2), lr_latent=0.1,
                 lr_decoder=1e-2, progress=False, point_weight=5.0, point_warmup_steps=5,
                 relation_weight=1.0, penetration_weight=1.0, outside_weight=1.0,
-                optimize=optimize, box_offsets=True)
+                optimize=optimize, box_offsets=True, coarse_fraction=0.0, keep_attempts=0)
     seq, _, _ = _fake_refine(RefineSettings(**base, batched=False), points=points)
     bat, _, _ = _fake_refine(RefineSettings(**base, batched=True), points=points)
     np.testing.assert_allclose(bat.losses, seq.losses, rtol=2e-4, atol=1e-6)
@@ -382,21 +384,24 @@ def test_coarse_phase_and_dropping():
 
     def make(sizes, resolution=None):
         renders.append(resolution)
-        return _TopDown([o.cls for o in GRAPH.objects], res=resolution or 16)
+        return _TopDown([o.cls for o in GRAPH.objects], res=resolution or 64)
 
     truth = Layout.from_arrays(ROOM, [o.cls for o in GRAPH.objects],
                                [[0.6, 0.6, 0.0, 1.6, 1.8, 0.75], [2.4, 2.0, 0.0, 3.4, 3.2, 0.75]],
                                [0, 0])
-    tdepth, tlabels = _target_of(truth)
-    settings = RefineSettings(steps=10, attempts=4, resolution=16, pool_scales=(1, 2),
+    tdepth, tlabels = _target_of(truth, res=64)
+    settings = RefineSettings(steps=10, attempts=4, resolution=64, pool_scales=(1, 2),
                               lr_latent=0.1, progress=False, point_weight=0.0,
                               point_warmup_steps=0, coarse_fraction=0.4, keep_attempts=2,
                               drop_fraction=0.5)
-    assert settings.coarse_steps == 4 and settings.coarse_resolution == 8
+    assert settings.coarse_steps == 4 and settings.coarse_resolution == 32
+    assert RefineSettings(resolution=32).coarse_steps == 0  # a 16 px phase is skipped
     assert settings.drop_step == 5
     res = refine_mod.refine(_TinyGenerator(), GRAPH, tdepth, tlabels, make, _Params, settings,
                             room_size=ROOM, ground_truth=truth)
-    assert renders.count(8) == 4 and renders.count(None) == 4  # one renderer per attempt and size
+    # one renderer per attempt and size, the full-size ones twice: the start is scored at full
+    # resolution before the coarse phase (an AttemptsRenderer keeps one scene instead)
+    assert renders.count(32) == 4 and renders.count(None) == 8
     live = ~np.isnan(res.losses[:, -1])
     assert live.sum() == 2  # two attempts went on after step 5 ...
     ranked = np.argsort(res.losses[:, 4], kind="stable")[:2]
@@ -404,7 +409,7 @@ def test_coarse_phase_and_dropping():
     assert np.all(~np.isnan(res.losses[~live][:, :5])) and np.all(np.isnan(res.losses[~live][:, 5:]))
     assert live[res.best_attempt]
     for a, rec in enumerate(res.attempts):
-        assert rec.best_step >= (4 if live[a] else 0)  # winners: full-resolution iterates only
+        assert rec.best_step == 0 or rec.best_step >= 4  # full-resolution iterates only
         assert np.isfinite(rec.best_loss) == bool(live[a])
 
 
@@ -598,7 +603,9 @@ def test_refine_target_writes_outputs_loss_falls(tmp_path, mitsuba_variant, chec
     # curve, at the step it reports, and below the start (the best attempt fell 2.65 -> 1.35;
     # that the IoU rises too is the slow test below: 12 steps at 32^2 cannot promise it)
     best = run.result.losses[run.result.best_attempt]
-    assert m["loss"]["final"] == pytest.approx(float(np.nanmin(run.result.losses)), abs=1e-5)
+    full = np.concatenate([run.result.losses[:, :1],  # the start, scored at full resolution,
+                           run.result.losses[:, run.result.settings.coarse_steps:]], 1)  # and after
+    assert m["loss"]["final"] == pytest.approx(float(np.nanmin(full)), abs=1e-5)
     assert m["loss"]["final"] == pytest.approx(float(best[m["loss"]["final_step"]]), abs=1e-5)
     assert m["loss"]["final_step"] > 0 and m["loss"]["final"] < m["loss"]["initial"]
     assert m["seconds_per_step"] > 0

@@ -17,7 +17,8 @@ Lock step also lets the run spend its steps where they pay:
   with the lowest loss go on rendering.
 
 An attempt's result is its lowest-loss full-resolution iterate (losses at two resolutions are
-not comparable); the live attempt with the lowest such loss wins.
+not comparable; the start is scored at full resolution too, and ``losses[:, 0]`` holds that
+score); the live attempt with the lowest such loss wins.
 """
 from __future__ import annotations
 
@@ -98,16 +99,18 @@ def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: 
     its full-resolution renderer; the seconds of each optimizer step; the StepClock.
     """
     a_count = settings.attempts
-    decoders = AttemptDecoders(generator, a_count,
-                               train=settings.optimize == "latent+decoder")
-    z = torch.nn.Parameter(z_start.detach().clone())  # (A, O, 64)
-    groups = [{"params": [z], "lr": settings.lr_latent}]
+    decoders = AttemptDecoders(generator, a_count, train=settings.trains_decoder)
+    z = torch.nn.Parameter(z_start.detach().clone(),
+                           requires_grad=settings.refines_latents)  # (A, O, 64)
+    groups = [{"params": [z], "lr": settings.lr_latent * settings.lr_scale}] \
+        if settings.refines_latents else []
     offsets = None
     if start_offsets is not None:
         offsets = torch.nn.Parameter(start_offsets.detach().clone())  # (A, O, 7)
-        groups.append({"params": [offsets], "lr": settings.lr_offsets})
+        groups.append({"params": [offsets], "lr": settings.lr_offsets * settings.lr_scale})
     if decoders.train:
-        groups.append({"params": decoders.parameters(), "lr": settings.lr_decoder})
+        groups.append({"params": decoders.parameters(),
+                       "lr": settings.lr_decoder * settings.lr_scale})
     optimizer = adam(groups)
     schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda t: lr_factor(settings, t))
     with torch.no_grad():  # each attempt's start: its prior sample (before any warm-up)
@@ -120,6 +123,7 @@ def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: 
     fine = settings.resolution
     coarse = settings.coarse_resolution if settings.coarse_steps else fine
     renderers = {}  # resolution -> one renderer per attempt; built when first needed
+    shared = []  # the one scene of all attempts and both resolutions, when offered
     targets = {fine: (tdepth, tlabels)}
     if coarse != fine:
         targets[coarse] = resample_target(tdepth, tlabels, coarse)
@@ -133,21 +137,16 @@ def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: 
     step_seconds = []
     clock = StepClock()
     drop_step = settings.drop_step
-    for step in range(steps + 1):
-        final = step == steps
-        t0 = time.perf_counter()
-        res = coarse if step < settings.coarse_steps else fine
-        if drop_step is not None and step == drop_step and len(live) > settings.keep_attempts:
-            last = losses[live, step - 1]
-            live = [live[k] for k in np.argsort(last, kind="stable")[:settings.keep_attempts]]
-            live.sort()
-        idx = torch.tensor(live)
+    def evaluate(res: int, step: int, grad: bool):
+        """Decode the live attempts and render them at ``res``; their (A',) loss terms."""
         if res not in renderers:
             renderers.clear()  # a live scene slows every render (pipeline.render.attempts)
-            renderers[res] = _attempt_renderers(make_renderer, sizes_np,
-                                                None if res == fine else res)
-        with torch.set_grad_enabled(not final):
-            everyone = len(live) == a_count
+            renderers[res] = _attempt_renderers(make_renderer, sizes_np, res, fine, coarse, shared)
+        elif shared:
+            shared[0].use_resolution(res)
+        idx = torch.tensor(live)
+        everyone = len(live) == a_count
+        with torch.set_grad_enabled(grad):
             centers, sizes, yaw = apply_offsets(
                 *decoders(graph, z if everyone else z[idx], room_size, settings,
                           active=None if everyone else idx),
@@ -173,23 +172,51 @@ def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: 
                                                           for v in views]),
                                  point_term=point_term, physics=physics)
             clock.lap("loss")
-        values = lt.per_candidate()
+        return centers, sizes, yaw, views, lt
+
+    def consider(step, centers, sizes, yaw, views, values):
+        """Keep each attempt's lowest-loss full-resolution iterate."""
+        for k, a in enumerate(live):
+            if start_views[a] is None:
+                start_views[a] = detached_views(views[k], renderers[fine][a],
+                                                settings.metric_semantic_temperature)
+            final = step == steps
+            keep = (final and not settings.keep_best_step) or (settings.keep_best_step and (
+                best[a] is None or values["total"][k] < best[a][0]))
+            if keep:
+                best[a] = (float(values["total"][k]), step,
+                           layout_from_tensors(centers[k], sizes[k], yaw[k], graph, room_size),
+                           detached_views(views[k], renderers[fine][a],
+                                          settings.metric_semantic_temperature))
+
+    def record(step, values):
         for k, a in enumerate(live):
             losses[a, step] = values["total"][k]
             for name in TERM_NAMES:
                 terms[name][a, step] = values[name][k]
+
+    start_scored = bool(settings.coarse_steps)
+    if start_scored:
+        # The start is scored at full resolution too (one forward render per attempt): it
+        # competes for the best iterate, and losses[:, 0] is comparable with the last steps'.
+        c, sz, y, v, lt = evaluate(fine, 0, grad=False)
+        values = lt.per_candidate()
+        record(0, values)
+        consider(0, c, sz, y, v, values)
+    for step in range(steps + 1):
+        final = step == steps
+        t0 = time.perf_counter()
+        res = coarse if step < settings.coarse_steps else fine
+        if drop_step is not None and step == drop_step and len(live) > settings.keep_attempts:
+            last = losses[live, step - 1]
+            live = [live[k] for k in np.argsort(last, kind="stable")[:settings.keep_attempts]]
+            live.sort()
+        centers, sizes, yaw, views, lt = evaluate(res, step, grad=not final)
+        values = lt.per_candidate()
+        if not (step == 0 and start_scored):  # step 0 keeps the start's full-resolution loss
+            record(step, values)
         if res == fine:
-            for k, a in enumerate(live):
-                if start_views[a] is None:
-                    start_views[a] = detached_views(views[k], renderers[fine][a],
-                                                    settings.metric_semantic_temperature)
-                keep = (final and not settings.keep_best_step) or (settings.keep_best_step and (
-                    best[a] is None or values["total"][k] < best[a][0]))
-                if keep:
-                    best[a] = (float(values["total"][k]), step,
-                               layout_from_tensors(centers[k], sizes[k], yaw[k], graph, room_size),
-                               detached_views(views[k], renderers[fine][a],
-                                              settings.metric_semantic_temperature))
+            consider(step, centers, sizes, yaw, views, values)
         if drop_step is not None and step + 1 == drop_step and not final:
             _remember_dropped(best, live, losses, step, centers, sizes, yaw, graph, room_size,
                               views, renderers[res], settings, res == fine)
@@ -219,15 +246,22 @@ def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: 
     return records, start_views, finals, renderers[fine], step_seconds, clock
 
 
-def _attempt_renderers(make_renderer, sizes: np.ndarray, resolution: int | None) -> list:
-    """One renderer per attempt (sizes (A, O, 3)): views of one shared scene when
-    ``make_renderer`` offers ``for_attempts(sizes, resolution=)`` (an
-    :class:`pipeline.render.attempts.AttemptsRenderer`), else one ``make_renderer`` call each."""
-    kw = {} if resolution is None else {"resolution": resolution}
+def _attempt_renderers(make_renderer, sizes: np.ndarray, res: int, fine: int, coarse: int,
+                       shared: list) -> list:
+    """One renderer per attempt (sizes (A, O, 3)) at resolution ``res``.
+
+    When ``make_renderer`` offers ``for_attempts(sizes, resolutions=)`` (an
+    :class:`pipeline.render.attempts.AttemptsRenderer` with a sensor per resolution), they are
+    views of that one scene, built once (kept in ``shared``) and switched to ``res``; else one
+    ``make_renderer(sizes[a])`` call each (``resolution=res`` below full resolution).
+    """
     many = getattr(make_renderer, "for_attempts", None)
     if many is not None:
-        shared = many(sizes, **kw)
-        return [shared.attempt(a) for a in range(len(sizes))]
+        if not shared:
+            shared.append(many(sizes, resolutions=sorted({fine, coarse}, reverse=True)))
+        shared[0].use_resolution(res)
+        return [shared[0].attempt(a) for a in range(len(sizes))]
+    kw = {} if res == fine else {"resolution": res}
     return [make_renderer(sizes[a], **kw) for a in range(len(sizes))]
 
 

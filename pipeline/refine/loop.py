@@ -135,14 +135,16 @@ def refine_sequential(generator, graph: SceneGraph, tdepth, tlabels, make_render
     clock = StepClock()
     for a in range(settings.attempts):
         gen = decoder_copy(generator)  # per attempt: never touch the caller's weights or grads
-        z = torch.nn.Parameter(z_start[a].clone())
-        groups = [{"params": [z], "lr": settings.lr_latent}]
+        z = torch.nn.Parameter(z_start[a].clone(), requires_grad=settings.refines_latents)
+        groups = [{"params": [z], "lr": settings.lr_latent * settings.lr_scale}] \
+            if settings.refines_latents else []
         offsets = None
         if start_offsets is not None:
             offsets = torch.nn.Parameter(start_offsets[a].clone())  # (O, 7)
-            groups.append({"params": [offsets], "lr": settings.lr_offsets})
-        if settings.optimize == "latent+decoder":
-            groups.append({"params": decoder_parameters(gen), "lr": settings.lr_decoder})
+            groups.append({"params": [offsets], "lr": settings.lr_offsets * settings.lr_scale})
+        if settings.trains_decoder:
+            groups.append({"params": decoder_parameters(gen),
+                           "lr": settings.lr_decoder * settings.lr_scale})
         else:
             for p in decoder_parameters(gen):  # gradients only to z
                 p.requires_grad_(False)

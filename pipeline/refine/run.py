@@ -193,9 +193,9 @@ def refine_inputs(inputs: RefineInputs, generator, settings: RefineSettings
         return LayoutRenderer(inputs.room_size, classes, camera_at(resolution), render_settings,
                               sizes=sizes)
 
-    def for_attempts(sizes, resolution=None):  # all attempts in one scene
-        return AttemptsRenderer(inputs.room_size, classes, camera_at(resolution),
-                                render_settings, sizes=sizes)
+    def for_attempts(sizes, resolutions):  # all attempts and resolutions in one scene
+        return AttemptsRenderer(inputs.room_size, classes, camera_at(None), render_settings,
+                                sizes=sizes, extra_cameras=[camera_at(r) for r in resolutions])
 
     make_renderer.for_attempts = for_attempts
 

@@ -12,6 +12,8 @@ from ..errors import InputError
 OPTIMIZE_CHOICES = ("latent", "latent+decoder")
 INIT_CHOICES = ("prior", "posterior", "fit")
 MASK_CHOICES = ("straight_through", "hard", "soft")
+# A coarse phase below this many pixels is skipped: such images hold too little to steer by.
+MIN_COARSE_RESOLUTION = 32
 
 
 # ------------------------------------------------------------------------------------ settings
@@ -100,7 +102,8 @@ class RefineSettings:
         coarse_fraction: the first ``round(coarse_fraction * steps)`` steps render at
             ``resolution // coarse_factor`` (against the target resampled to it, nearest
             neighbour); the rest at full resolution. Only full-resolution iterates compete
-            for an attempt's best. Batched path only; 0 = off.
+            for an attempt's best. Batched path only; 0 = off; skipped when the coarse image
+            would be under 32 pixels.
         coarse_factor: the coarse phase's resolution divisor.
         keep_attempts: after ``round(drop_fraction * steps)`` steps only the ``keep_attempts``
             attempts with the lowest loss go on; the others stop there and cannot win. 0 = all
@@ -117,6 +120,16 @@ class RefineSettings:
             its starts there with offsets; they also let refinement move single objects the
             latent space couples to others.
         lr_offsets: Adam learning rate of the offsets.
+        fit_lr_scale: with ``init="fit"`` every learning rate is multiplied by this: the start
+            already matches the target, and Adam moves every parameter by about its learning
+            rate per step whatever the gradient's size, so full rates walk it away.
+        fit_refines: with ``init="fit"`` (and ``box_offsets``), what refinement moves:
+            ``"offsets"`` (the per-object offsets only; latents and decoder stay) or ``"all"``
+            (as from a prior start). Measured on 4 validation targets (val 0-3, 6 x 60 at
+            128^2; mean 3D IoU start -> refined): all 0.266 -> 0.231 (learning rates x 0.3),
+            latents + offsets 0.271 -> 0.248, offsets only 0.271 -> 0.264: from a start that
+            already matches the target, moving the latent codes and decoder moves objects the
+            image cannot pin down (hidden ones, and through them their neighbours).
         fit_posterior_scale: with ``init="fit"``, the posterior noise scale of the starts
             (0: every attempt starts at the posterior mean of its start layout).
         seed: seeds prior samples and render noise; same seed, same result (0 .. 2^32 - 1).
@@ -152,23 +165,40 @@ class RefineSettings:
     point_warmup_steps: int = 100
     point_warmup_lr: float = 0.05
     batched: bool = True
-    coarse_fraction: float = 0.0
+    coarse_fraction: float = 0.5
     coarse_factor: int = 2
-    keep_attempts: int = 0
-    drop_fraction: float = 0.5
-    relation_weight: float = 0.0
-    penetration_weight: float = 0.0
-    outside_weight: float = 0.0
-    box_offsets: bool = False
+    keep_attempts: int = 2
+    drop_fraction: float = 0.17
+    relation_weight: float = 3.0
+    penetration_weight: float = 3.0
+    outside_weight: float = 3.0
+    box_offsets: bool = True
     lr_offsets: float = 0.01
+    fit_lr_scale: float = 0.3
+    fit_refines: str = "offsets"
     fit_posterior_scale: float = 1.0
     seed: int = 0
     progress: bool = True
 
     @property
+    def refines_latents(self) -> bool:
+        """Whether the latent codes (and the decoder copies) are optimized."""
+        return not (self.init == "fit" and self.box_offsets and self.fit_refines == "offsets")
+
+    @property
+    def trains_decoder(self) -> bool:
+        return self.optimize == "latent+decoder" and self.refines_latents
+
+    @property
+    def lr_scale(self) -> float:
+        """The factor on every learning rate (``fit_lr_scale`` for ``init="fit"``, else 1)."""
+        return self.fit_lr_scale if self.init == "fit" else 1.0
+
+    @property
     def coarse_steps(self) -> int:
         """Steps rendered at the coarse resolution (0 without a coarse phase)."""
-        if not self.batched or self.coarse_fraction <= 0 or self.coarse_factor <= 1:
+        if not self.batched or self.coarse_fraction <= 0 or self.coarse_factor <= 1 or \
+                self.resolution // self.coarse_factor < MIN_COARSE_RESOLUTION:
             return 0
         return min(self.steps, int(round(self.coarse_fraction * self.steps)))
 
@@ -202,6 +232,9 @@ class RefineSettings:
             raise InputError(
                 f"refine settings: optimize {self.optimize!r} is unknown; use one of {OPTIMIZE_CHOICES}"
             )
+        if self.fit_refines not in ("offsets", "all"):
+            raise InputError(f"refine settings: fit_refines {self.fit_refines!r} is unknown; use "
+                             "'offsets' or 'all'")
         if self.init not in INIT_CHOICES:
             raise InputError(f"refine settings: init {self.init!r} is unknown; use one of {INIT_CHOICES}")
         if self.candidate_mask not in MASK_CHOICES:
@@ -220,7 +253,7 @@ class RefineSettings:
                      "min_size_m", "semantic_temperature", "lr_final_fraction", "delta",
                      "point_weight", "point_warmup_lr",
                      "metric_semantic_temperature", "relation_weight", "penetration_weight",
-                     "outside_weight", "fit_posterior_scale", "lr_offsets"):
+                     "outside_weight", "fit_posterior_scale", "lr_offsets", "fit_lr_scale"):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0 or (
                     name in ("yaw_temperature", "semantic_temperature",

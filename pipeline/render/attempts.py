@@ -36,20 +36,61 @@ class AttemptsRenderer(LayoutRenderer):
     """
 
     def __init__(self, room_size: Sequence[float], classes: Sequence[str], camera: Camera,
-                 settings: RenderSettings | None = None, *, sizes, library: MeshLibrary | None = None):
+                 settings: RenderSettings | None = None, *, sizes, library: MeshLibrary | None = None,
+                 extra_cameras: Sequence[Camera] = ()):
         sizes = np.asarray(sizes, dtype=np.float64)
         o = len(classes)
         if sizes.ndim != 3 or sizes.shape[1:] != (o, 3) or sizes.shape[0] < 1:
             raise InputError(f"attempts renderer: sizes must be (A, {o}, 3), got {sizes.shape}")
         self.num_attempts, self.num_objects = int(sizes.shape[0]), o
+        # The same view at other image sizes (a coarse phase), as further sensors of the one
+        # scene: a second scene would slow every render (see the module docstring).
+        self._cameras = {(camera.width, camera.height): camera}
+        for cam in extra_cameras:
+            self._cameras.setdefault((cam.width, cam.height), cam)
         super().__init__(room_size, list(classes) * self.num_attempts, camera, settings,
                          sizes=sizes.reshape(-1, 3), library=library)
+        self._sensors = {}
+        for key in self._cameras:
+            name = "" if key == (camera.width, camera.height) else f"_{key[0]}x{key[1]}"
+            self._sensors[key] = tuple(next(s for s in self._scene.sensors() if s.id() == n)
+                                       for n in (f"camera{name}", f"label_camera{name}"))
         owner = self._v_owner.numpy()
         starts = np.searchsorted(owner, np.arange(self.num_attempts + 1) * o)
         self._vertex_ranges = [(int(starts[a]), int(starts[a + 1])) for a in range(self.num_attempts)]
         # Where the other attempts' vertices wait: below the floor, outside the closed shell.
         self._parking = torch.tensor([self.room_size[0] / 2, self.room_size[1] / 2, -1.0],
                                      dtype=torch.float32)
+
+    def _scene_dict(self, mi, shell, furniture) -> dict:
+        scene = super()._scene_dict(mi, shell, furniture)
+        main = (self.camera.width, self.camera.height)
+        for (w, h) in getattr(self, "_cameras", {}):
+            if (w, h) == main:
+                continue
+            for name in ("camera", "label_camera"):
+                sensor = dict(scene[name])
+                sensor["film"] = dict(sensor["film"], width=w, height=h)
+                scene[f"{name}_{w}x{h}"] = sensor
+        return scene
+
+    def set_resolution(self, width: int, height: int) -> None:
+        """Render at another of the image sizes given at construction (the same view)."""
+        key = (int(width), int(height))
+        if key not in self._sensors:
+            raise InputError(f"attempts renderer: no sensor of {width} x {height}; it has "
+                             f"{sorted(self._sensors)}")
+        self.camera = self._cameras[key]
+        self._sensor, self._label_sensor = self._sensors[key]
+        self._ray_scale = torch.tensor(self.camera.ray_length_per_z(), dtype=torch.float32)
+
+    def use_resolution(self, longer_side: int) -> None:
+        """Render with the sensor whose longer image side is ``longer_side`` pixels."""
+        match = [k for k in self._sensors if max(k) == int(longer_side)]
+        if not match:
+            raise InputError(f"attempts renderer: no sensor with a {longer_side}-pixel side; it "
+                             f"has {sorted(self._sensors)}")
+        self.set_resolution(*match[0])
 
     def attempt(self, a: int) -> "AttemptView":
         """The renderer of attempt ``a`` (an ordinary ``renderer(params, seed=)`` callable)."""
