@@ -39,6 +39,8 @@ OUTPUTS = {
     "train": [("out", "file", "--out"), ("state", "file", "--state")],
 }
 EMPTY_UNLESS_OVERWRITE = ("sample", "generate", "exemplar", "import")
+# Commands whose --out folder is replaced as a whole (never the current folder or its parents).
+WHOLE_FOLDER = ("sample", "generate", "exemplar", "import", "make_targets")
 
 
 def _command_modules() -> dict[str, str]:
@@ -65,6 +67,9 @@ def check_args(command: str, args: argparse.Namespace) -> None:
     if command in RENDERING and getattr(args, "kind", "rgb") == "rgb":
         errors.check_image(getattr(args, "resolution", None), getattr(args, "spp", None),
                            what=command)
+    device = getattr(args, "device", None)
+    if device is not None:
+        errors.check_device(device, f"{command}: --device")
     variant = getattr(args, "variant", None)
     if variant is not None and not (variant.endswith("_ad_rgb")):
         raise InputError(f"{command}: --variant {variant!r} cannot be used (our renderer "
@@ -85,7 +90,8 @@ def claimed_outputs(command: str, args: argparse.Namespace) -> contextlib.ExitSt
                 continue
             seen.add(str(value))
             empty = command in EMPTY_UNLESS_OVERWRITE and not getattr(args, "overwrite", False)
-            stack.enter_context(claim_output(value, kind=kind, what=flag, must_be_empty=empty))
+            stack.enter_context(claim_output(value, kind=kind, what=flag, must_be_empty=empty,
+                                             whole=command in WHOLE_FOLDER))
     except BaseException:
         stack.close()
         raise

@@ -37,6 +37,7 @@ MAX_SPP = 65536                      # samples per pixel
 MAX_SAMPLES_PER_IMAGE = 2**26        # width x height x spp of one rendered image (67 M)
 SEED_MAX = 2**32 - 1                 # seeds are 0..2^32-1
 MAX_LAYOUTS = 1000                   # -n of sample, generate, exemplar, pictures sheet
+MAX_EVALUATE_N = 50_000              # evaluate --n and --diversity-graphs (the largest split)
 MAX_STEPS = 100_000                  # refinement steps per attempt
 MAX_ATTEMPTS = 1000                  # refinement attempts
 MAX_THREADS = 256                    # render / torch threads
@@ -96,6 +97,34 @@ def check_image(resolution, spp, *, what: str = "", pixels: int | None = None) -
                 "one of them")
 
 
+DEVICE_TYPES = ("cpu", "cuda")  # torch devices the models run on
+
+
+def check_device(device, what: str = "--device") -> str:
+    """``device`` if the models can run there: ``cpu`` or ``cuda[:N]`` with that GPU present.
+    InputError otherwise: not a torch device, a device type such as ``meta`` or ``mps`` that
+    torch accepts but our models do not run on, CUDA absent or an index beyond the GPUs."""
+    import torch
+
+    try:
+        parsed = torch.device(device)
+    except (RuntimeError, TypeError, ValueError):
+        raise InputError(f"{what} {short_repr(device)} is not a torch device; use cpu or "
+                         "cuda") from None
+    if parsed.type not in DEVICE_TYPES:
+        raise InputError(f"{what} {short_repr(device)}: the models run on cpu or cuda, not "
+                         f"{parsed.type!r}")
+    if parsed.type == "cuda":
+        if not torch.cuda.is_available():
+            raise InputError(f"{what} {short_repr(device)}: CUDA is not available here; use "
+                             "cpu")
+        count = torch.cuda.device_count()
+        if parsed.index is not None and parsed.index >= count:
+            raise InputError(f"{what} {short_repr(device)}: this machine has {count} CUDA "
+                             f"device(s), 0..{count - 1}")
+    return device
+
+
 # ------------------------------------------------------------------------------------ JSON
 class _LongInt(ValueError):
     pass
@@ -152,6 +181,8 @@ def read_json_file(path: str | Path, *, what: str) -> object:
     MAX_JSON_DEPTH, integers longer than MAX_JSON_INT_DIGITS, invalid UTF-8 or JSON.
     """
     where = f"{what} file {str(path)!r}"
+    if isinstance(path, str) and not path.strip():
+        raise InputError(f"{what}: the file name is empty; pass a JSON file")
     try:
         path = Path(path)
         st = path.stat()

@@ -28,7 +28,7 @@ import tempfile
 from pathlib import Path
 from typing import Iterator
 
-from .errors import InputError, one_line, raise_if_signalled, signals_deferred
+from .errors import InputError, one_line, raise_if_signalled, short_repr, signals_deferred
 
 FILE_MODE = 0o644
 DIR_MODE = 0o755
@@ -123,7 +123,12 @@ def atomic_dir(out: str | os.PathLike, *, overwrite: bool = False, merge: bool =
     Raises:
         InputError: ``out`` is a file, or a non-empty folder without ``overwrite``/``merge``.
     """
+    if isinstance(out, str) and not out.strip():
+        raise InputError(f"{what} is an empty name; name a folder")
     out = Path(out)
+    if not merge and holds_cwd(out):  # rmtree + rename of '.' would delete and then fail
+        raise InputError(f"{what} {str(out)!r} is the current folder or holds it, which cannot "
+                         "be replaced from inside; name a new folder")
     if out.exists() and not out.is_dir():
         raise InputError(f"{what} {str(out)!r} is a file; name a folder")
     if out.is_dir() and any(out.iterdir()) and not (overwrite or merge):
@@ -156,22 +161,49 @@ def atomic_dir(out: str | os.PathLike, *, overwrite: bool = False, merge: bool =
 
 
 # ------------------------------------------------------------------ checks before the work
+def holds_cwd(path: str | os.PathLike) -> bool:
+    """Is ``path`` the current folder or one of its ancestors (a folder that cannot be replaced
+    as a whole from inside it)?"""
+    try:
+        here, there = Path.cwd().resolve(), Path(path).resolve()
+    except (OSError, RuntimeError):
+        return False
+    return there == here or there in here.parents
+
+
 def check_output_path(path: str | os.PathLike, *, kind: str = "dir", what: str = "--out",
-                      must_be_empty: bool = False) -> Path:
+                      must_be_empty: bool = False, whole: bool = False) -> Path:
     """Refuse, before any work, an output that could not be written at the end.
 
     Args:
         path: the output folder (``kind="dir"``) or file (``kind="file"``).
         what: how messages name it (the option it came from).
         must_be_empty: a folder that exists must be empty (commands without ``--overwrite``).
+        whole: the folder will be replaced as a whole (:func:`atomic_dir` without ``merge``):
+            the current folder or one holding it is refused.
     Raises:
-        InputError: a file where a folder is wanted or the reverse, a non-empty folder with
-            ``must_be_empty``, a regular file among the parents, or a first existing parent
-            that cannot be written (permissions, a read-only file system).
+        InputError: an empty name, a file where a folder is wanted or the reverse, a non-empty
+            folder with ``must_be_empty``, the current folder with ``whole``, a regular file
+            among the parents, a first existing parent that cannot be written (permissions, a
+            read-only file system), a name the system refuses (too long).
     """
-    path = Path(path)
     if kind not in ("dir", "file"):
         raise ValueError(f"kind must be 'dir' or 'file', got {kind!r}")
+    if isinstance(path, str) and not path.strip():
+        raise InputError(f"{what} is an empty name; name a {'folder' if kind == 'dir' else 'file'}")
+    path = Path(path)
+    try:
+        return _check_output_path(path, kind, what, must_be_empty, whole)
+    except OSError as exc:  # e.g. ENAMETOOLONG from stat()
+        raise InputError(f"{what} {short_repr(str(path))} cannot be used: "
+                         f"{exc.strerror or one_line(exc)}; choose another path") from None
+
+
+def _check_output_path(path: Path, kind: str, what: str, must_be_empty: bool,
+                       whole: bool) -> Path:
+    if kind == "dir" and whole and holds_cwd(path):
+        raise InputError(f"{what} {str(path)!r} is the current folder or holds it, which cannot "
+                         "be replaced from inside; name a new folder")
     if kind == "dir" and path.exists() and not path.is_dir():
         raise InputError(f"{what} {str(path)!r} is a file; name a folder")
     elif kind == "file" and path.is_dir():
@@ -204,7 +236,7 @@ def _read_only(path: Path) -> bool:
 
 @contextlib.contextmanager
 def claim_output(path: str | os.PathLike, *, kind: str = "dir", what: str = "--out",
-                 must_be_empty: bool = False) -> Iterator[Path]:
+                 must_be_empty: bool = False, whole: bool = False) -> Iterator[Path]:
     """:func:`check_output_path`, then hold ``path`` against other writers while the block runs.
 
     The claim is an exclusive ``flock`` on ``.<name>.lock`` beside ``path`` (holding this
@@ -216,7 +248,8 @@ def claim_output(path: str | os.PathLike, *, kind: str = "dir", what: str = "--o
     Raises:
         InputError: see :func:`check_output_path`; or another run holds ``path``.
     """
-    path = check_output_path(path, kind=kind, what=what, must_be_empty=must_be_empty)
+    path = check_output_path(path, kind=kind, what=what, must_be_empty=must_be_empty,
+                             whole=whole)
     parent = path.absolute().parent
     created = [p for p in (parent, *parent.parents) if not p.exists()]
     _make_parent(path.absolute(), what)

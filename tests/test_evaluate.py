@@ -5,6 +5,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import require_module
 
 from pipeline.generator import baselines
 from pipeline.apps import evaluate
@@ -157,7 +158,7 @@ def test_cli_on_a_folder_of_layouts(tmp_path, capsys):
 # ------------------------------------------------------------------------- model rows
 def _tiny_checkpoints(folder):
     """Untrained, narrow sln.pt and gcn.pt (the code path, not the numbers, is under test)."""
-    torch = pytest.importorskip("torch")
+    torch = require_module("torch")
     from pipeline.generator.model import LayoutModel, SLNConfig
     from pipeline.generator.train import atomic_save, build_checkpoint
 
@@ -215,12 +216,7 @@ def test_evaluate_on_a_tiny_split_with_tiny_models(tmp_path):
         evaluate.evaluate(split="test", n=5, methods=["DeepSynth"], cache_dir=tmp_path / "data")
 
 
-SHIPPED = evaluate.DEFAULT_CHECKPOINT_DIR
-
-
-@pytest.mark.skipif(not (SHIPPED / "sln.pt").is_file() or not (SHIPPED / "gcn.pt").is_file(),
-                    reason="shipped checkpoints scenes/checkpoints/{sln,gcn}.pt not present")
-def test_shipped_checkpoints_beat_random(tmp_path):
+def test_shipped_checkpoints_beat_random(tmp_path, shipped_checkpoints):
     res = evaluate.evaluate(split="test", n=5, seed=0, samples=4, cutoffs=None,
                             cache_dir=tmp_path / "data", size_ranges=None)
     assert not res.skipped

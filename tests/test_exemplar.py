@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import require_module
 from app_helpers import bedroom, tiny_generator
 
 from pipeline.render.camera import Camera
@@ -79,7 +80,7 @@ def test_rendered_target_gives_back_its_graph(mitsuba_variant):
 
 
 def test_rendered_target_exr_round_trip(tmp_path, mitsuba_variant):
-    exr = pytest.importorskip("pipeline.render.exr")
+    exr = require_module("pipeline.render.exr")
     from pipeline.render.targets import make_target
 
     layout = bedroom()

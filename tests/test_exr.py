@@ -7,6 +7,7 @@ import subprocess
 
 import numpy as np
 import pytest
+from conftest import require_module
 
 from pipeline.graph import vocab
 from pipeline.render.camera import Camera
@@ -15,7 +16,7 @@ from pipeline.render.exr import TargetImage, read_target, write_target
 from pipeline.data.layout import Layout, LayoutObject
 from pipeline.graph.scene_graph import GraphObject, SceneGraph
 
-OpenEXR = pytest.importorskip("OpenEXR")
+OpenEXR = require_module("OpenEXR")
 
 W, H = 7, 5
 

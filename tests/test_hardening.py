@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import require_module
 
 from pipeline import errors
 from pipeline.__main__ import main
@@ -359,7 +360,7 @@ def test_export_leaves_no_glb_when_the_xml_fails(outdir, capsys, monkeypatch):
 
 # --------------------------------------------------------------------------------- targets
 def _raw_default():
-    OpenEXR = pytest.importorskip("OpenEXR")
+    OpenEXR = require_module("OpenEXR")
     with OpenEXR.File(str(TARGET), separate_channels=True) as f:
         header = {k: v for k, v in f.header().items()
                   if k not in ("channels", "dataWindow", "displayWindow", "lineOrder",
@@ -618,3 +619,126 @@ def test_sigterm_during_refinement_leaves_nothing(outdir):
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 143 and err.splitlines()[-1] == "terminated", err
     assert list(outdir.iterdir()) == []
+
+
+# ------------------------------------------------- found by the CLI fuzzer (bench/fuzz_cli.py)
+@pytest.mark.parametrize("device, match", [
+    ("meta", r"device 'meta': the models run on cpu or cuda, not 'meta'"),
+    ("foo", r"device 'foo' is not a torch device; use cpu or cuda"),
+    ("", r"device '' is not a torch device"),
+    ("cuda:x", r"device 'cuda:x' is not a torch device"),
+])
+def test_devices_the_models_cannot_run_on_are_refused(outdir, capsys, device, match):
+    # before: --device meta gave a 48-line traceback (Tensor.item() on meta tensors) from sample
+    # and from run_refine.py; foo a "cannot load checkpoint" line
+    refused(*cli(capsys, "sample", GRAPH, "--device", device, "--out", outdir / "res"),
+            r"sample: --" + match, outdir)
+    # run_refine.py's own check (torch.empty on the device) words the first three its way
+    refused(*refine_cli(capsys, TARGET, "--device", device, "--steps", 1, "--attempts", 1,
+                        "--resolution", 16, "--spp", 1, "--quiet", "--out", outdir / "res"),
+            match if device == "meta" else rf"--device '{device}' cannot be used here", outdir)
+    assert errors.check_device("cpu") == "cpu"
+
+
+def test_cuda_without_a_gpu_is_refused():
+    torch = require_module("torch")
+    if torch.cuda.is_available():
+        pytest.skip("this machine has a GPU")  # optional: CUDA
+    with pytest.raises(InputError, match="CUDA is not available here; use cpu"):
+        errors.check_device("cuda:0", "--device")
+
+
+LONG = "x" * 300
+
+
+@pytest.mark.parametrize("argv", [
+    ["sample", GRAPH, "-n", 1, "--out", LONG],
+    ["plot", LAYOUT, "-o", LONG + ".png"],
+    ["export", LAYOUT, "--glb", LONG + ".glb"],
+    ["render", LAYOUT, "-o", LONG + ".exr", "--resolution", 8, "--spp", 1],
+])
+def test_a_300_character_output_name_is_one_line(outdir, capsys, monkeypatch, argv):
+    # before: OSError: [Errno 36] File name too long (a traceback) from check_output_path
+    monkeypatch.chdir(outdir)
+    refused(*cli(capsys, *argv), r"cannot be used: File name too long; choose another path",
+            outdir)
+
+
+def test_a_300_character_input_name_is_one_line(outdir, capsys, monkeypatch):
+    # before: a traceback from read_target's path.exists() (and from the checkpoint's is_file);
+    # run_refine.py still raises one in pipeline/refine/run.py's load_inputs (reported)
+    from pipeline.render.exr import read_target
+
+    monkeypatch.chdir(outdir)
+    with pytest.raises(InputError, match=r"cannot read target .*File name too long"):
+        read_target(LONG + ".exr")
+    refused(*cli(capsys, "sample", GRAPH, "--checkpoint", LONG + ".pt", "--out", "res"),
+            r"cannot read checkpoint .*File name too long", outdir)
+    refused(*cli(capsys, "relations", LONG + ".json"), r"File name too long", outdir)
+
+
+def test_empty_names_are_called_empty(outdir, capsys, monkeypatch):
+    # before: "layout file '' is a folder", "--out '.' is not empty"
+    monkeypatch.chdir(outdir)
+    refused(*cli(capsys, "relations", ""), r"layout: the file name is empty", outdir)
+    refused(*cli(capsys, "sample", GRAPH, "--out", ""), r"--out is an empty name; name a folder",
+            outdir)
+    refused(*cli(capsys, "plot", LAYOUT, "-o", ""), r"--out is an empty name; name a file", outdir)
+    from pipeline.render.exr import read_target
+
+    with pytest.raises(InputError, match="target: the file name is empty"):
+        read_target("")
+
+
+@pytest.mark.parametrize("out", ["", "."])
+def test_overwrite_of_the_current_folder_is_refused_and_deletes_nothing(tmp_path, capsys,
+                                                                        monkeypatch, out):
+    # before: `sample --out "" --overwrite` removed every file of the current folder, then
+    # failed with a traceback (OSError: Invalid argument: '.'), and wrote no layout
+    work = tmp_path / "work"
+    work.mkdir()
+    (work / "precious.txt").write_text("keep me")
+    monkeypatch.chdir(work)
+    rc, err = cli(capsys, "sample", GRAPH, "-n", 1, "--out", out, "--overwrite")
+    refused(rc, err, r"empty name|is the current folder or holds it")
+    assert sorted(p.name for p in work.iterdir()) == ["precious.txt"]
+    with pytest.raises(InputError, match="current folder or holds it"):
+        with atomic_dir(tmp_path, overwrite=True):  # the library refuses it too (cwd inside)
+            pass
+    assert (work / "precious.txt").read_text() == "keep me"
+
+
+@pytest.mark.parametrize("flags, match", [
+    (["--samples", 1], r"evaluate: --samples must be an integer in 2\.\.1000, got 1 \(a spread"),
+    (["--n", 0], r"evaluate: --n must be an integer in 1\.\.50000, got 0"),
+    (["--n", -1], r"evaluate: --n must be an integer in 1\.\.50000, got -1"),
+    (["--diversity-graphs", 0], r"evaluate: --diversity-graphs must be an integer in 1\.\."),
+])
+def test_evaluate_counts_are_checked_before_the_work(tmp_path, outdir, capsys, monkeypatch,
+                                                     flags, match):
+    # before: --samples 1 and --diversity-graphs -1 were refused after 12 s of loading the
+    # training split; --n -1 said "none of its 0 layouts has a valid answered graph"
+    from pipeline.data import dataset
+
+    def no_loading(*args, **kwargs):
+        raise AssertionError("the split was loaded before the flags were checked")
+
+    monkeypatch.setattr(dataset, "load_split", no_loading)
+    lay = tmp_path / "L"
+    lay.mkdir()
+    (lay / "a.json").write_text(LAYOUT.read_text())
+    refused(*cli(capsys, "evaluate", "--layouts", lay, *flags, "--out", outdir / "res"), match,
+            outdir)
+
+
+def test_plot_ncols_names_the_flag(outdir, capsys):
+    # before: "save_layout_sheet: ncols must be a positive integer"
+    refused(*cli(capsys, "plot", LAYOUT, "--ncols", 0, "-o", outdir / "p.png"),
+            r"plot: --ncols must be an integer in 1\.\.1000, got 0", outdir)
+
+
+def test_a_folder_or_device_as_checkpoint_is_not_called_missing(tmp_path, outdir, capsys):
+    refused(*cli(capsys, "sample", GRAPH, "--checkpoint", tmp_path, "--out", outdir / "res"),
+            r"checkpoint .* is a folder; pass --checkpoint PATH", outdir)
+    refused(*cli(capsys, "sample", GRAPH, "--checkpoint", "/dev/null", "--out",
+                 outdir / "res"), r"checkpoint '/dev/null' is not a regular file", outdir)

@@ -12,6 +12,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from conftest import require_module
 import torch
 
 from pipeline.data.layout import Layout, LayoutObject
@@ -252,7 +253,7 @@ def test_evaluation_collision_columns_just_below_the_threshold_are_zero():
 def test_every_target_exr_channel_means_what_the_format_says(tmp_path):
     """A hand-made 2 x 2 target: Z is the depth, label the class, instance the object + 1, and
     R, G, B the class's palette colour (sRGB hex -> linear) darkened by 1 - 0.6 d / max d."""
-    OpenEXR = pytest.importorskip("OpenEXR")
+    OpenEXR = require_module("OpenEXR")
     from matplotlib.colors import to_rgb
 
     from pipeline.render.camera import Camera

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import require_module
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
@@ -358,7 +359,7 @@ def test_deeply_nested_json_files_raise_input_error(text):
 
 
 # =================================================================================== EXR
-OpenEXR = pytest.importorskip("OpenEXR")
+OpenEXR = require_module("OpenEXR")
 _BOOKKEEPING = ("channels", "dataWindow", "displayWindow", "lineOrder", "pixelAspectRatio",
                 "screenWindowCenter", "screenWindowWidth")
 

@@ -21,7 +21,6 @@ from pipeline.generator.train import (TrainSettings, atomic_save, build_checkpoi
 from test_model import bedroom_layout
 
 REPO = Path(__file__).resolve().parents[1]
-SHIPPED = REPO / "scenes" / "checkpoints" / "sln.pt"
 BEDROOM = REPO / "scenes" / "graphs" / "bedroom.json"
 
 
@@ -221,9 +220,7 @@ def test_bad_prior_and_room_size(tiny_run):
 
 
 # --------------------------------------------------------------------------------- commands
-def test_sample_command_on_shipped_checkpoint(tmp_path, capsys):
-    if not SHIPPED.is_file():
-        pytest.skip("no shipped checkpoint scenes/checkpoints/sln.pt yet")
+def test_sample_command_on_shipped_checkpoint(tmp_path, capsys, shipped_checkpoint):
     out = tmp_path / "samples"
     assert main(["sample", str(BEDROOM), "-n", "2", "--seed", "0", "--out", str(out)]) == 0
     files = sorted(p.name for p in out.iterdir())

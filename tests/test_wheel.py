@@ -6,7 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
+from conftest import require_module
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -18,7 +18,7 @@ def _run(args, cwd, env):
 
 
 def test_wheel_installs_and_runs_outside_the_repository(tmp_path):
-    pytest.importorskip("mitsuba")
+    require_module("mitsuba")
     dist, site, work = tmp_path / "dist", tmp_path / "site", tmp_path / "work"
     work.mkdir()
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "SLN_DATA_DIR")}

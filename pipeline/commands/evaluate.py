@@ -5,7 +5,7 @@ import argparse
 import sys
 import time
 
-from ..errors import InputError
+from ..errors import MAX_EVALUATE_N, MAX_LAYOUTS, InputError, check_int
 
 HELP = "score Random, Perturbed, GCN, GCN+noise and 3D-SLN layouts on held-out scene graphs"
 
@@ -50,10 +50,21 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "mixed: graphs of every size and density")
 
 
+def check_counts(args: argparse.Namespace) -> None:
+    """--n, --samples and --diversity-graphs, before the split or the layouts are read (the
+    library checks them too, but only after seconds of loading)."""
+    check_int(args.n, "evaluate: --n", 1, MAX_EVALUATE_N)
+    check_int(args.samples, "evaluate: --samples", 2, MAX_LAYOUTS,
+              hint=" (a spread needs two samples)")
+    if args.diversity_graphs is not None:
+        check_int(args.diversity_graphs, "evaluate: --diversity-graphs", 1, MAX_EVALUATE_N)
+
+
 def run(args: argparse.Namespace) -> int:
     from ..apps.evaluate import evaluate, write_results
     from ..apps import evaluate_layouts as el
 
+    check_counts(args)
     methods = None
     if args.methods is not None:
         methods = [m.strip() for m in args.methods.split(",") if m.strip()]

@@ -33,7 +33,7 @@ import numpy as np
 import torch
 
 from ..data.layout import Layout, denormalize_boxes
-from ..errors import InputError
+from ..errors import InputError, check_device, short_repr
 from ..graph.scene_graph import SceneGraph
 from ..post.repair import post_process_boxes
 from .checkpoint import DEFAULT_CHECKPOINT, load_checkpoint_file, model_from_checkpoint
@@ -286,9 +286,17 @@ def load_generator(checkpoint: str | Path | None = None, device: str | torch.dev
         kind: ``"sln"`` or ``"gcn"`` to require that model (refinement needs ``"sln"``).
     """
     path = Path(checkpoint) if checkpoint is not None else DEFAULT_CHECKPOINT
-    if not path.is_file():
-        raise InputError(f"checkpoint {str(path)!r} does not exist; pass --checkpoint PATH "
-                         "(the shipped one is scenes/checkpoints/sln.pt)")
+    check_device(device, "device")
+    try:
+        is_file, exists = path.is_file(), path.exists()
+    except OSError as exc:  # e.g. a name too long
+        raise InputError(f"cannot read checkpoint {short_repr(str(path))}: "
+                         f"{exc.strerror or exc}") from None
+    if not is_file:
+        kind = ("does not exist" if not exists else "is a folder" if path.is_dir()
+                else "is not a regular file (a device, pipe or socket)")
+        raise InputError(f"checkpoint {str(path)!r} {kind}; pass --checkpoint PATH (the "
+                         "shipped one is scenes/checkpoints/sln.pt)")
     try:
         gen = LayoutGenerator.load(path, device=device)
     except InputError as exc:

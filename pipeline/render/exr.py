@@ -45,7 +45,7 @@ import numpy as np
 
 from ..graph import vocab
 from .camera import Camera
-from ..errors import MAX_LENGTH_M, InputError, captured_output, parse_json, short_repr
+from ..errors import MAX_LENGTH_M, InputError, captured_output, one_line, parse_json, short_repr
 from ..io import atomic_file
 from .palette import LABEL_COLOURS
 from ..data.layout import Layout
@@ -242,12 +242,19 @@ def read_target(path: str | Path) -> TargetImage:
     the format in this module's docstring). Raises InputError with a one-line message."""
     import OpenEXR
 
+    if isinstance(path, str) and not path.strip():
+        raise InputError("target: the file name is empty; pass a target EXR file")
     path = Path(path)
     where = f"target {str(path)!r}"
-    if not path.exists():
+    try:
+        exists, is_file, is_dir = path.exists(), path.is_file(), path.is_dir()
+    except OSError as exc:  # e.g. a name too long
+        raise InputError(f"cannot read target {short_repr(str(path))}: "
+                         f"{exc.strerror or one_line(exc)}") from None
+    if not exists:
         raise InputError(f"{where} does not exist; check the path")
-    if not path.is_file():
-        kind = "a folder" if path.is_dir() else "not a regular file"
+    if not is_file:
+        kind = "a folder" if is_dir else "not a regular file"
         raise InputError(f"{where} is {kind}; pass a target EXR file")
     try:
         # OpenEXR prints its own lines about corrupt files (fds 1, 2): they become our reason
