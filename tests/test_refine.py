@@ -593,7 +593,8 @@ def test_refine_target_writes_outputs_loss_falls(tmp_path, mitsuba_variant, chec
     from pipeline.render.exr import read_target
 
     run = _core(target_path=small_target, checkpoint=checkpoint, out=tmp_path / "o", steps=12,
-                attempts=2, resolution=32, spp=4, seed=0)
+                attempts=2, resolution=32, spp=4, seed=0,
+                settings=RefineSettings(keep_graph=False))  # the result: the lowest loss
     files = sorted(p.name for p in (tmp_path / "o").iterdir())
     assert files == sorted(run.files)
     m = json.loads((tmp_path / "o" / "metrics.json").read_text())
@@ -612,6 +613,36 @@ def test_refine_target_writes_outputs_loss_falls(tmp_path, mitsuba_variant, chec
     again = read_target(tmp_path / "o" / "refined.exr")  # the target format, ground truth inside
     assert again.layout is not None and again.depth.shape == (32, 32)
     assert run.result.refined.num_objects == again.graph.num_objects
+
+
+def test_keep_graph_choice_takes_the_best_iterate_that_keeps_the_start():
+    """keep_graph: the lowest-loss iterate that keeps the start's relations and collisions; the
+    lowest-loss iterate of all when none does."""
+    from pipeline.eval.metrics import graph_overlap_exempt
+    from pipeline.graph.scene_graph import SceneGraph
+    from pipeline.refine.selection import BestIterate, graph_and_collisions
+
+    graph = SceneGraph.from_json({"objects": ["wardrobe", "desk"],
+                                  "relations": [["wardrobe", "left of", "desk"]]})
+    room = (4.0, 4.0, 2.6)
+    good = Layout.from_arrays(room, ["wardrobe", "desk"], [[0.2, 1, 0, 1.2, 1.6, 2.0],
+                                                           [2.0, 1, 0, 3.0, 1.6, 0.8]], [0, 0])
+    bad = Layout.from_arrays(room, ["wardrobe", "desk"], [[2.2, 1, 0, 3.2, 1.6, 2.0],
+                                                          [2.0, 1, 0, 3.0, 1.6, 0.8]], [0, 0])
+    exempt = graph_overlap_exempt(graph)
+    assert graph_and_collisions(good, graph, exempt) == (1.0, 0.0)
+    assert graph_and_collisions(bad, graph, exempt) == (0.0, 1.0)  # right of, and inside it
+    choice = BestIterate(graph, exempt, graph_and_collisions(good, graph, exempt))
+    choice.offer(2.0, 0, lambda: (good, "v0"))
+    choice.offer(1.0, 1, lambda: (bad, "v1"))  # lower loss, loses the relation: not taken
+    assert choice.chosen[1] == 0 and choice.fallback[1] == 1
+    none_keep = BestIterate(graph, exempt, (1.0, 0.0))
+    none_keep.offer(1.0, 3, lambda: (bad, "v"))
+    assert none_keep.chosen[1] == 3  # nothing qualifies: the lowest loss of all
+    free = BestIterate(graph, exempt, None)
+    free.offer(2.0, 0, lambda: (good, "v0"))
+    free.offer(1.0, 1, lambda: (bad, "v1"))
+    assert free.chosen[1] == 1
 
 
 def test_same_seed_same_refinement_with_one_render_thread(tmp_path, mitsuba_variant,

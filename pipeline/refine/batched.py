@@ -36,6 +36,7 @@ from .losses import PHYSICS_TERMS, refinement_loss
 from .physics import GraphGeometry, physical_terms
 from .points import TargetPoints, point_box_terms
 from .records import AttemptRecord, detached_views
+from .selection import iterate_choice
 from .settings import RefineSettings, render_seed
 
 TERM_NAMES = ("size", "depth", "semantic", "points") + PHYSICS_TERMS
@@ -131,7 +132,7 @@ def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: 
     steps = settings.steps
     losses = np.full((a_count, steps + 1), np.nan)
     terms = {k: np.full((a_count, steps + 1), np.nan) for k in TERM_NAMES}
-    best = [None] * a_count  # per attempt: (loss, step, layout, views) of its best iterate
+    choice = [iterate_choice(initial[a], graph, settings) for a in range(a_count)]
     start_views = [None] * a_count
     live = list(range(a_count))
     step_seconds = []
@@ -175,19 +176,21 @@ def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: 
         return centers, sizes, yaw, views, lt
 
     def consider(step, centers, sizes, yaw, views, values):
-        """Keep each attempt's lowest-loss full-resolution iterate."""
+        """Offer each attempt's full-resolution iterate to its choice (selection.py)."""
         for k, a in enumerate(live):
             if start_views[a] is None:
                 start_views[a] = detached_views(views[k], renderers[fine][a],
                                                 settings.metric_semantic_temperature)
-            final = step == steps
-            keep = (final and not settings.keep_best_step) or (settings.keep_best_step and (
-                best[a] is None or values["total"][k] < best[a][0]))
-            if keep:
-                best[a] = (float(values["total"][k]), step,
-                           layout_from_tensors(centers[k], sizes[k], yaw[k], graph, room_size),
-                           detached_views(views[k], renderers[fine][a],
-                                          settings.metric_semantic_temperature))
+
+            def make(k=k, a=a):
+                return (layout_from_tensors(centers[k], sizes[k], yaw[k], graph, room_size),
+                        detached_views(views[k], renderers[fine][a],
+                                       settings.metric_semantic_temperature))
+
+            if settings.keep_best_step:
+                choice[a].offer(values["total"][k], step, make)
+            elif step == steps:
+                choice[a].take(values["total"][k], step, make)
 
     def record(step, values):
         for k, a in enumerate(live):
@@ -218,8 +221,12 @@ def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: 
         if res == fine:
             consider(step, centers, sizes, yaw, views, values)
         if drop_step is not None and step + 1 == drop_step and not final:
-            _remember_dropped(best, live, losses, step, centers, sizes, yaw, graph, room_size,
-                              views, renderers[res], settings, res == fine)
+            for k, a in enumerate(live):  # whoever is dropped next needs a result to record
+                if choice[a].chosen is None:
+                    choice[a].take(losses[a, step], step, lambda k=k, a=a: (
+                        layout_from_tensors(centers[k], sizes[k], yaw[k], graph, room_size),
+                        detached_views(views[k], renderers[res][a],
+                                       settings.metric_semantic_temperature)))
         clock.lap("bookkeeping")
         if not final:
             optimizer.zero_grad(set_to_none=True)
@@ -235,14 +242,14 @@ def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: 
                                 loss=f"{float(np.nanmin(losses[live, step])):.4f}")
     records = []
     for a in range(a_count):
-        loss, best_step, layout, views_a = best[a]
+        loss, best_step, layout, views_a = choice[a].chosen
         alive = a in live
         records.append(AttemptRecord(initial[a], layout, losses[a].copy(),
                                      {k: v[a].copy() for k, v in terms.items()}, best_step,
                                      loss if alive else math.inf))
         if start_views[a] is None:  # dropped during the coarse phase: no full-resolution view
             start_views[a] = views_a
-    finals = [b[3] for b in best]
+    finals = [c.chosen[3] for c in choice]
     return records, start_views, finals, renderers[fine], step_seconds, clock
 
 
@@ -263,14 +270,3 @@ def _attempt_renderers(make_renderer, sizes: np.ndarray, res: int, fine: int, co
         return [shared[0].attempt(a) for a in range(len(sizes))]
     kw = {} if res == fine else {"resolution": res}
     return [make_renderer(sizes[a], **kw) for a in range(len(sizes))]
-
-
-def _remember_dropped(best, live, losses, step, centers, sizes, yaw, graph, room_size, views,
-                      renderers, settings, at_fine: bool) -> None:
-    """Before the cut, give every attempt that may be dropped a result if it has none yet (a
-    coarse-phase iterate: it cannot win, but its record must hold a layout)."""
-    for k, a in enumerate(live):
-        if best[a] is None:
-            best[a] = (float(losses[a, step]), step,
-                       layout_from_tensors(centers[k], sizes[k], yaw[k], graph, room_size),
-                       detached_views(views[k], renderers[a], settings.metric_semantic_temperature))

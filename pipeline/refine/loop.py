@@ -24,6 +24,7 @@ from .losses import refinement_loss
 from .physics import graph_geometry, physical_terms
 from .points import TargetPoints, point_box_terms
 from .records import AttemptRecord, RefineResult, detached_views  # noqa: F401
+from .selection import iterate_choice
 from .settings import RefineSettings, render_seed
 
 
@@ -158,7 +159,7 @@ def refine_sequential(generator, graph: SceneGraph, tdepth, tlabels, make_render
         renderers.append(renderer)
         initial_layout = layout_from_tensors(c0, s0, y0, graph, room_size)
         losses, terms = [], {k: [] for k in TERM_NAMES}
-        best_state = None  # (loss, step, layout, views) of the best iterate
+        choice = iterate_choice(initial_layout, graph, settings)
         for step in range(settings.steps + 1):
             final = step == settings.steps
             t0 = time.perf_counter()
@@ -182,11 +183,14 @@ def refine_sequential(generator, graph: SceneGraph, tdepth, tlabels, make_render
             if step == 0:
                 start_views.append(
                     detached_views(views, renderer, settings.metric_semantic_temperature))
-            if (final and not settings.keep_best_step) or (settings.keep_best_step and (
-                    best_state is None or values["total"] < best_state[0])):
-                best_state = (values["total"], step,
-                              layout_from_tensors(centers, sizes, yaw, graph, room_size),
-                              detached_views(views, renderer, settings.metric_semantic_temperature))
+            def make():
+                return (layout_from_tensors(centers, sizes, yaw, graph, room_size),
+                        detached_views(views, renderer, settings.metric_semantic_temperature))
+
+            if settings.keep_best_step:
+                choice.offer(values["total"], step, make)
+            elif final:
+                choice.take(values["total"], step, make)
             clock.lap("bookkeeping")
             if not final:
                 optimizer.zero_grad(set_to_none=True)
@@ -203,8 +207,9 @@ def refine_sequential(generator, graph: SceneGraph, tdepth, tlabels, make_render
             losses.append(values["total"])
             for k in terms:
                 terms[k].append(values[k])
-        final_views.append(best_state[3])
-        records.append(AttemptRecord(initial_layout, best_state[2], np.asarray(losses),
+        best_loss, best_step, best_layout, best_views = choice.chosen
+        final_views.append(best_views)
+        records.append(AttemptRecord(initial_layout, best_layout, np.asarray(losses),
                                      {k: np.asarray(v) for k, v in terms.items()},
-                                     best_state[1], best_state[0]))
+                                     best_step, best_loss))
     return records, start_views, final_views, renderers, step_seconds, clock

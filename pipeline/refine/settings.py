@@ -58,6 +58,9 @@ class RefineSettings:
             the paper's loss.
         keep_best_step: an attempt's result is its lowest-loss iterate (start and final layout
             included), not necessarily the last one; the attempts then compete by that loss.
+        keep_graph: an iterate may be an attempt's result only when its scene-graph accuracy
+            is at least, and its share of objects in collision at most, the attempt's start's
+            (:mod:`pipeline.refine.selection`); the lowest-loss iterate of all when none is.
         candidate_mask: class weights of the candidate's class-conditioned depth maps:
             ``"hard"`` (the one-hot of its own labels: the paper's definition on both images;
             depth gradients, silhouettes included, move the objects, the semantic term moves the
@@ -158,20 +161,21 @@ class RefineSettings:
     warmup_steps: int = 5
     delta: float = 0.0
     keep_best_step: bool = True
+    keep_graph: bool = False
     candidate_mask: str = "hard"
     repair_relations: bool = False
     metric_semantic_temperature: float = 0.1
     point_weight: float = 5.0
-    point_warmup_steps: int = 100
-    point_warmup_lr: float = 0.05
+    point_warmup_steps: int = 50
+    point_warmup_lr: float = 0.08
     batched: bool = True
     coarse_fraction: float = 0.5
     coarse_factor: int = 2
-    keep_attempts: int = 2
-    drop_fraction: float = 0.17
-    relation_weight: float = 3.0
-    penetration_weight: float = 3.0
-    outside_weight: float = 3.0
+    keep_attempts: int = 1
+    drop_fraction: float = 0.1
+    relation_weight: float = 10.0
+    penetration_weight: float = 10.0
+    outside_weight: float = 10.0
     box_offsets: bool = True
     lr_offsets: float = 0.01
     fit_lr_scale: float = 0.3
@@ -209,9 +213,10 @@ class RefineSettings:
     @property
     def drop_step(self) -> int | None:
         """The step from which only ``keep_attempts`` attempts go on (None: no dropping)."""
-        if not self.batched or self.keep_attempts <= 0 or self.keep_attempts >= self.attempts:
+        if not self.batched or self.keep_attempts <= 0 or self.keep_attempts >= self.attempts \
+                or self.steps < 2:
             return None
-        return min(self.steps, max(1, int(round(self.drop_fraction * self.steps))))
+        return min(self.steps - 1, max(1, int(round(self.drop_fraction * self.steps))))
 
     def __post_init__(self):
         object.__setattr__(self, "pool_scales", tuple(int(s) for s in self.pool_scales))
