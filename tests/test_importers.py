@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -156,3 +157,58 @@ def test_imported_layouts_become_refinement_targets(tmp_path, mitsuba_variant):
     assert main(["make_targets", "--layouts", str(tmp_path / "bad"), "--out",
                  str(tmp_path / "t2"), "--variant", mitsuba_variant]) == 2
     assert not (tmp_path / "t2").exists()
+
+
+LAYOUTGPT_EXCERPT = Path(__file__).parent / "fixtures" / "layoutgpt_gpt4_bedroom_excerpt.json"
+
+
+def test_layoutgpt_real_file_room_from_prompt_and_too_large():
+    """Two entries of LayoutGPT's own GPT-4 output (tests/fixtures/README.md): no room_size
+    key, the room only in the prompt ("Room Size: max length 270px, max width 252px"), px =
+    the objects' centimetres; an object larger than its room is dropped and counted."""
+    scenes, empty = importers.import_layoutgpt(LAYOUTGPT_EXCERPT)
+    assert empty == []
+    first, second = scenes
+    assert first.name == "52e1f54c-3d9b-4d69-bebc-decfdc950f7c_Bedroom-803"
+    assert first.room_from == "prompt"
+    assert first.layout.room_size == pytest.approx((2.70, 2.52, 2.8))
+    # floor_lamp is not ours: the synonym table makes it a table_lamp
+    assert first.layout.classes == ["double_bed", "wardrobe", "nightstand", "nightstand",
+                                    "pendant_lamp", "table_lamp"]
+    # bed: length 170 along x, width 130 along z, centre (left 129, top 111), 28 cm up,
+    # height 57: X 0.44..2.14, Y = 2.52 - 1.11 -+ 0.65, Z -0.005..0.565 lifted onto the floor
+    np.testing.assert_allclose(first.layout.boxes[0], [0.44, 0.76, 0.0, 2.14, 2.06, 0.57],
+                               atol=1e-9)
+    # wardrobe at -90 degrees: its 45 cm depth lies along X (2.175..2.625 in a 2.70 m room)
+    assert first.layout.angle_bins[1] == 18
+    np.testing.assert_allclose(first.layout.boxes[1], [1.765, 1.485, 0.0, 3.035, 1.935, 1.52],
+                               atol=1e-9)
+    # the first nightstand (top 14, width 40) leaves the room by 6 cm along Y: moved inside
+    assert first.moved_inside == 1
+    np.testing.assert_allclose(first.layout.boxes[2, [1, 4]], [2.12, 2.52], atol=1e-9)
+    assert first.too_large == {} and first.dropped == {}
+    # 271 x 162 cm room; the single bed turned 180 degrees is 173 cm along Y: cannot fit
+    assert second.room_from == "prompt"
+    assert second.layout.room_size[:2] == pytest.approx((2.71, 1.62))
+    assert second.too_large == {"single_bed": 1}
+    assert second.layout.classes == ["nightstand", "wardrobe", "table_lamp", "pendant_lamp"]
+    assert second.moved_inside == 1  # the wardrobe, 7.5 cm through two walls
+    report = importers.import_report("layoutgpt", str(LAYOUTGPT_EXCERPT), scenes, empty)
+    assert report["too_large_objects"] == 1 and report["too_large_by_class"] == {"single_bed": 1}
+    assert report["moved_inside"] == 2
+    assert [s["room_from"] for s in report["per_scene"]] == ["prompt", "prompt"]
+
+
+def test_layoutgpt_prompt_unit_must_match():
+    scene = {"prompt": "Condition:\nRoom Type: bedroom\nRoom Size: max length 2.70m, max "
+                       "width 2.52m\n",
+             "object_list": [["nightstand", {"length": 40, "width": 40, "height": 50,
+                                             "left": 50, "top": 50, "depth": 25,
+                                             "orientation": 0}]]}
+    with pytest.raises(InputError, match="--unit m"):
+        importers.layoutgpt_scene(scene, "s")
+    got = importers.layoutgpt_scene(
+        {**scene, "object_list": [["nightstand", {k: v / 100 for k, v in
+                                                  scene["object_list"][0][1].items()}]]},
+        "s", unit="m")
+    assert got.room_from == "prompt" and got.layout.room_size[:2] == pytest.approx((2.7, 2.52))

@@ -1,8 +1,9 @@
 """``sln import --from {atiss,layoutgpt} SRC --out DIR``: other systems' layouts as ours.
 
 Writes ``DIR/<scene>.json`` (``sln-layout/1``) per converted room and ``DIR/import_report.json``
-(objects dropped per class, objects moved back inside the room, where each room size came
-from); all at once, nothing on error. Conventions: ``docs/import.md``.
+(objects dropped per class, objects moved back inside the room, objects larger than their
+room, where each room size came from); all at once, nothing on error. Conventions:
+``docs/import.md``.
 """
 from __future__ import annotations
 
@@ -58,6 +59,10 @@ def run(args: argparse.Namespace) -> int:
               f"{', '.join(n for n, _ in empty)}", file=sys.stderr)
     if report["moved_inside"]:
         print(f"moved {report['moved_inside']} objects that left their room back inside",
+              file=sys.stderr)
+    if report["too_large_objects"]:
+        counts = ", ".join(f"{c} x{n}" for c, n in report["too_large_by_class"].items())
+        print(f"dropped {report['too_large_objects']} objects larger than their room: {counts}",
               file=sys.stderr)
     print(f"wrote {len(scenes)} layouts ({report['objects']} objects) and import_report.json "
           f"to {args.out}", file=sys.stderr)

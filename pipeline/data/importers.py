@@ -14,7 +14,9 @@ origin at the room's min corner, canonical front ``-Y``, yaw counter-clockwise f
   extent along its own z (our depth, box Y side), ``height`` = vertical extent; ``left``,
   ``top`` = the box *centre* measured from the room's min x and min z corner on their floor
   plane, ``depth`` = the centre's height above the floor; ``orientation`` = ATISS's angle in
-  degrees. So ``X = left``, ``Y = room_y - top``, ``Z = depth``, ``yaw = orientation``.
+  degrees. So ``X = left``, ``Y = room_y - top``, ``Z = depth``, ``yaw = orientation``. The
+  room: ``room_size`` / ``room_length``..., else the ``prompt``'s "Room Size: max length L,
+  max width W" (LayoutGPT's own output files), else the objects' bounds.
 
 Class names are lower-cased, spaces and hyphens become ``_``, then :data:`SYNONYMS` maps
 other datasets' names onto our vocabulary; what still is not ours is dropped and counted per
@@ -36,7 +38,8 @@ import numpy as np
 from ..errors import InputError, read_json_file
 from ..graph import vocab
 from .front3d import DEFAULT_ROOM_HEIGHT_M, load_front3d_room, read_class_labels
-from .layout import Layout, clip_boxes_to_room, footprint_bounds, yaw_to_bin
+from .layout import (OUTSIDE_TOLERANCE_M, Layout, clip_boxes_to_room, footprint_bounds,
+                     yaw_to_bin)
 
 IMPORT_REPORT_FORMAT = "sln-import-report/1"
 SOURCES = ("atiss", "layoutgpt")
@@ -93,7 +96,11 @@ class ImportedScene:
         dropped: class name (as the source spells it) -> objects dropped (not in our
             vocabulary).
         moved_inside: objects that left the room by more than the tolerance and were moved in.
-        room_from: ``"source"`` (the file gave the room) or ``"objects"`` (their bounds).
+        room_from: ``"source"`` (the file gave the room), ``"prompt"`` (LayoutGPT's prompt
+            "Room Size: max length L, max width W" gave it) or ``"objects"`` (their bounds).
+        too_large: class name (as the source spells it) -> objects dropped because their
+            rotated footprint is larger than the given room (they cannot be moved inside; they
+            are out of bounds like ``moved_inside``, never resized).
     """
 
     name: str
@@ -101,6 +108,7 @@ class ImportedScene:
     dropped: Mapping[str, int] = field(default_factory=dict)
     moved_inside: int = 0
     room_from: str = "source"
+    too_large: Mapping[str, int] = field(default_factory=dict)
 
 
 # ------------------------------------------------------------------------------------ ATISS
@@ -187,12 +195,12 @@ LAYOUTGPT_FIELDS = ("length", "width", "height", "left", "top", "depth", "orient
 def layoutgpt_scene(scene: Any, name: str, *, unit: str = "cm",
                     where: str = "scene") -> ImportedScene | None:
     """One LayoutGPT scene (``{"object_list": [...], optional room}``) as a layout; None when
-    none of its objects is in our vocabulary (the caller reports it)."""
+    none of its objects is in our vocabulary or fits its room (the caller reports it)."""
     scale = UNITS_M[unit]
     if not isinstance(scene, dict) or not isinstance(scene.get("object_list"), list):
         raise InputError(f"{where}: expected an object with an 'object_list' list of "
                          "[class, {length, width, height, left, top, depth, orientation}]")
-    classes, rows, dropped = [], [], Counter()
+    classes, names, rows, dropped = [], [], [], Counter()
     for i, item in enumerate(scene["object_list"]):
         at = f"{where}.object_list[{i}]"
         if (not isinstance(item, (list, tuple)) or len(item) != 2 or not isinstance(item[0], str)
@@ -215,6 +223,7 @@ def layoutgpt_scene(scene: Any, name: str, *, unit: str = "cm",
             dropped[cls] += 1
             continue
         classes.append(ours)
+        names.append(cls)
         rows.append(vals)
     if not rows:
         return None
@@ -225,12 +234,13 @@ def layoutgpt_scene(scene: Any, name: str, *, unit: str = "cm",
     # shifted by the room extent), Z = depth (the centre height).
     boxes = np.stack([left - length / 2, -top - width / 2, depth - height / 2,
                       left + length / 2, -top + width / 2, depth + height / 2], 1)
-    room = _layoutgpt_room(scene, scale, where)
+    room, room_from = _layoutgpt_room(scene, scale, where), "source"
+    if room is None:
+        room, room_from = _layoutgpt_prompt_room(scene, unit, where), "prompt"
     if room is not None:
         size = (room[0], room[1], room[2] if room[2] else
                 max(DEFAULT_ROOM_HEIGHT_M, float(boxes[:, 5].max())))
         shift = np.array([0.0, room[1], 0.0])  # Y = room_y - top
-        room_from = "source"
     else:
         lo, hi = footprint_bounds(boxes, bins)
         shift = np.array([-lo[:, 0].min(), -lo[:, 1].min(), 0.0])
@@ -238,6 +248,16 @@ def layoutgpt_scene(scene: Any, name: str, *, unit: str = "cm",
                 max(DEFAULT_ROOM_HEIGHT_M, float(boxes[:, 5].max())))
         room_from = "objects"
     boxes = boxes + np.concatenate([shift, shift])
+    # An object wider than the room it was given (the room from the file or the prompt) cannot
+    # be moved inside: drop it and count it (too_large), like a class outside the vocabulary.
+    lo, hi = footprint_bounds(boxes, bins)
+    fits = np.all(hi - lo <= np.asarray(size[:2]) + OUTSIDE_TOLERANCE_M, axis=1)
+    too_large = Counter(n for n, ok in zip(names, fits) if not ok)
+    if not fits.all():
+        boxes, bins = boxes[fits], bins[fits]
+        classes = [c for c, ok in zip(classes, fits) if ok]
+        if not classes:
+            return None
     moved = clip_boxes_to_room(boxes, bins, size)
     moved_inside = int(np.sum(np.any(np.abs(moved - boxes) > 0.05, axis=1)))
     try:
@@ -245,7 +265,7 @@ def layoutgpt_scene(scene: Any, name: str, *, unit: str = "cm",
     except InputError as exc:
         raise InputError(f"{where}: {exc}") from None
     return ImportedScene(_safe(name), layout, dict(sorted(dropped.items())), moved_inside,
-                         room_from)
+                         room_from, dict(sorted(too_large.items())))
 
 
 def _layoutgpt_room(scene: dict, scale: float, where: str):
@@ -265,6 +285,35 @@ def _layoutgpt_room(scene: dict, scale: float, where: str):
         raise InputError(f"{where}: room size must be [length, width] or [length, width, "
                          f"height], positive numbers in the file's unit, got {vals!r}")
     return (vals[0] * scale, vals[1] * scale, vals[2] * scale if len(vals) == 3 else None)
+
+
+# LayoutGPT's own output files (llm_output/3D/*.json) carry the room only in the prompt they
+# answered: "Condition:\nRoom Type: bedroom\nRoom Size: max length 270px, max width 252px\n",
+# length along their x (our X), width along their z (our Y), in the unit of the layout
+# ("px" in their px runs: the same numbers as the objects', centimetres).
+_PROMPT_ROOM = re.compile(r"Room Size:\s*max length\s*([0-9]+(?:\.[0-9]*)?)\s*(px|cm|m)?\s*,"
+                          r"\s*max width\s*([0-9]+(?:\.[0-9]*)?)\s*(px|cm|m)?", re.IGNORECASE)
+
+
+def _layoutgpt_prompt_room(scene: dict, unit: str, where: str):
+    """``(X, Y, None)`` metres from a ``prompt`` string's "Room Size: max length L, max width
+    W" (LayoutGPT's condition), or None when there is no such prompt."""
+    prompt = scene.get("prompt")
+    if not isinstance(prompt, str):
+        return None
+    m = _PROMPT_ROOM.search(prompt)
+    if m is None:
+        return None
+    for suffix in (m.group(2), m.group(4)):
+        if suffix and suffix.lower() in UNITS_M and suffix.lower() != unit:
+            raise InputError(f"{where}: its prompt gives the room in {suffix!r} but the file is "
+                             f"read in {unit!r}; pass --unit {suffix.lower()}")
+    length, width = float(m.group(1)), float(m.group(3))
+    if not (length > 0 and width > 0):
+        raise InputError(f"{where}: the prompt's room size must be positive, got "
+                         f"{m.group(0)!r}")
+    scale = UNITS_M[unit]
+    return (length * scale, width * scale, None)
 
 
 def layoutgpt_files(src: str | Path) -> list[Path]:
@@ -306,7 +355,8 @@ def import_layoutgpt(src: str | Path, *, unit: str = "cm"
             got = layoutgpt_scene(scene, name, unit=unit, where=where)
             if got is None:
                 empty.append((_safe(name), dict(Counter(
-                    o[0] for o in scene["object_list"] if isinstance(o, (list, tuple)) and o))))
+                    o[0] for o in scene["object_list"]
+                    if isinstance(o, (list, tuple)) and o and map_class(o[0]) is None))))
             else:
                 scenes.append(got)
     if not scenes:
@@ -347,7 +397,8 @@ def _unique_names(scenes: list[ImportedScene]) -> list[ImportedScene]:
     for s in scenes:
         seen[s.name] += 1
         name = s.name if seen[s.name] == 1 else f"{s.name}_{seen[s.name]}"
-        out.append(ImportedScene(name, s.layout, s.dropped, s.moved_inside, s.room_from))
+        out.append(ImportedScene(name, s.layout, s.dropped, s.moved_inside, s.room_from,
+                                 s.too_large))
     return out
 
 
@@ -355,8 +406,10 @@ def import_report(source: str, src: str, scenes: Sequence[ImportedScene],
                   empty: Sequence[tuple[str, dict]] = ()) -> dict:
     """The ``import_report.json`` content: per scene and in total, what was dropped/moved."""
     total: Counter = Counter()
+    large: Counter = Counter()
     for s in scenes:
         total.update(s.dropped)
+        large.update(s.too_large)
     for _, d in empty:
         total.update(d)
     return {
@@ -364,10 +417,12 @@ def import_report(source: str, src: str, scenes: Sequence[ImportedScene],
         "scenes": len(scenes), "objects": sum(s.layout.num_objects for s in scenes),
         "dropped_objects": sum(total.values()), "dropped_by_class": dict(sorted(total.items())),
         "moved_inside": sum(s.moved_inside for s in scenes),
+        "too_large_objects": sum(large.values()), "too_large_by_class": dict(sorted(large.items())),
         "scenes_without_known_objects": [name for name, _ in empty],
         "per_scene": [{"name": s.name, "file": f"{s.name}.json", "objects": s.layout.num_objects,
                        "dropped": dict(s.dropped), "moved_inside": s.moved_inside,
-                       "room_from": s.room_from} for s in scenes],
+                       "too_large": dict(s.too_large), "room_from": s.room_from}
+                      for s in scenes],
     }
 
 
