@@ -7,9 +7,8 @@
                          [--init prior|fit|posterior] [--sequential] [--repair-relations]
                          [--quiet]
 
-With no TARGET it refines the shipped ``scenes/targets/default.exr``, with quick settings
-(30 steps x 6 attempts at 64 x 64, unless given) so that it finishes in under a minute on two
-cores. Outputs (see README,
+With no TARGET it refines the shipped ``scenes/targets/default.exr`` at the paper's setting
+(60 steps x 6 attempts at 128 x 128; about 12 s on two cores). Outputs (see README,
 "Refinement"): refined_layout.json, initial_layout.json, initial.exr, refined.exr, sheet.png,
 metrics.json. Bad input: one line on stderr, exit status 2, nothing written.
 
@@ -26,11 +25,6 @@ from pipeline.errors import InputError
 from pipeline.refine.settings import RefineSettings
 
 
-# With no TARGET (the README's first command) the run must finish in under a minute on two
-# cores, so unless given explicitly these replace the paper's 60 steps x 6 attempts at 128^2.
-QUICK_DEFAULTS = {"steps": 30, "attempts": 6, "resolution": 64}
-
-
 def build_parser() -> argparse.ArgumentParser:
     d = RefineSettings()
     p = argparse.ArgumentParser(prog="run_refine.py", description=__doc__.splitlines()[1])
@@ -39,15 +33,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--graph", default=None, help="scene graph JSON overriding the EXR header's")
     p.add_argument("--checkpoint", default=None,
                    help="3D-SLN checkpoint (default: scenes/checkpoints/sln.pt)")
-    q = QUICK_DEFAULTS
-    p.add_argument("--steps", type=int, default=None,
-                   help=f"steps per attempt ({d.steps}; {q['steps']} for the default target)")
+    p.add_argument("--steps", type=int, default=None, help=f"steps per attempt ({d.steps})")
     p.add_argument("--attempts", type=int, default=None,
-                   help=f"independent starts, best kept ({d.attempts}; {q['attempts']} for the "
-                        "default target)")
+                   help=f"independent starts, best kept ({d.attempts})")
     p.add_argument("--resolution", type=int, default=None,
-                   help=f"render size in pixels ({d.resolution}; {q['resolution']} for the "
-                        "default target)")
+                   help=f"render size in pixels ({d.resolution})")
     p.add_argument("--spp", type=int, default=None, help=f"samples per pixel ({d.spp})")
     p.add_argument("--seed", type=int, default=0, help="seed of samples and render noise (0)")
     p.add_argument("--variant", default="llvm_ad_rgb",
@@ -78,8 +68,7 @@ def check_args(args: argparse.Namespace) -> None:
         if getattr(args, name) is not None:
             errors.check_int(getattr(args, name), f"--{name}", 1, hi)
     errors.check_int(args.threads, "--threads", 1, errors.MAX_THREADS)
-    res = args.resolution if args.resolution is not None else (
-        QUICK_DEFAULTS["resolution"] if args.target is None else d.resolution)
+    res = args.resolution if args.resolution is not None else d.resolution
     errors.check_image(res, args.spp if args.spp is not None else d.spp)
     if not args.variant.endswith("_ad_rgb"):
         raise InputError(f"--variant {args.variant!r} cannot refine: use an autodiff RGB "
@@ -128,16 +117,10 @@ def _main(argv: list[str] | None = None) -> int:
         # two-core machine).
         torch.set_num_threads(1)
         d = RefineSettings()
-        quick = args.target is None
-        chosen = {k: getattr(args, k) if getattr(args, k) is not None else
-                  (QUICK_DEFAULTS[k] if quick else getattr(d, k))
+        chosen = {k: getattr(args, k) if getattr(args, k) is not None else getattr(d, k)
                   for k in ("steps", "attempts", "resolution")}
         # --out is checked and held against a second run before the refinement starts
         with claim_output(args.out if args.out is not None else DEFAULT_OUT, what="--out"):
-            if quick and any(getattr(args, k) is None for k in chosen):
-                print(f"default target: quick settings {chosen} (the full run: --steps "
-                      f"{d.steps} --attempts {d.attempts} --resolution {d.resolution})",
-                      file=sys.stderr)
             run = refine_target(
                 target_path=args.target, graph_path=args.graph, checkpoint=args.checkpoint,
                 steps=chosen["steps"], attempts=chosen["attempts"],

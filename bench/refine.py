@@ -284,9 +284,11 @@ def run_benchmark(*, targets: str | Path | None = None, n: int | None = None, st
                              "target EXRs")
     for p in paths:  # validate every target before spending time
         load_inputs(p, resolution=resolution)
+    # Every row starts from the prior sample (the paper's start) unless it says otherwise
+    # (``fit``, ``paper``); run_refine.py's default start is the fit.
     base = RefineSettings(steps=steps, attempts=attempts, resolution=resolution, seed=seed,
                           progress=False, **({} if spp is None else {"spp": spp}),
-                          **(overrides or {}))
+                          **{"init": "prior", **(overrides or {})})
     jobs = []
     for v in variants:
         for i, p in enumerate(paths):

@@ -2,6 +2,8 @@
 a seeded end-to-end refinement, and every error path of run_refine's core."""
 from __future__ import annotations
 
+import dataclasses
+
 import math
 
 import numpy as np
@@ -317,6 +319,8 @@ def _target_of(layout, res=16):
 
 
 def _fake_refine(settings, gen=None, **kw):
+    if settings.init == "fit":  # the default start needs a fitted target; these fakes have none
+        settings = dataclasses.replace(settings, init="prior")
     gen = gen or _TinyGenerator()
     truth = Layout.from_arrays(ROOM, GRAPH.classes if hasattr(GRAPH, "classes") else
                                [o.cls for o in GRAPH.objects],
@@ -393,7 +397,7 @@ def test_coarse_phase_and_dropping():
     settings = RefineSettings(steps=10, attempts=4, resolution=64, pool_scales=(1, 2),
                               lr_latent=0.1, progress=False, point_weight=0.0,
                               point_warmup_steps=0, coarse_fraction=0.4, keep_attempts=2,
-                              drop_fraction=0.5)
+                              drop_fraction=0.5, init="prior")
     assert settings.coarse_steps == 4 and settings.coarse_resolution == 32
     assert RefineSettings(resolution=32).coarse_steps == 0  # a 16 px phase is skipped
     assert settings.drop_step == 5

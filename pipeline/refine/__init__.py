@@ -43,8 +43,13 @@ Choices, and how they read the paper:
   sum_k p_k cos(theta_k))`` with ``theta_k = k * 15 deg``; bins 23 and 0 are neighbours.
 * **Gradients**: one render per backward (measured: several renders with changed scene
   parameters in one autograd graph give wrong gradients).
-* **Attempts**: ``attempts`` independent starts (different prior samples). Each attempt's result
-  is its lowest-loss iterate (``keep_best_step``; the start and the final layout, one extra
-  forward render after the last step, included), and the attempt with the lowest such loss
-  wins. Learning rates decay (cosine) to ``lr_final_fraction`` over the steps.
+* **Attempts**: ``attempts`` independent starts (different prior samples, or boxes fitted to the
+  target: ``init="fit"``), in lock step by default (:mod:`pipeline.refine.batched`: one
+  vectorized decode of the per-attempt decoder copies, one loss, one Adam step; one shared
+  Mitsuba scene, :mod:`pipeline.render.attempts`), with a coarse first half and early
+  dropping of the losing attempts. Each attempt's result is its lowest-loss full-resolution
+  iterate (``keep_best_step``; the start and the final layout included), and the live attempt
+  with the lowest such loss wins. Learning rates decay (cosine) to ``lr_final_fraction``.
+* **Physical and graph terms** (:mod:`pipeline.refine.physics`): hinges on the graph's
+  relations, on interpenetration of pairs the graph does not stack, and on leaving the room.
 """

@@ -114,7 +114,9 @@ def write_sheet(path: Path, tdepth, tlabels, result: RefineResult, metrics: dict
     FigureCanvasAgg(fig)
     axes = fig.subplots(3, 3)
     b, a = metrics["before"], metrics["after"]
-    titles = ["target", "initial (prior sample)", f"refined (attempt {result.best_attempt + 1})"]
+    start = {"prior": "prior sample", "fit": "fitted start", "posterior": "posterior sample"}.get(
+        getattr(result.settings, "init", "prior"), "start")
+    titles = ["target", f"initial ({start})", f"refined (attempt {result.best_attempt + 1})"]
     for j in range(3):
         axes[0, j].imshow(_label_image(labels[j]), interpolation="nearest")
         axes[0, j].set_title(titles[j] + " - semantics", fontsize=9)

@@ -139,12 +139,19 @@ def load_inputs(target_path, graph_path=None, *, resolution: int = 128) -> Refin
     """Read and check a target EXR (and optional graph); InputError on any problem."""
     from ..render.exr import read_target
 
+    if target_path is not None and str(target_path) == "":
+        raise InputError("the target name is empty; pass a target EXR (see README, 'Refinement')")
     target_path = Path(target_path) if target_path is not None else DEFAULT_TARGET
-    if not target_path.exists():
+    try:
+        exists, is_file, is_dir = target_path.exists(), target_path.is_file(), target_path.is_dir()
+    except OSError as exc:  # e.g. a name longer than the filesystem allows
+        raise InputError(f"target {str(target_path)[:80]!r}...: {exc.strerror}; pass a target "
+                         "EXR") from None
+    if not exists:
         raise InputError(f"target {str(target_path)!r} does not exist; pass a target EXR "
                          "(see README, 'Refinement')")
-    if not target_path.is_file():
-        kind = "a folder" if target_path.is_dir() else "not a regular file"
+    if not is_file:
+        kind = "a folder" if is_dir else "not a regular file"
         raise InputError(f"target {str(target_path)!r} is {kind}; pass a target EXR file "
                          "(see README, 'Refinement')")
     target = read_target(target_path)  # validated; InputError on a bad file
