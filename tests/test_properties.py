@@ -156,20 +156,7 @@ SPECIAL_NUMBERS = st.sampled_from([
     2**31, 2**53 + 1, 2**63 - 1, -2**63, 10**18, 24, 23, -24, True, False])
 
 
-def _paths(obj, prefix=()):
-    yield prefix
-    if isinstance(obj, dict):
-        for k, v in obj.items():
-            yield from _paths(v, prefix + (k,))
-    elif isinstance(obj, list):
-        for i, v in enumerate(obj):
-            yield from _paths(v, prefix + (i,))
-
-
-def _get(obj, path):
-    for key in path:
-        obj = obj[key]
-    return obj
+from bench.fuzz_cli import _get, _paths  # noqa: E402  (one JSON walker for both suites)
 
 
 def _nested(value, depth: int):

@@ -80,6 +80,16 @@ class StepClock:
         self._t = now
 
 
+def optimizer_step(optimizer, schedule, total: torch.Tensor, clock: StepClock) -> None:
+    """Back-propagate ``total`` (one render per backward) and take one scheduled Adam step."""
+    optimizer.zero_grad(set_to_none=True)
+    total.backward()
+    clock.lap("backward")
+    optimizer.step()
+    schedule.step()
+    clock.lap("optimizer")
+
+
 def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: torch.Tensor,
                    make_renderer: Callable, params_type: Callable, settings: RefineSettings, *,
                    room_size: Sequence[float], z_prior: torch.Tensor, z_start: torch.Tensor,
@@ -229,12 +239,8 @@ def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: 
                                        settings.metric_semantic_temperature)))
         clock.lap("bookkeeping")
         if not final:
-            optimizer.zero_grad(set_to_none=True)
-            lt.total.sum().backward()  # attempts are independent: the sum's gradient is each one's
-            clock.lap("backward")
-            optimizer.step()
-            schedule.step()
-            clock.lap("optimizer")
+            # attempts are independent: the sum's gradient is each one's
+            optimizer_step(optimizer, schedule, lt.total.sum(), clock)
             step_seconds.append(time.perf_counter() - t0)
             if bar is not None:
                 bar.update(len(live))

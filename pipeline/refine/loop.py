@@ -16,7 +16,7 @@ import torch
 from ..data.layout import Layout
 from ..errors import InputError
 from ..graph.scene_graph import SceneGraph
-from .batched import TERM_NAMES, StepClock, lr_factor, refine_batched
+from .batched import TERM_NAMES, StepClock, lr_factor, optimizer_step, refine_batched
 from .decoding import (  # noqa: F401  (re-exported: the loop's public helpers)
     adam, apply_offsets, boxes_to_metric, decoded_params, decoder_copy, decoder_parameters,
     initial_latents, layout_from_tensors, object_class_indices, offsets_to, point_warmup)
@@ -193,12 +193,7 @@ def refine_sequential(generator, graph: SceneGraph, tdepth, tlabels, make_render
                 choice.take(values["total"], step, make)
             clock.lap("bookkeeping")
             if not final:
-                optimizer.zero_grad(set_to_none=True)
-                lt.total.backward()  # one render per backward (see module docstring)
-                clock.lap("backward")
-                optimizer.step()
-                schedule.step()
-                clock.lap("optimizer")
+                optimizer_step(optimizer, schedule, lt.total, clock)
                 step_seconds.append(time.perf_counter() - t0)
                 if bar is not None:
                     bar.update(1)
