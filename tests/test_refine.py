@@ -761,3 +761,72 @@ def test_refinement_raises_mean_iou_on_held_out_targets(tmp_path, mitsuba_varian
         before.append(b["iou_3d"])
         after.append(a["iou_3d"])
     assert np.mean(after) > np.mean(before)
+
+
+def test_batched_loss_terms_equal_each_candidate_alone():
+    """The loss of A candidates at once is each candidate's own loss, term by term, and the
+    physical hinges enter the total with their weights (hand-summed)."""
+    from pipeline.refine.losses import refinement_loss
+
+    g = torch.Generator().manual_seed(3)
+    a, c, h, w, o = 3, len(vocab.OBJECT_CLASSES), 8, 8, 4
+    depth = torch.rand(a, h, w, generator=g) * 3
+    sem = torch.softmax(torch.randn(a, c, h, w, generator=g), dim=1)
+    labels = sem.argmax(1)
+    sizes, sizes0 = torch.rand(a, o, 3, generator=g), torch.rand(a, o, 3, generator=g)
+    tdepth, tlabels = torch.rand(h, w, generator=g) * 3, torch.randint(0, 4, (h, w), generator=g)
+    phys = {"relation": torch.tensor([0.1, 0.0, 0.3]), "penetration": torch.tensor([0.0, 0.2, 0.1]),
+            "outside": torch.tensor([0.05, 0.0, 0.0])}
+    settings = RefineSettings(pool_scales=(1, 2), delta=0.5, relation_weight=2.0,
+                              penetration_weight=3.0, outside_weight=4.0)
+    batch = refinement_loss(depth, sem, sizes, sizes0, tdepth, tlabels, settings,
+                            cand_labels=labels, physics=phys)
+    assert batch.total.shape == (a,)
+    for k in range(a):
+        one = refinement_loss(depth[k], sem[k], sizes[k], sizes0[k], tdepth, tlabels, settings,
+                              cand_labels=labels[k], physics={n: v[k] for n, v in phys.items()})
+        for name in ("total", "size", "depth", "semantic"):
+            assert float(getattr(batch, name)[k]) == pytest.approx(float(getattr(one, name)),
+                                                                   rel=1e-5)
+    plain = refinement_loss(depth, sem, sizes, sizes0, tdepth, tlabels, settings,
+                            cand_labels=labels)
+    expect = plain.total + 2.0 * phys["relation"] + 3.0 * phys["penetration"] + 4.0 * phys["outside"]
+    torch.testing.assert_close(batch.total, expect)
+    np.testing.assert_allclose(batch.per_candidate()["relation"], phys["relation"].numpy())
+
+
+def test_image_metrics_of_a_perfect_and_a_wrong_render():
+    """A render identical to the target: depth MSE 0, pixel accuracy 1, semantic CE small (at the
+    metric temperature's sharpness); one with the labels swapped scores worse on each."""
+    from types import SimpleNamespace
+
+    from pipeline.refine.losses import image_metrics, one_hot_labels
+
+    h = w = 8
+    tlabels = torch.zeros(h, w, dtype=torch.int64)
+    tlabels[2:6, 2:6] = 5
+    tdepth = torch.full((h, w), 3.0)
+    tdepth[2:6, 2:6] = 2.0
+    onehot = one_hot_labels(tlabels, len(vocab.OBJECT_CLASSES))
+    soft = 0.98 * onehot + 0.02 / len(vocab.OBJECT_CLASSES)
+    good = SimpleNamespace(depth=tdepth.clone(), labels=tlabels.clone(), semantics=soft,
+                           semantics_metric=soft)
+    m = image_metrics(good, tdepth.numpy(), tlabels.numpy())
+    assert m["depth_mse"] == pytest.approx(0.0, abs=1e-12) and m["pixel_accuracy"] == 1.0
+    assert m["depth_mse_plain"] == pytest.approx(0.0, abs=1e-12)
+    n = len(vocab.OBJECT_CLASSES)  # semantic_ce mixes in eps / C (eps = 1e-3)
+    assert m["semantic_ce"] == pytest.approx(
+        -np.log((1 - 1e-3) * (0.98 + 0.02 / n) + 1e-3 / n), rel=1e-5)
+    wrong_labels = torch.where(tlabels == 5, 0, 5)
+    wrong_soft = one_hot_labels(wrong_labels, len(vocab.OBJECT_CLASSES))
+    bad = SimpleNamespace(depth=tdepth.flip(0) + 0.5, labels=wrong_labels, semantics=wrong_soft,
+                          semantics_metric=wrong_soft)
+    mb = image_metrics(bad, tdepth.numpy(), tlabels.numpy())
+    assert mb["depth_mse"] > 0.1 and mb["pixel_accuracy"] == 0.0
+    assert mb["semantic_ce"] > 5 * m["semantic_ce"]
+    # the metric temperature's semantics are what semantic_ce reads; semantic_ce_optim the other
+    mixed = SimpleNamespace(depth=tdepth, labels=tlabels, semantics=wrong_soft,
+                            semantics_metric=soft)
+    mm = image_metrics(mixed, tdepth.numpy(), tlabels.numpy())
+    assert mm["semantic_ce"] == pytest.approx(m["semantic_ce"])
+    assert mm["semantic_ce_optim"] == pytest.approx(mb["semantic_ce"])
