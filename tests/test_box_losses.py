@@ -129,3 +129,26 @@ def test_gradients_match_finite_differences():
 def test_same_graph_pairs():
     pairs = box_losses.same_graph_pairs([3, 1, 2], offsets=[0, 4, 6])
     assert pairs.tolist() == [[0, 1], [0, 2], [1, 2], [6, 7]]
+
+
+def test_contact_weight_scales_only_the_contact_hinges():
+    # Lamp 0.3 m above its stand ("on" misses by 0.28 m) and the stand "right of" the lamp
+    # (the lamp's centre is straight above: the sector misses by the 5 cm margin; the
+    # footprints overlap by 0.4 m on both axes, so the apart test misses by 0.4 m plus touch
+    # margin plus apart margin).
+    stand = [0, 0, 0, 0.5, 0.5, 0.6]
+    lamp = [0.1, 0.1, 0.9, 0.4, 0.4, 1.3]
+    boxes = _boxes(lamp, stand)
+    bins = torch.zeros(2, dtype=torch.long)
+    triples = torch.tensor([[0, P["on"], 1], [1, P["right of"], 0]])
+    room = torch.tensor([[3.0, 3.0, 3.0]] * 2, dtype=torch.float64)
+    pairs = torch.tensor([[0, 1]])
+    allowed = torch.tensor([True])
+    objects = torch.tensor([True, True])
+    m = HingeMargins()
+    on_miss = 0.3 - m.on_height
+    right_miss = m.sector + 0.4 + m.touch_margin + m.apart
+    for w in (1.0, 4.0):
+        relation, *_ = box_losses.plausibility_terms(boxes, bins, triples, room, pairs, allowed,
+                                                     objects, contact_weight=w)
+        assert float(relation) == pytest.approx((w * on_miss + right_miss) / 2)

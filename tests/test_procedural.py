@@ -67,9 +67,11 @@ def test_room_sizes_and_object_counts(rooms):
     counts = np.array([r.num_objects for r in rooms])
     assert counts.min() >= 4 and counts.max() <= 18
     assert 11.5 <= counts.mean() <= 14.5  # the paper's SUNCG bedrooms: 13.15
-    for r in rooms:
-        X, Y, Z = r.room_size
-        assert 2.8 <= X <= 6.0 and 2.8 <= Y <= 6.0 and 2.5 <= Z <= 3.2
+    sides = np.array([r.room_size for r in rooms])  # (R, 3)
+    assert np.all((2.4 <= sides[:, :2]) & (sides[:, :2] <= 7.0))
+    assert np.all((2.5 <= sides[:, 2]) & (sides[:, 2] <= 3.2))
+    # the whole range is used, small single rooms and large master bedrooms alike
+    assert sides[:, :2].min() < 2.7 and sides[:, :2].max() > 6.5
 
 
 def test_class_frequencies(rooms):

@@ -20,6 +20,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="resumable training state (default runs/<out name>.state.pt)")
     parser.add_argument("--resume", default=None, metavar="STATE",
                         help="continue from a training state file")
+    parser.add_argument("--init-from", default=None, metavar="CHECKPOINT",
+                        help="start from this checkpoint's weights (new optimizer and schedule)")
     parser.add_argument("--device", default="cpu", help="torch device (cpu, cuda); default cpu")
     parser.add_argument("--max-minutes", type=float, default=None,
                         help="stop after this much wall time (the learning rate decays to it)")
@@ -51,6 +53,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="KL free bits, nats per latent dimension (0: off)")
     parser.add_argument("--geometry-weight", type=float, default=1.0,
                         help="weight of the relation / non-penetration / room / size hinges")
+    parser.add_argument("--contact-weight", type=float, default=4.0,
+                        help="factor on the touching / on / inside / surrounding hinges")
     parser.add_argument("--no-prior-geometry", action="store_true",
                         help="apply the hinges to posterior decodes only, not to prior samples")
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
@@ -81,7 +85,8 @@ def run(args: argparse.Namespace) -> int:
                              subgraph_fraction=args.subgraph_fraction,
                              dense_fraction=args.dense_fraction, max_partners=args.max_partners,
                              free_bits=args.free_bits, geometry_weight=args.geometry_weight,
-                             geometry_prior_samples=not args.no_prior_geometry)
+                             geometry_prior_samples=not args.no_prior_geometry,
+                             contact_weight=args.contact_weight)
     out = Path(args.out) if args.out else CHECKPOINT_DIR / f"{args.model}.pt"
     train_layouts = None
     if args.train_rooms is not None:
@@ -90,7 +95,8 @@ def run(args: argparse.Namespace) -> int:
         if args.train_rooms < 1:
             raise InputError(f"--train-rooms: must be >= 1, got {args.train_rooms}")
         train_layouts = dataset.load_split("train", args.train_rooms)
-    result = train(settings, out=out, state=args.state, resume=args.resume, device=args.device,
+    result = train(settings, out=out, state=args.state, resume=args.resume,
+                   init_from=args.init_from, device=args.device,
                    train_layouts=train_layouts, progress=not args.no_progress,
                    log=lambda line: print(line, file=sys.stderr, flush=True),
                    command="sln train " + " ".join(sys.argv[2:] if sys.argv[1:2] == ["train"]

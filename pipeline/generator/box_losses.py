@@ -168,6 +168,10 @@ class GeometryWeights:
         room: mean distance by which boxes leave the room.
         size: mean distance (in log size) outside the class's training size range.
         prior_samples: also decode a prior sample per step and apply the terms to it.
+        contact: factor on the hinges of the contact predicates (the touching ones, "on",
+            "inside", "surrounding") inside the relation mean. They are a few percent of the
+            triples and need centimetre precision, so at factor 1 the far more numerous
+            directional triples dominate the mean.
     """
 
     relation: float = 1.0
@@ -175,15 +179,20 @@ class GeometryWeights:
     room: float = 1.0
     size: float = 1.0
     prior_samples: bool = True
+    contact: float = 1.0
 
     @property
     def enabled(self) -> bool:
         return any(w > 0 for w in (self.relation, self.collision, self.room, self.size))
 
 
+_CONTACT = torch.tensor([("touching" in name or name in ("on", "inside", "surrounding"))
+                         for name in vocab.PREDICATES])
+
+
 def plausibility_terms(boxes: torch.Tensor, angle_bins: torch.Tensor, triples: torch.Tensor,
                        room_size: torch.Tensor, pairs: torch.Tensor, allowed: torch.Tensor,
-                       objects: torch.Tensor, log_sizes=None):
+                       objects: torch.Tensor, log_sizes=None, contact_weight: float = 1.0):
     """The four training terms of :class:`GeometryWeights` for one decode.
 
     Args:
@@ -193,13 +202,21 @@ def plausibility_terms(boxes: torch.Tensor, angle_bins: torch.Tensor, triples: t
         objects: (N,) bool, object nodes (room nodes are left out).
         log_sizes: ``(log size, log low, log high)`` each (N, 3) for the size-range term, or
             None (term 0).
+        contact_weight: factor on the contact predicates' hinges (:attr:`GeometryWeights.contact`).
     Returns:
-        relation (mean hinge over triples), collision (penetration summed over pairs, per
-        object), room (mean over objects), size (mean over objects), all in metres.
+        relation (mean hinge over triples, a contact triple's hinge times ``contact_weight``),
+        collision (penetration summed over pairs, per object), room (mean over objects), size
+        (mean over objects), all in metres.
     """
     zero = boxes.sum() * 0
     rel_t = triples[triples[:, 1] != _P[vocab.IN_ROOM]]
-    relation = relation_violation(boxes, angle_bins, rel_t).mean() if len(rel_t) else zero
+    relation = zero
+    if len(rel_t):
+        hinge = relation_violation(boxes, angle_bins, rel_t)
+        if contact_weight != 1.0:
+            contact = _CONTACT.to(rel_t.device)[rel_t[:, 1]]
+            hinge = torch.where(contact, hinge * contact_weight, hinge)
+        relation = hinge.mean()
     pen = penetration(boxes, angle_bins, pairs)
     collision = (pen * ~allowed).sum() / max(1, int(objects.sum()))
     room = outside_room(boxes, angle_bins, room_size)[objects].mean()

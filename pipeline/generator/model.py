@@ -506,7 +506,7 @@ class LayoutModel(nn.Module):
         return self.params_to_boxes(batch, params), logp
 
     def _geometry(self, batch: GraphBatch, params: torch.Tensor, angle_logp: torch.Tensor,
-                  pairs: torch.Tensor, allowed: torch.Tensor):
+                  pairs: torch.Tensor, allowed: torch.Tensor, contact_weight: float = 1.0):
         """Plausibility terms of decoded parameters: (relation, collision, room, size)."""
         obj = batch.object_mask
         room = self._node_rooms(batch)
@@ -527,7 +527,8 @@ class LayoutModel(nn.Module):
             sizes = (params[:, 3:] + self.size_log_median[c], self.size_log_low[c],
                      self.size_log_high[c])
         return box_losses.plausibility_terms(boxes_m, angle_logp.detach().argmax(1),
-                                             batch.triples, room, pairs, allowed, obj, sizes)
+                                             batch.triples, room, pairs, allowed, obj, sizes,
+                                             contact_weight=contact_weight)
 
     def loss(self, batch: GraphBatch, kl_weight: float = 0.1,
              generator: torch.Generator | None = None, *, free_bits: float = 0.0,
@@ -570,12 +571,13 @@ class LayoutModel(nn.Module):
             allowed = box_losses.penetration(gt_m, batch.angles, pairs) > 0.01
             rug = vocab.CLASS_INDEX.get("rug", -1)
             allowed |= (batch.classes[pairs[:, 0]] == rug) | (batch.classes[pairs[:, 1]] == rug)
-        terms = list(self._geometry(batch, params, angle_logp, pairs, allowed))
+        cw = geometry.contact
+        terms = list(self._geometry(batch, params, angle_logp, pairs, allowed, cw))
         if geometry.prior_samples:
             z_prior = torch.randn(n, self.cfg.latent_dim, generator=generator, device=eps.device)
             p_params, p_logp = self.decoder(batch, z_prior)
             terms = [a + b for a, b in zip(terms, self._geometry(batch, p_params, p_logp, pairs,
-                                                                 allowed))]
+                                                                 allowed, cw))]
         relation, collision, room_t, size = terms
         total = (total + geometry.relation * relation + geometry.collision * collision
                  + geometry.room * room_t + geometry.size * size)

@@ -102,6 +102,9 @@ class TrainSettings:
         geometry_weight: weight of the differentiable relation, non-penetration, in-room and
             size-range hinges (:class:`pipeline.generator.model.GeometryWeights`; 0: off).
         geometry_prior_samples: apply those hinges also to a decode of ``z ~ N(0, I)``.
+        contact_weight: factor on the touching / on / inside / surrounding hinges within the
+            relation term (:attr:`pipeline.generator.box_losses.GeometryWeights.contact`);
+            4 lifted raw "on" accuracy from 15 % to 39 % in a short ablation (docs/model.md).
         prior_posterior_variance: the fitted prior adds the mean posterior variance to the
             covariance of the encoder means (see :func:`fit_prior`); False: the authors' prior.
     """
@@ -132,6 +135,7 @@ class TrainSettings:
     free_bits: float = 0.05
     geometry_weight: float = 1.0
     geometry_prior_samples: bool = True
+    contact_weight: float = 4.0
     prior_posterior_variance: bool = True
 
     def __post_init__(self):
@@ -143,6 +147,8 @@ class TrainSettings:
             raise InputError(f"--max-partners: must be a positive integer, got {self.max_partners!r}")
         if not (self.free_bits >= 0 and math.isfinite(self.free_bits)):
             raise InputError(f"--free-bits: must be a number >= 0, got {self.free_bits!r}")
+        if not (self.contact_weight >= 0 and math.isfinite(self.contact_weight)):
+            raise InputError(f"--contact-weight: must be a number >= 0, got {self.contact_weight!r}")
         if not (self.geometry_weight >= 0 and math.isfinite(self.geometry_weight)):
             raise InputError(f"--geometry-weight: must be a number >= 0, got {self.geometry_weight!r}")
         if self.model not in ("sln", "gcn"):
@@ -276,8 +282,12 @@ def build_checkpoint(model: LayoutModel, *, prior: dict, room_sizes: torch.Tenso
                      iterations: int = 0, wall_time_s: float = 0.0, validation: dict | None = None,
                      settings: TrainSettings | None = None, history: Sequence[dict] = (),
                      weights_dtype: str = "float16", size_ranges: dict | None = None,
-                     command: str | None = None) -> dict:
-    """The self-describing checkpoint dict (everything :class:`LayoutGenerator` needs)."""
+                     command: str | None = None, parent: dict | None = None) -> dict:
+    """The self-describing checkpoint dict (everything :class:`LayoutGenerator` needs).
+
+    ``parent``: for a run started from another checkpoint's weights (``init_from``), that
+    checkpoint's path, commit, command, iterations and wall time (:func:`_parent_record`).
+    """
     dt = getattr(torch, weights_dtype)
     state = {k: (v.detach().to("cpu", dt) if v.is_floating_point() else v.detach().cpu())
              for k, v in model.state_dict().items()}
@@ -303,7 +313,17 @@ def build_checkpoint(model: LayoutModel, *, prior: dict, room_sizes: torch.Tenso
         "torch_version": str(torch.__version__),
         "size_ranges": size_ranges,
         "command": command,
+        "parent": parent,
     }
+
+
+def _parent_record(path, ckpt: dict) -> dict:
+    """What a checkpoint started from ``ckpt`` (loaded from ``path``) records of it, its own
+    parent included, so that the whole training history (commands, time) stays readable."""
+    return {"path": str(path), "git_commit": ckpt.get("git_commit"),
+            "command": ckpt.get("command"), "iterations": ckpt.get("iterations"),
+            "wall_time_s": ckpt.get("wall_time_s"), "created": ckpt.get("created"),
+            "train_settings": ckpt.get("train_settings"), "parent": ckpt.get("parent")}
 
 
 # ---------------------------------------------------------------------------------- train
@@ -337,6 +357,7 @@ def train(
     out: str | Path,
     state: str | Path | None = None,
     resume: str | Path | None = None,
+    init_from: str | Path | None = None,
     device: str = "cpu",
     train_layouts: Sequence[Layout] | None = None,
     val_layouts: Sequence[Layout] | None = None,
@@ -352,6 +373,10 @@ def train(
         settings: :class:`TrainSettings`.
         out: checkpoint path. state: state path (default ``runs/<out stem>.state.pt``).
         resume: a state file to continue from (its settings' model must match).
+        init_from: a checkpoint whose weights the run starts from (a new optimizer and schedule:
+            continued training on new data or with new loss weights); its model kind and box
+            coding must match ``settings``. The size statistics are re-measured on
+            ``train_layouts``, and the new checkpoint records the parent's command and time.
         device: torch device string, chosen by the caller (the CLI's ``--device``).
         train_layouts, val_layouts, cutoffs: data (default: the dataset's train and val splits
             and the training split's attribute cut-offs).
@@ -386,9 +411,23 @@ def train(
         model.set_size_statistics(*size_range_arrays(size_ranges))
     model = model.to(device)
     geometry = GeometryWeights(*(4 * [settings.geometry_weight]),
-                               prior_samples=settings.geometry_prior_samples)
+                               prior_samples=settings.geometry_prior_samples,
+                               contact=settings.contact_weight)
     opt = torch.optim.Adam(model.parameters(), lr=settings.lr)
     start_iter, elapsed0, history = 0, 0.0, []
+    parent = None
+    if init_from is not None and resume is None:
+        start = load_checkpoint_file(init_from, what="--init-from checkpoint")
+        model = model_from_checkpoint(start, source=str(init_from))
+        if model.cfg.kind != settings.model or model.cfg.box_coding != settings.box_coding:
+            raise InputError(f"--init-from {init_from}: it holds a {model.cfg.kind!r} model with "
+                             f"{model.cfg.box_coding!r} box coding, not {settings.model!r} / "
+                             f"{settings.box_coding!r}; pass the matching --model / --box-coding")
+        if model.metric:
+            model.set_size_statistics(*size_range_arrays(size_ranges))
+        model = model.to(device)
+        opt = torch.optim.Adam(model.parameters(), lr=settings.lr)
+        parent = _parent_record(init_from, start)
     if resume is not None:
         st = load_checkpoint_file(resume, what="training state")
         if st.get("format") != STATE_FORMAT:
@@ -402,6 +441,7 @@ def train(
         opt.load_state_dict(st["optimizer"])
         start_iter, elapsed0 = int(st["iteration"]), float(st["elapsed_s"])
         history = list(st.get("history", []))
+        parent = st.get("parent")
 
     val_graphs, val_lay = validation_graphs(val_layouts, settings.val_graphs, settings.val_seed,
                                             cutoffs, settings.partners_per_object)
@@ -423,14 +463,14 @@ def train(
                                 iterations=iteration, wall_time_s=wall, validation=val,
                                 settings=settings, history=history,
                                 weights_dtype=settings.weights_dtype, size_ranges=size_ranges,
-                                command=command)
+                                command=command, parent=parent)
         full = build_checkpoint(model, prior=prior, room_sizes=sizes, cutoffs=cutoffs,
                                 iterations=iteration, wall_time_s=wall, validation=val,
                                 settings=settings, history=history, weights_dtype="float32",
-                                size_ranges=size_ranges, command=command)
+                                size_ranges=size_ranges, command=command, parent=parent)
         atomic_save({"format": STATE_FORMAT, "checkpoint": full, "optimizer": opt.state_dict(),
                      "iteration": iteration, "elapsed_s": wall, "settings": asdict(settings),
-                     "history": history}, state)
+                     "history": history, "parent": parent}, state)
         atomic_save(ckpt, out)
         return prior
 
@@ -516,13 +556,13 @@ def train(
     ckpt = build_checkpoint(model, prior=prior, room_sizes=sizes, cutoffs=cutoffs, iterations=it,
                             wall_time_s=wall, validation=val.to_dict(), settings=settings,
                             history=history, weights_dtype=settings.weights_dtype,
-                            size_ranges=size_ranges, command=command)
+                            size_ranges=size_ranges, command=command, parent=parent)
     full = build_checkpoint(model, prior=prior, room_sizes=sizes, cutoffs=cutoffs, iterations=it,
                             wall_time_s=wall, validation=val.to_dict(), settings=settings,
                             history=history, weights_dtype="float32", size_ranges=size_ranges,
-                            command=command)
+                            command=command, parent=parent)
     atomic_save({"format": STATE_FORMAT, "checkpoint": full, "optimizer": opt.state_dict(),
                  "iteration": it, "elapsed_s": wall, "settings": asdict(settings),
-                 "history": history}, state)
+                 "history": history, "parent": parent}, state)
     atomic_save(ckpt, out)
     return TrainResult(out, state, it, wall, val, tuple(history))

@@ -3,7 +3,7 @@
 A room is furnished the way an interior designer would do it, by rules, not by sampling a
 learned model:
 
-* **Room.** Sides ``2.8 .. 6`` m, height ``2.5 .. 3.2`` m; one or two doors, each with a swing
+* **Room.** Sides ``2.4 .. 7`` m, height ``2.5 .. 3.2`` m; one or two doors, each with a swing
   zone that stays free (a rug may lie in it).
 * **Room programme.** A master bedroom (double bed), a single or twin room (single beds), a
   kids room (kids beds, children's cabinets, a desk, a play rug) or, rarely, a guest room with a

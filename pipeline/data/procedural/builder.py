@@ -43,7 +43,7 @@ class _RoomBase:
     def __init__(self, r: random.Random, s: GeneratorSettings, programme: str):
         self.r, self.s, self.programme = r, s, programme
         lo, hi = s.room_side_m
-        sub = {"master": (3.2, 6.0), "single": (2.8, 5.2), "kids": (2.8, 5.2), "guest": (2.8, 5.2)}
+        sub = {"master": (2.9, 7.0), "single": (2.4, 6.0), "kids": (2.4, 6.0), "guest": (2.6, 6.0)}
         a, b = sub[programme]
         a, b = max(a, lo), min(b, hi)
         if a > b:

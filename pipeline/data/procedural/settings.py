@@ -12,7 +12,7 @@ from ...graph import vocab
 
 
 # Bump when the rules change: cached datasets made by another version are regenerated.
-GENERATOR_VERSION = "bedroom-1"
+GENERATOR_VERSION = "bedroom-2"
 
 _NB = vocab.NUM_ANGLE_BINS
 _COS = [math.cos(k * 2 * math.pi / _NB) for k in range(_NB)]
@@ -97,7 +97,7 @@ class GeneratorSettings:
             to JSON reads back identical.
     """
 
-    room_side_m: tuple[float, float] = (2.8, 6.0)
+    room_side_m: tuple[float, float] = (2.4, 7.0)
     room_height_m: tuple[float, float] = (2.5, 3.2)
     min_objects: int = 4
     max_objects: int = 18
@@ -126,8 +126,8 @@ class GeneratorSettings:
                 or not all(isinstance(x, (int, float)) and math.isfinite(x) for x in t)
                 or t[1] < 0):
             bad("target_objects", t, "give (mean, standard deviation >= 0)")
-        if self.room_side_m[0] < 2.5 or self.room_side_m[1] > 12:
-            bad("room_side_m", self.room_side_m, "keep sides within 2.5 .. 12 m (a bed must fit)")
+        if self.room_side_m[0] < 2.4 or self.room_side_m[1] > 12:
+            bad("room_side_m", self.room_side_m, "keep sides within 2.4 .. 12 m (a bed must fit)")
         if self.room_height_m[0] < 2.2:
             bad("room_height_m", self.room_height_m,
                 "ceilings below 2.2 m leave no room for wardrobes")
