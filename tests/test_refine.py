@@ -375,10 +375,12 @@ def test_batched_attempts_move_as_the_sequential_ones(optimize):
                 optimize=optimize, box_offsets=True, coarse_fraction=0.0, keep_attempts=0)
     seq, _, _ = _fake_refine(RefineSettings(**base, batched=False), points=points)
     bat, _, _ = _fake_refine(RefineSettings(**base, batched=True), points=points)
-    np.testing.assert_allclose(bat.losses, seq.losses, rtol=2e-4, atol=1e-6)
+    # float32 sums in another order drift apart over 12 Adam steps: 2.2e-4 relative on one
+    # CPU model, 2e-4 on another; a wrong gradient or a mixed-up attempt is off by percents.
+    np.testing.assert_allclose(bat.losses, seq.losses, rtol=1e-3, atol=1e-6)
     for a, b in zip(bat.attempts, seq.attempts):
-        for k in a.terms:
-            np.testing.assert_allclose(a.terms[k], b.terms[k], rtol=2e-4, atol=1e-6)
+        for k in a.terms:  # a small term inherits the total's drift: 3e-4 absolute seen
+            np.testing.assert_allclose(a.terms[k], b.terms[k], rtol=1e-3, atol=2e-3)
     assert bat.best_attempt == seq.best_attempt
     assert seq.losses[:, -1].max() < seq.losses[:, 0].min()  # it did optimize
 
@@ -683,25 +685,29 @@ def test_repair_relations_option_delivers_a_repaired_layout(tmp_path, mitsuba_va
 def test_fit_start_places_the_seen_objects_where_the_target_shows_them(
         tmp_path, mitsuba_variant, checkpoint, small_target):
     """init="fit": the boxes fitted to the target's pixels, encoded, are each attempt's start;
-    the start is far closer to the truth than a prior sample (0 refinement steps: the start
-    is what is measured)."""
-    from pipeline.eval.metrics import mean_iou_3d
+    on the objects the target shows, the start is far closer to the truth than a prior sample
+    (0 refinement steps: the start is what is measured)."""
+    from pipeline.eval.metrics import BIN_RADIANS, box_iou_3d
+    from pipeline.refine.run import fitted_target, load_inputs
     from pipeline.render.exr import read_target
 
     truth = read_target(small_target).layout
+    fit = fitted_target(load_inputs(small_target, resolution=32))
+    seen = [i for i in fit.source if i >= 0]
+    assert seen
+
+    def seen_iou(layout):  # mean 3D IoU over the seen objects
+        return float(np.mean(box_iou_3d(layout.boxes[seen], layout.angle_bins[seen] * BIN_RADIANS,
+                                        truth.boxes[seen], truth.angle_bins[seen] * BIN_RADIANS)))
+
     starts = {}
     for init in ("prior", "fit"):
         run = _core(target_path=small_target, checkpoint=checkpoint, out=tmp_path / init,
                     steps=0, attempts=2, resolution=32, spp=2, seed=0,
                     settings=RefineSettings(init=init, point_warmup_steps=0, box_offsets=True))
-        starts[init] = np.mean([mean_iou_3d(a.initial, truth) for a in run.result.attempts])
+        starts[init] = np.mean([seen_iou(a.initial) for a in run.result.attempts])
         assert run.metrics["settings"]["init"] == init
-    assert starts["fit"] > starts["prior"] + 0.05, starts  # 32 px: 3 of 7 objects are fitted
-    from pipeline.refine.run import fitted_target, load_inputs
-
-    fit = fitted_target(load_inputs(small_target, resolution=32))
-    seen = [i for i in fit.source if i >= 0]
-    assert seen
+    assert starts["fit"] > starts["prior"] + 0.1, (starts, seen)  # measured 0.58 vs 0.44
     for a in run.result.attempts:  # every attempt starts with the seen objects on their fits
         for f, i in enumerate(fit.source):
             np.testing.assert_allclose(a.initial.boxes[i], fit.layout.boxes[f], atol=2e-3)

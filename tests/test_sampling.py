@@ -159,6 +159,33 @@ def test_resume_continues_exactly(tiny_data, tiny_run, tmp_path):
         assert torch.allclose(full[k].float(), again[k].float(), atol=1e-6), k
 
 
+def test_init_from_starts_at_the_parent_weights_and_records_it(tiny_data, tiny_run, tmp_path):
+    """``init_from``: step 0 of the new run is the parent's model (zero steps change nothing),
+    training moves on from there, the checkpoint names its parent, and a mismatched model kind
+    is refused."""
+    train_set, val_set, cutoffs = tiny_data
+    result, settings, _ = tiny_run
+    data = dict(train_layouts=train_set, val_layouts=val_set, cutoffs=cutoffs, progress=False)
+    parent = torch.load(result.checkpoint_path, weights_only=True)
+    same = train(settings, out=tmp_path / "c.pt", state=tmp_path / "c.state.pt",
+                 init_from=result.checkpoint_path, stop_after=0, **data)
+    again = torch.load(same.checkpoint_path, weights_only=True)
+    for k, v in parent["state_dict"].items():
+        assert torch.equal(v, again["state_dict"][k]), k
+    assert again["parent"]["path"] == str(result.checkpoint_path)
+    assert again["parent"]["iterations"] == parent["iterations"] == 12
+    moved = train(settings, out=tmp_path / "d.pt", state=tmp_path / "d.state.pt",
+                  init_from=result.checkpoint_path, **data)
+    after = torch.load(moved.checkpoint_path, weights_only=True)["state_dict"]
+    assert any(not torch.equal(parent["state_dict"][k], after[k]) for k in after
+               if after[k].is_floating_point())
+    gcn = TrainSettings(**{**settings.__dict__, "model": "gcn"})
+    with pytest.raises(InputError, match="--init-from.*'sln' model"):
+        train(gcn, out=tmp_path / "e.pt", state=tmp_path / "e.state.pt",
+              init_from=result.checkpoint_path, **data)
+    assert not (tmp_path / "e.pt").exists()
+
+
 def test_gcn_fitted_prior_is_deterministic(tiny_data):
     train_set, _, cutoffs = tiny_data
     torch.manual_seed(0)

@@ -2,21 +2,22 @@
 
 40 rooms of the test split (rooms 0..39, procedural, no cache needed), one training-style graph
 each (seeded), two raw samples per graph (the decoder's own boxes, no post-processing), each in
-its reference room. Measured with ``scenes/checkpoints/sln.pt`` of commit a4624f3 (the values
-are beside the bounds in BANDS; the bounds leave a wide margin, since the decoder runs in
-float32 and another CPU may round differently):
+its reference room. Measured with the shipped ``scenes/checkpoints/sln.pt`` on the
+``bedroom-2`` rooms (the values are beside the bounds in BANDS; the bounds leave a wide margin,
+since the decoder runs in float32 and another CPU may round differently):
 
 * per class (classes with at least 4 sampled objects), the median over its objects of
   ``volume / volume of the class's median training size`` (the checkpoint's ``size_ranges``,
   :func:`pipeline.data.sizes.class_size_ranges`) lies in [0.6, 1.6];
 * the raw collision share (colliding / eligible pairs, :func:`pipeline.eval.metrics.collisions`,
-  pairs the reference or the graph stacks and rugs exempt) is below 3 % (measured 0.76 %);
+  pairs the reference or the graph stacks and rugs exempt) is below 3 % (measured 1.06 %);
 * the raw out-of-room share (objects leaving the room by more than 5 cm) is below 5 %
-  (measured 0.50 %);
-* the raw scene-graph accuracy (room edges left out) is above 88 % (measured 95.2 %).
+  (measured 0.86 %);
+* the raw scene-graph accuracy (room edges left out) is above 88 % (measured 97.4 %).
 
 A decoder whose boxes are all scaled 1.6x about their centres (volume x4.1) fails every one of
-these: median volume ratios 2.98 .. 4.7, collisions 5.2 %, out of room 70 %, accuracy 73.3 %.
+these (measured with the previous checkpoint on the previous rooms: median volume ratios
+2.98 .. 4.7, collisions 5.2 %, out of room 70 %, accuracy 73.3 %).
 """
 from __future__ import annotations
 
@@ -31,10 +32,10 @@ NUM_GRAPHS = 40
 SAMPLES = 2
 MIN_CLASS_COUNT = 4  # classes with fewer sampled objects are too noisy for a median
 BANDS = {  # measured: shipped checkpoint / every box scaled 1.6x
-    "volume_ratio": (0.6, 1.6),  # per class 0.73 (ceiling_lamp) .. 1.15 (plant) / 2.98 .. 4.7
-    "max_collision": 0.03,  # 0.0076 (4 of 527 pairs) / 0.052
-    "max_out_of_room": 0.05,  # 0.0050 (5 of 1008 objects) / 0.70
-    "min_accuracy": 0.88,  # 0.952 / 0.733
+    "volume_ratio": (0.6, 1.6),  # per class 0.77 (ceiling_lamp) .. 1.17 (plant) / 2.98 .. 4.7
+    "max_collision": 0.03,  # 0.0106 / 0.052
+    "max_out_of_room": 0.05,  # 0.0086 / 0.70
+    "min_accuracy": 0.88,  # 0.974 / 0.733
 }
 
 

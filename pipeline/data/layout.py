@@ -86,7 +86,14 @@ class Layout:
         object.__setattr__(self, "objects", objs)
         self.validate()
 
-    def validate(self, tolerance: float = OUTSIDE_TOLERANCE_M) -> None:
+    def validate(self, tolerance: float = OUTSIDE_TOLERANCE_M, *, _arrays=None,
+                 _rows_valid: bool = False) -> None:
+        """Raise InputError naming the first problem.
+
+        Private, for :meth:`from_arrays` and :func:`layouts_from_arrays`: ``_arrays``, the
+        objects' ``(boxes (O, 6), bins (O,))`` (saves their rebuild); ``_rows_valid``, the
+        caller found every object valid by :func:`_rows_valid` with this tolerance.
+        """
         size = np.asarray(self.room_size)
         if size.shape != (3,) or not np.all(np.isfinite(size)) or np.any(size <= 0):
             raise InputError(
@@ -101,7 +108,7 @@ class Layout:
         if len(self.objects) > MAX_OBJECTS:
             raise InputError(f"layout: {len(self.objects)} objects; the limit is {MAX_OBJECTS}")
         with np.errstate(all="ignore"):  # absurd numbers are reported below, not warned about
-            if self._valid_fast(size, tolerance):
+            if self._valid_fast(size, tolerance, _arrays, _rows_valid):
                 return
             self._report(size, tolerance)
 
@@ -158,27 +165,29 @@ class Layout:
                     + (", ..." if len(outside) > 6 else ""))
         raise InputError(msg)
 
-    def _valid_fast(self, size: np.ndarray, tolerance: float) -> bool:
+    def _valid_fast(self, size: np.ndarray, tolerance: float, arrays=None,
+                    rows_valid: bool = False) -> bool:
         """All of :meth:`validate`'s per-object checks at once (vectorized); False when any
-        fails, so that the slow loop can report it. Loading 50,000 rooms depends on this."""
+        fails, so that the slow loop can report it. Loading 50,000 rooms depends on this.
+        ``arrays``: the objects' ``(boxes, bins)`` when the caller has them; ``rows_valid``:
+        the caller has checked them."""
         objs = self.objects
         if any(o.cls == vocab.ROOM_CLASS or o.cls not in vocab.CLASS_INDEX
                or o.attribute not in vocab.ATTRIBUTE_INDEX for o in objs):
             return False
-        try:
-            b = np.array([o.box for o in objs], dtype=float)  # (O, 6)
-            bins = np.array([o.angle_bin for o in objs], dtype=np.int64)  # (O,)
-        except (ValueError, TypeError, OverflowError):
+        if rows_valid:
+            return True
+        if arrays is not None:
+            b, bins = arrays
+        else:
+            try:
+                b = np.array([o.box for o in objs], dtype=float)  # (O, 6)
+                bins = np.array([o.angle_bin for o in objs], dtype=np.int64)  # (O,)
+            except (ValueError, TypeError, OverflowError):
+                return False
+        if b.shape != (len(objs), 6) or bins.shape != (len(objs),):
             return False
-        if b.shape != (len(objs), 6) or not np.all(np.isfinite(b)):
-            return False
-        if np.any(b[:, 3:] <= b[:, :3]):
-            return False
-        if np.any(bins < 0) or np.any(bins >= vocab.NUM_ANGLE_BINS):
-            return False
-        lo, hi = footprint_bounds(b, bins)  # (O, 2) each
-        return not (np.any(lo < -tolerance) or np.any(hi > size[:2] + tolerance)
-                    or np.any(b[:, 2] < -tolerance) or np.any(b[:, 5] > size[2] + tolerance))
+        return bool(_rows_valid(b, bins, size, tolerance).all())
 
     # ------------------------------------------------------------------------------- arrays
     @property
@@ -226,12 +235,30 @@ class Layout:
         angle_bins = np.asarray(angle_bins, dtype=np.int64) % vocab.NUM_ANGLE_BINS
         if clip_to_room:
             boxes = clip_boxes_to_room(boxes, angle_bins, room_size)
+        return cls._build(room_size, classes, boxes, angle_bins, attributes)
+
+    @classmethod
+    def _build(cls, room_size, classes, boxes: np.ndarray, angle_bins: np.ndarray, attributes,
+               rows_valid: bool = False) -> "Layout":
+        """What ``cls(room_size, objects)`` makes of float64 ``boxes (O, 6)`` and int64
+        ``angle_bins (O,)`` in 0..23, minus __post_init__'s rebuild of objects that already
+        hold floats and ints and of the arrays that validation needs (sampling builds 128
+        layouts per batch). ``rows_valid``: see :meth:`validate`."""
         attributes = attributes if attributes is not None else ["none"] * len(classes)
         objs = tuple(
-            LayoutObject(c, tuple(b.tolist()), int(a), attr)
-            for c, b, a, attr in zip(classes, boxes, angle_bins, attributes, strict=True)
+            LayoutObject(c, tuple(b), a, attr)
+            for c, b, a, attr in zip(classes, boxes.tolist(), angle_bins.tolist(), attributes,
+                                     strict=True)
         )
-        return cls(tuple(room_size), objs)
+        layout = object.__new__(cls)
+        try:
+            object.__setattr__(layout, "room_size", tuple(float(v) for v in room_size))
+        except OverflowError:
+            raise InputError(f"layout: a number of room.size or of a box is too large (the "
+                             f"limit is {MAX_LENGTH_M:g} m)") from None
+        object.__setattr__(layout, "objects", objs)
+        layout.validate(_arrays=(boxes, angle_bins), _rows_valid=rows_valid)
+        return layout
 
     @classmethod
     def unchecked(cls, room_size, classes, boxes, angle_bins, attributes=None) -> "Layout":
@@ -309,6 +336,54 @@ class Layout:
         return cls(tuple(size), tuple(objs))
 
 
+def layouts_from_arrays(room_sizes: Sequence[Sequence[float]], classes: Sequence[Sequence[str]],
+                        boxes: np.ndarray, angle_bins: np.ndarray,
+                        attributes: Sequence[Sequence[str]]) -> list[Layout]:
+    """``Layout.from_arrays`` of many layouts whose objects are stacked, graph after graph:
+    the same Layouts (and InputErrors) as one call each, with the per-object checks of
+    validation done once for all rows.
+
+    Args:
+        room_sizes: G rooms ``(X, Y, Z)`` metres. classes, attributes: G lists (O_g names).
+        boxes: (M, 6) metres, M = sum of O_g. angle_bins: (M,) yaw bins.
+    """
+    counts = [len(c) for c in classes]
+    boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 6)
+    bins = np.asarray(angle_bins, dtype=np.int64) % vocab.NUM_ANGLE_BINS
+    if boxes.shape[0] != sum(counts) or bins.shape != (sum(counts),):
+        raise ValueError(f"layouts_from_arrays: {sum(counts)} objects but boxes {boxes.shape} "
+                         f"and angle_bins {bins.shape}")
+    try:
+        size = np.repeat(np.asarray(room_sizes, dtype=np.float64).reshape(-1, 3), counts, axis=0)
+    except (ValueError, TypeError, OverflowError):
+        size = None  # a bad room: each layout reports its own
+    ok = np.zeros(len(bins), dtype=bool)
+    if size is not None:
+        with np.errstate(all="ignore"):
+            ok = _rows_valid(boxes, bins, size, OUTSIDE_TOLERANCE_M)
+    layouts, end = [], 0
+    for room, cls_g, attr_g, n in zip(room_sizes, classes, attributes, counts, strict=True):
+        rows = slice(end, end + n)
+        layouts.append(Layout._build(room, cls_g, boxes[rows], bins[rows], attr_g,
+                                     rows_valid=bool(ok[rows].all())))
+        end += n
+    return layouts
+
+
+def _rows_valid(b: np.ndarray, bins: np.ndarray, size: np.ndarray, tolerance: float) -> np.ndarray:
+    """(O,) bool, per object what validation checks of its box and bin: 6 finite numbers,
+    each max above its min, a bin in 0..23, and the rotated footprint and the height inside
+    the room within ``tolerance``. ``b (O, 6)``, ``bins (O,)``; ``size``: (3,) metres or (O, 3),
+    each row's room. Call under ``np.errstate(all="ignore")``."""
+    size = np.asarray(size, dtype=np.float64)
+    ok = np.isfinite(b).all(1) & (b[:, 3:] > b[:, :3]).all(1)
+    ok &= (bins >= 0) & (bins < vocab.NUM_ANGLE_BINS)
+    lo, hi = footprint_bounds(b, bins)  # (O, 2) each
+    ok &= ~((lo < -tolerance).any(1) | (hi > size[..., :2] + tolerance).any(1)
+            | (b[:, 2] < -tolerance) | (b[:, 5] > size[..., 2] + tolerance))
+    return ok
+
+
 def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
@@ -376,9 +451,27 @@ def footprint_corners(boxes: np.ndarray, angle_bins: np.ndarray) -> np.ndarray:
 
 
 def footprint_bounds(boxes: np.ndarray, angle_bins: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Axis-aligned xy bounds of the rotated footprints: two (O, 2) arrays (min, max)."""
-    corners = footprint_corners(boxes, angle_bins)
-    return corners.min(1), corners.max(1)
+    """Axis-aligned xy bounds of the rotated footprints: two (O, 2) arrays (min, max).
+
+    The same numbers as the min and max of :func:`footprint_corners`, bit for bit, without
+    building the corners (this runs a dozen times per sampled layout). With ``A = c * hx`` and
+    ``B = s * hy`` the corners' x offsets are ``+-A +- B`` in all four sign combinations, each
+    rounded once; since rounding is monotonic and symmetric, their largest is exactly
+    ``|A| + |B|`` rounded and their smallest its negative, and adding the centre (rounded
+    once more) keeps the order. Likewise for y with ``s * hx`` and ``c * hy``. Only where a
+    sum is not finite (infinite boxes, where the corners mix ``inf - inf = nan``) do we build
+    the corners.
+    """
+    boxes = np.asarray(boxes, dtype=np.float64)
+    center = (boxes[:, :2] + boxes[:, 3:5]) / 2  # (O, 2), as footprint_corners
+    half = (boxes[:, 3:5] - boxes[:, :2]) / 2  # (O, 2)
+    yaw = np.asarray(angle_bins, dtype=np.float64) * (2 * math.pi / vocab.NUM_ANGLE_BINS)
+    # (O, 2) half extents: [|c hx| + |s hy|, |c hy| + |s hx|].
+    ext = np.abs(np.cos(yaw)[:, None] * half) + np.abs(np.sin(yaw)[:, None] * half)[:, ::-1]
+    if not math.isfinite(ext.sum()):  # (a finite sum that overflows only costs the slow way)
+        corners = footprint_corners(boxes, angle_bins)
+        return corners.min(1), corners.max(1)
+    return center - ext, center + ext
 
 
 def clip_boxes_to_room(boxes: np.ndarray, angle_bins: np.ndarray, room_size) -> np.ndarray:

@@ -158,6 +158,51 @@ def relation_matrix(
     return pred
 
 
+def pair_predicates(
+    boxes: np.ndarray, angle_bins: np.ndarray, subjects: np.ndarray, objects: np.ndarray,
+    settings: RelationSettings | None = None,
+) -> np.ndarray:
+    """``relation_matrix(boxes, angle_bins, settings)[subjects, objects]`` without the (O, O)
+    matrix: the same rules, element for element the same floating-point operations, for the
+    few pairs a scene graph names (relation repair judges them after every sweep).
+
+    Args:
+        boxes: (O, 6) boxes in metres. angle_bins: (O,) yaw bins.
+        subjects, objects: (P,) object indices of the pairs.
+    Returns:
+        (P,) int64 predicate indices; -1 where subject and object are the same object.
+    """
+    s = settings or _DEFAULT_SETTINGS
+    boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 6)
+    i, j = np.asarray(subjects, dtype=np.int64), np.asarray(objects, dtype=np.int64)
+    lo, hi = footprint_bounds(boxes, np.asarray(angle_bins).reshape(len(boxes)))  # (O, 2) each
+    center = (boxes[:, :2] + boxes[:, 3:5]) / 2  # (O, 2)
+    d = center[i] - center[j]  # (P, 2): subject minus object
+    theta = np.arctan2(d[:, 1], d[:, 0])  # (P,)
+
+    eps = GEOMETRY_EPS_M
+    lo_i, lo_j, hi_i, hi_j = lo[i], lo[j], hi[i], hi[j]  # (P, 2) each
+    overlap = np.minimum(hi_i, hi_j) - np.maximum(lo_i, lo_j)
+    overlap += s.touch_margin_m
+    touching = (overlap[:, 0] > eps) & (overlap[:, 1] > eps)
+    # inside: j's footprint strictly around i's; around: the reverse (relation_matrix's inside.T).
+    below, above = lo_i - lo_j > eps, hi_j - hi_i > eps  # (P, 2)
+    inside = below[:, 0] & below[:, 1] & above[:, 0] & above[:, 1]
+    below_r, above_r = lo_j - lo_i > eps, hi_i - hi_j > eps
+    around = below_r[:, 0] & below_r[:, 1] & above_r[:, 0] & above_r[:, 1]
+    gap = boxes[i, 2] - boxes[j, 5]  # (P,): bottom_i - top_j
+    on = inside & (np.abs(gap) <= s.on_tolerance_m + eps)
+
+    abs_t = np.abs(theta)
+    sector = np.where(abs_t >= _THREE_QUARTERS, 0,
+                      np.where(abs_t <= _QUARTER, 1, np.where(theta > 0, 2, 3)))
+    pred = _SECTOR_PREDICATE[sector + 4 * touching]
+    pred = np.where(around, SURROUNDING, pred)
+    pred = np.where(inside, INSIDE, pred)
+    pred = np.where(on, ON, pred)
+    return np.where(i == j, -1, pred)
+
+
 def layout_relation_matrix(layout: Layout, settings: RelationSettings | None = None) -> np.ndarray:
     """:func:`relation_matrix` of a layout: (O, O) int64."""
     return relation_matrix(layout.boxes, layout.angle_bins, settings)

@@ -58,7 +58,8 @@ def fit_boxes_to_room(boxes: np.ndarray, angle_bins: np.ndarray, room_size) -> n
     the room, so that ``Layout.from_arrays(clip_to_room=True)`` can translate them inside.
 
     A network may predict a ceiling lamp taller than the room or a wardrobe wider than it; the
-    translation-only clip cannot fix those.
+    translation-only clip cannot fix those. ``room_size``: (3,) metres, or (O, 3), each box's
+    room (a batch of layouts at once; row for row the same numbers).
     """
     b = np.array(boxes, dtype=np.float64)
     size = np.asarray(room_size, dtype=np.float64)
@@ -66,8 +67,9 @@ def fit_boxes_to_room(boxes: np.ndarray, angle_bins: np.ndarray, room_size) -> n
     c, s = np.abs(np.cos(yaw)), np.abs(np.sin(yaw))
     w, d, h = (b[:, 3:] - b[:, :3]).T
     fw, fd = w * c + d * s, w * s + d * c  # rotated footprint extents
-    k = np.minimum(1.0, np.minimum(size[0] / np.maximum(fw, 1e-12), size[1] / np.maximum(fd, 1e-12)))
-    kz = np.minimum(1.0, size[2] / np.maximum(h, 1e-12))
+    k = np.minimum(1.0, np.minimum(size[..., 0] / np.maximum(fw, 1e-12),
+                                   size[..., 1] / np.maximum(fd, 1e-12)))
+    kz = np.minimum(1.0, size[..., 2] / np.maximum(h, 1e-12))
     scale = np.stack([k, k, kz], 1) * (1 - 1e-9)  # (O, 3); a hair inside to survive rounding
     centre, half = (b[:, :3] + b[:, 3:]) / 2, (b[:, 3:] - b[:, :3]) / 2 * scale
     return np.concatenate([centre - half, centre + half], 1)

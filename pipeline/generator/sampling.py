@@ -32,10 +32,10 @@ from typing import Sequence
 import numpy as np
 import torch
 
-from ..data.layout import Layout, denormalize_boxes
+from ..data.layout import Layout, clip_boxes_to_room, denormalize_boxes, layouts_from_arrays
 from ..errors import InputError, check_device, short_repr
 from ..graph.scene_graph import SceneGraph
-from ..post.repair import post_process_boxes
+from ..post.repair import post_process_batch, post_process_boxes
 from .checkpoint import DEFAULT_CHECKPOINT, load_checkpoint_file, model_from_checkpoint
 from .model import GraphBatch, LayoutModel, collate, fit_boxes_to_room, sanitize_boxes
 from .prior import autocast, covariance_factor, sample_prior
@@ -144,17 +144,43 @@ class LayoutGenerator:
     def to_layout(self, graph: SceneGraph, boxes_norm, angle_logits, room_size) -> Layout:
         """One Layout from decoded ``boxes_norm (O, 6)`` and ``angle_logits (O, 24)``."""
         b = torch.as_tensor(boxes_norm).detach().float().cpu().numpy()
+        bins = torch.as_tensor(angle_logits).detach().argmax(-1).cpu().numpy()
+        return self._layout(graph, b, bins, room_size)
+
+    def _layout(self, graph: SceneGraph, b: np.ndarray, bins: np.ndarray, room_size) -> Layout:
+        """:meth:`to_layout` of numpy ``b (O, 6)`` float32 room-normalized boxes and ``bins (O,)``."""
         if self.model.cfg.box_coding == "room":
             # The paper's coding can emit inverted or flat boxes; the metric coding cannot
             # (sizes are exponentials), and a room-relative minimum side would make a 1 cm rug
             # 3 cm thick.
             b = sanitize_boxes(b, self.model.cfg.min_box_side)
-        bins = torch.as_tensor(angle_logits).detach().argmax(-1).cpu().numpy()
         b = fit_boxes_to_room(denormalize_boxes(b, room_size), bins, room_size)
         b = post_process_boxes(b, bins, graph, room_size, repair=self.repair_relations,
                                settle=self.settle_supports)
         return Layout.from_arrays(room_size, [o.cls for o in graph.objects], b, bins,
                                   [o.attribute for o in graph.objects], clip_to_room=True)
+
+    def _layouts(self, graphs: Sequence[SceneGraph], b: np.ndarray, bins: np.ndarray,
+                 sizes) -> list[Layout]:
+        """:meth:`_layout` of every graph of a batch: ``b (M, 6)`` float32 room-normalized
+        boxes and ``bins (M,)`` of all graphs' objects, graph after graph; sizes: G rooms.
+
+        The same Layouts as one :meth:`_layout` call per graph: every step but repair and
+        settle works row by row, so those steps run once on all M rows, each row with its own
+        room (:func:`~pipeline.post.repair.post_process_batch`).
+        """
+        counts = [g.num_objects for g in graphs]
+        room = np.repeat(np.asarray(sizes, dtype=np.float64).reshape(-1, 3), counts, axis=0)
+        if self.model.cfg.box_coding == "room":
+            b = sanitize_boxes(b, self.model.cfg.min_box_side)
+        b = fit_boxes_to_room(np.asarray(b, dtype=np.float64) * np.concatenate([room, room], 1),
+                              bins, room)  # denormalize_boxes, row by row
+        b = post_process_batch(b, bins, graphs, sizes, repair=self.repair_relations,
+                               settle=self.settle_supports)
+        # Layout.from_arrays(clip_to_room=True) clips first: done here for all rows at once.
+        return layouts_from_arrays(sizes, [[o.cls for o in g.objects] for g in graphs],
+                                   clip_boxes_to_room(b, bins, room), bins,
+                                   [[o.attribute for o in g.objects] for g in graphs])
 
     def to_raw_layout(self, graph: SceneGraph, boxes_norm, angle_logits, room_size) -> Layout:
         """The decoder's own output as a Layout: denormalized, nothing else (no shrink, clip,
@@ -241,9 +267,14 @@ class LayoutGenerator:
         graphs = [_as_graph(g) for g in graphs]
         sizes = [_check_room_size(r) for r in room_sizes]
         boxes, logp, batch = self.decode_batch(graphs, z, sizes)
-        bg, lg = batch.split_objects(boxes), batch.split_objects(logp)
-        make = self.to_raw_layout if raw else self.to_layout
-        return [make(g, b, a, r) for g, b, a, r in zip(graphs, bg, lg, sizes)]
+        if raw:
+            bg, lg = batch.split_objects(boxes), batch.split_objects(logp)
+            return [self.to_raw_layout(g, b, a, r) for g, b, a, r in zip(graphs, bg, lg, sizes)]
+        # One conversion to numpy for the whole batch rather than a few torch calls per graph
+        # (argmax works row by row, so the bins are those of each graph's own rows).
+        obj = batch.object_mask
+        return self._layouts(graphs, boxes[obj].cpu().numpy(), logp[obj].argmax(-1).cpu().numpy(),
+                             sizes)
 
     @torch.no_grad()
     def decode_batch(self, graphs: Sequence[SceneGraph], z, room_sizes):

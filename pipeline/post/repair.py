@@ -29,13 +29,15 @@ heights and rotations never). It is a post-process of :class:`pipeline.generator
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
 from ..graph import vocab
 from ..data.layout import Layout, clip_boxes_to_room, footprint_bounds
-from ..data.relations import RelationSettings, relation_matrix
+from ..data.relations import RelationSettings, pair_predicates
 from ..graph.scene_graph import SceneGraph
 from .settle import support_edges
 
@@ -92,6 +94,299 @@ def _support_roots(graph: SceneGraph) -> np.ndarray:
     return root
 
 
+@dataclass(frozen=True)
+class _GraphPlan:
+    """What :func:`repair_relations` needs of a graph alone, computed once per graph (sampling
+    repairs many layouts of one graph, and a batch holds 128 graphs).
+
+    Members:
+        subjects, objects, wanted: (T,) int64 subject, object and predicate of every relation.
+        repairable: (T,) bool, the relations with a sector (directional and touching ones).
+        edges: (T,) per relation ``(subject, object, axis, perpendicular, touching)`` with the
+            axes as ``(x, y)`` floats, or None where it is not repairable.
+        root: (O,) support root of each object, and as a list; members: each root's group,
+            as lists.
+        near: (P, 2) pairs ``i < j`` that must not interpenetrate (``_may_overlap`` is False).
+    """
+
+    subjects: np.ndarray
+    objects: np.ndarray
+    wanted: np.ndarray
+    repairable: np.ndarray
+    edges: tuple
+    root: np.ndarray
+    root_list: list
+    members: tuple
+    near: np.ndarray
+
+
+@functools.lru_cache(maxsize=1024)
+def _graph_plan(graph: SceneGraph) -> _GraphPlan:
+    rel = graph.relations
+    subjects = np.array([a for a, _, _ in rel], dtype=np.int64)
+    objects = np.array([b for _, _, b in rel], dtype=np.int64)
+    wanted = np.array([vocab.PREDICATE_INDEX[p] for _, p, _ in rel], dtype=np.int64)
+    repairable = np.array([p in _SECTORS for _, p, _ in rel], dtype=bool)
+    edges = []
+    for a, p, b in rel:
+        if p in _SECTORS:
+            (ax, ay), touching = _SECTORS[p]
+            # The perpendicular as the array code built it: np.array([-a[1], a[0]]).
+            edges.append((a, b, (ax, ay), (-ay, ax), touching))
+        else:
+            edges.append(None)
+    root = _support_roots(graph)
+    members = tuple(np.nonzero(root == r)[0].tolist() for r in range(graph.num_objects))
+    iu, ju = np.triu_indices(graph.num_objects, 1)
+    keep = ~_may_overlap(graph, root)[iu, ju]
+    near = np.stack([iu[keep], ju[keep]], 1)
+    for a in (subjects, objects, wanted, repairable, root, near):
+        a.setflags(write=False)  # shared by every layout of the graph
+    return _GraphPlan(subjects, objects, wanted, repairable, tuple(edges), root, root.tolist(),
+                      members, near)
+
+
+class _Groups:
+    """Plan positions of one layout's rigid support groups while :func:`repair_relations` runs.
+
+    The Gauss-Seidel loop moves one or two groups at a time, and on (2,) numpy arrays every
+    step is mostly call overhead; so the footprint centres live here as Python floats. Python
+    and numpy compute the same IEEE doubles, and every expression keeps the operation order of
+    the array code it replaced (noted where it matters), so the results are bit for bit the
+    same.
+
+    Args:
+        centre: (O, 2) footprint centres; half: (O, 2) footprint half extents (fixed).
+        plan: the graph's :class:`_GraphPlan`. room: (2,) room size in plan.
+    """
+
+    def __init__(self, centre: np.ndarray, half: np.ndarray, plan: _GraphPlan, room: np.ndarray):
+        self.root, self.members = plan.root_list, plan.members
+        self.c = centre.tolist()  # [[x, y], ...], the state
+        self.c0 = centre.tolist()  # the input's centres, for the group bounds
+        self.half = half.tolist()
+        self.room = room.tolist()
+        self.bounds: dict[int, tuple] = {}  # group root -> (lo, hi) of its centre, on demand
+        self.moves = 0  # move() calls so far
+        self.clear_at = -1  # self.moves when push_apart last found nothing to push
+
+    @property
+    def moved(self) -> bool:
+        return self.moves > 0
+
+    def mobility(self, r: int) -> float:
+        """How readily r's group moves: big furniture moves less."""
+        h = self.half[r]
+        return 1.0 / (4 * h[0] * h[1] + 0.1)
+
+    def group_bounds(self, r: int) -> tuple[list, list]:
+        """Room bounds ``([lo x, lo y], [hi x, hi y])`` of root r's centre such that every
+        member's footprint stays inside: the max (min) over members of half - offset (room -
+        half - offset), offsets taken in the input (a group moves rigidly)."""
+        if r not in self.bounds:
+            h, c0, room = self.half, self.c0, self.room
+            lo, hi = [], []
+            for k in (0, 1):
+                offsets = [(m, c0[m][k] - c0[r][k]) for m in self.members[r]]
+                lo.append(max(h[m][k] - d for m, d in offsets))
+                hi.append(min(room[k] - h[m][k] - d for m, d in offsets))
+            self.bounds[r] = (lo, hi)
+        return self.bounds[r]
+
+    def array(self) -> np.ndarray:
+        """(O, 2) current centres."""
+        return np.array(self.c)
+
+    def move(self, i: int, dx: float, dy: float) -> None:
+        """Translate i's group by (dx, dy), clipped so the group stays in the room (a group
+        wider than the room stays centred)."""
+        self.moves += 1
+        r = self.root[i]
+        cr, (lo, hi) = self.c[r], self.group_bounds(r)
+        tx, ty = cr[0] + dx, cr[1] + dy
+        tx = min(max(tx, lo[0]), hi[0]) if lo[0] <= hi[0] else (lo[0] + hi[0]) / 2
+        ty = min(max(ty, lo[1]), hi[1]) if lo[1] <= hi[1] else (lo[1] + hi[1]) / 2
+        dx, dy = tx - cr[0], ty - cr[1]  # every member moves by target - centre[root]
+        for m in self.members[r]:
+            cm = self.c[m]
+            cm[0] += dx
+            cm[1] += dy
+
+    def shift_pair(self, i: int, j: int, cx: float, cy: float) -> None:
+        """Change the offset centre[i] - centre[j] by (cx, cy), shared by mobility; what a wall
+        keeps one of them from taking, the other takes."""
+        c, ri, rj = self.c, self.root[i], self.root[j]
+        mi, mj = self.mobility(ri), self.mobility(rj)
+        share = mi / (mi + mj)
+        bx, by = c[ri][0] - c[rj][0], c[ri][1] - c[rj][1]
+        self.move(i, share * cx, share * cy)
+        rest = -(1 - share)
+        self.move(j, rest * cx, rest * cy)
+        rx = cx - ((c[ri][0] - c[rj][0]) - bx)
+        ry = cy - ((c[ri][1] - c[rj][1]) - by)
+        if max(abs(rx), abs(ry)) > 1e-9:
+            self.move(i, rx, ry)
+            rx = cx - ((c[ri][0] - c[rj][0]) - bx)
+            ry = cy - ((c[ri][1] - c[rj][1]) - by)
+            self.move(j, -rx, -ry)
+
+    def push_apart(self, pairs: np.ndarray, reach: np.ndarray, margin: float) -> int:
+        """One pass over the interpenetrating ``pairs (P, 2)``; returns how many it moved.
+
+        ``reach (P, 2)``: the pairs' summed half extents. A vectorized test first; only the
+        (few) overlapping pairs are visited one by one, with their overlap recomputed since an
+        earlier push may have moved them. Nothing moved since a pass that pushed nothing: no
+        need to test again.
+        """
+        if not len(pairs) or self.clear_at == self.moves:
+            return 0
+        centre = self.array()
+        overlap_all = reach - np.abs(centre[pairs[:, 0]] - centre[pairs[:, 1]])  # (P, 2)
+        hit = (overlap_all > 0.005).all(1)
+        c, h, moved = self.c, self.half, 0
+        for i, j in pairs[hit].tolist():
+            d = (c[i][0] - c[j][0], c[i][1] - c[j][1])
+            overlap = (h[i][0] + h[j][0] - abs(d[0]), h[i][1] + h[j][1] - abs(d[1]))
+            if overlap[0] <= 0.005 or overlap[1] <= 0.005:
+                continue
+            k = 0 if overlap[0] <= overlap[1] else 1  # the cheaper axis (np.argmin: first)
+            sign = 1.0 if d[k] >= 0 else -1.0
+            if d[k] == 0:
+                sign = 1.0 if c[i][k] < self.room[k] / 2 else -1.0
+            step = sign * (overlap[k] + margin)
+            self.shift_pair(i, j, step if k == 0 else 0.0, step if k == 1 else 0.0)
+            moved += 1
+        if not moved:
+            self.clear_at = self.moves
+        return moved
+
+    def fix(self, i: int, j: int, a: tuple, p: tuple, touching: bool, s: "RepairSettings") -> None:
+        """Move i and j so that their violated relation of sector axis ``a`` (perpendicular
+        ``p``) holds. The axes have components 0 and +-1, so the dot products below are exact
+        and equal the array code's ``d @ a``."""
+        c, h, margin = self.c, self.half, s.relations.touch_margin_m
+        d = (c[i][0] - c[j][0], c[i][1] - c[j][1])
+        u, w = d[0] * a[0] + d[1] * a[1], d[0] * p[0] + d[1] * p[1]
+        # 1. into the sector: u >= |w| + margin (projection onto the wedge's boundary).
+        need = s.sector_margin_m - (u - abs(w))
+        if need > 0:
+            sign = 1.0 if w >= 0 else -1.0
+            half_need = need / 2
+            self.shift_pair(i, j, half_need * (a[0] - sign * p[0]),
+                            half_need * (a[1] - sign * p[1]))
+            d = (c[i][0] - c[j][0], c[i][1] - c[j][1])
+            u, w = d[0] * a[0] + d[1] * a[1], d[0] * p[0] + d[1] * p[1]
+        sx, sy = h[i][0] + h[j][0], h[i][1] + h[j][1]
+        ext_a = abs(a[0]) * sx + abs(a[1]) * sy  # centre distance at flush contact
+        ext_p = abs(p[0]) * sx + abs(p[1]) * sy
+        gap = u - ext_a  # footprint gap along the axis (< 0: overlapping)
+        if not touching:
+            # 2. apart: the enlarged footprints must not overlap along the axis.
+            need = margin + s.gap_margin_m - gap
+            if need > 0 and abs(w) < ext_p + margin:
+                self.shift_pair(i, j, need * a[0], need * a[1])
+        else:
+            # 2. together: flush (gap 0) when farther apart than the margin allows.
+            if gap > margin / 2:
+                self.shift_pair(i, j, -gap * a[0], -gap * a[1])
+            # 3. overlapping across the axis (with a little slack).
+            w = (c[i][0] - c[j][0]) * p[0] + (c[i][1] - c[j][1]) * p[1]
+            excess = abs(w) - (ext_p - s.gap_margin_m)
+            if excess > 0:
+                k = -float(np.sign(w)) * excess
+                self.shift_pair(i, j, k * p[0], k * p[1])
+
+
+class _Job:
+    """One layout's repair between the batch-wide judgements of :func:`repair_relations_batch`.
+
+    The relation rules are judged for all layouts of a batch in one vectorized call per sweep
+    (:func:`_judge`); each sweep then fixes, one layout after the other, what that judgement
+    found violated. Within a layout the order of fixes is that of a plain loop over its own
+    sweeps, so the results are the same as repairing each layout on its own.
+    """
+
+    def __init__(self, boxes: np.ndarray, angle_bins: np.ndarray, graph: SceneGraph, room_size,
+                 s: RepairSettings):
+        self.start = np.array(boxes, dtype=np.float64)  # (O, 6)
+        self.bins = np.asarray(angle_bins)  # (O,)
+        if self.start.shape != (graph.num_objects, 6):
+            raise ValueError(f"boxes must be ({graph.num_objects}, 6) for this graph, got "
+                             f"{self.start.shape}")
+        self.graph, self.room_size, self.s = graph, room_size, s
+        self.plan = plan = _graph_plan(graph)
+        self.collide = s.resolve_collisions and graph.num_objects > 1
+        self.trivial = not plan.repairable.any() and not self.collide  # nothing to repair
+        self.stopped = False  # a sweep found nothing to do
+        if self.trivial:
+            return
+        self.lo, self.hi = footprint_bounds(self.start, self.bins)  # (O, 2) each
+        centre = (self.lo + self.hi) / 2  # (O, 2) footprint centres: what the rules compare
+        self.half = (self.hi - self.lo) / 2  # (O, 2) fixed: rotations do not change
+        self.groups = _Groups(centre, self.half, plan,
+                              np.asarray(room_size, dtype=np.float64)[:2])
+        self.near = plan.near[:0]
+        if self.collide:
+            z_lo, z_hi = self.start[:, 2], self.start[:, 5]
+            iu, ju = plan.near[:, 0], plan.near[:, 1]
+            z_overlap = np.minimum(z_hi[iu], z_hi[ju]) - np.maximum(z_lo[iu], z_lo[ju]) > 0.005
+            self.near = plan.near[z_overlap]  # heights never change: only these can collide
+        self.reach = self.half[self.near[:, 0]] + self.half[self.near[:, 1]]  # (P, 2)
+        self.pred_start = self.pred = None  # (T,) predicates of the input, of the last sweep
+        self.fresh = False  # self.pred is of the current centres
+
+    def boxes(self) -> np.ndarray:
+        """(O, 6) the input boxes translated to the current centres."""
+        return _boxes_at(self.start, self.lo, self.hi, self.groups.array())
+
+    def push_apart(self) -> int:
+        if not self.collide:
+            return 0
+        moved = self.groups.push_apart(self.near, self.reach, self.s.collision_margin_m)
+        self.fresh = self.fresh and not moved
+        return moved
+
+    def sweep(self, pred: np.ndarray) -> None:
+        """One Gauss-Seidel sweep, given ``pred (T,)``, the predicates of :meth:`boxes`."""
+        s, plan, groups = self.s, self.plan, self.groups
+        self.pred, self.fresh = pred, True
+        violated = np.flatnonzero(plan.repairable & (pred != plan.wanted))
+        if not len(violated):
+            # Pushes ripple through chains (a stand between a wardrobe at the wall and the
+            # bed): several cheap passes per sweep.
+            moved = 0
+            for _ in range(s.collision_passes):
+                if not self.push_apart():
+                    break
+                moved += 1
+            self.stopped = not moved
+            return
+        for t in violated.tolist():
+            i, j, a, p, touching = plan.edges[t]
+            if groups.root[i] == groups.root[j]:
+                continue  # one rigid group: settle decides their arrangement
+            groups.fix(i, j, a, p, touching, s)
+        self.fresh = False
+        self.push_apart()
+
+    def repaired(self) -> np.ndarray:
+        return self.start if self.trivial else self.boxes()
+
+
+def _judge(jobs: Sequence[_Job], boxes: Sequence[np.ndarray]) -> list[np.ndarray]:
+    """Predicates ``(T_k,)`` of every job's relations in its ``boxes[k] (O_k, 6)``: one
+    :func:`pair_predicates` call on all of them (it works pair by pair)."""
+    if not jobs:
+        return []
+    offsets = np.cumsum([0] + [len(b) for b in boxes[:-1]]).tolist()
+    pred = pair_predicates(np.concatenate(boxes), np.concatenate([j.bins for j in jobs]),
+                           np.concatenate([j.plan.subjects + o for j, o in zip(jobs, offsets)]),
+                           np.concatenate([j.plan.objects + o for j, o in zip(jobs, offsets)]),
+                           jobs[0].s.relations)
+    ends = np.cumsum([len(j.plan.subjects) for j in jobs]).tolist()
+    return [pred[e - len(j.plan.subjects):e] for j, e in zip(jobs, ends)]
+
+
 def repair_relations(boxes: np.ndarray, angle_bins: np.ndarray, graph: SceneGraph,
                      room_size, settings: RepairSettings | None = None) -> np.ndarray:
     """Boxes (O, 6) in metres translated in plan so that more of ``graph``'s relations hold.
@@ -105,159 +400,66 @@ def repair_relations(boxes: np.ndarray, angle_bins: np.ndarray, graph: SceneGrap
         A new (O, 6) array; the input is not modified. Relations that already hold are only
         disturbed when repairing a neighbouring one needs it; the result never has fewer
         satisfied relations than the input (if a repair made things worse, the input is
-        returned unchanged).
+        returned unchanged). A layout whose relations hold and whose boxes do not collide
+        comes back as it is after one judgement and one collision test.
     """
+    return repair_relations_batch([boxes], [angle_bins], [graph], [room_size], settings)[0]
+
+
+def repair_relations_batch(boxes: Sequence[np.ndarray], angle_bins: Sequence[np.ndarray],
+                           graphs: Sequence[SceneGraph], room_sizes,
+                           settings: RepairSettings | None = None) -> list[np.ndarray]:
+    """:func:`repair_relations` of many layouts (``boxes[k] (O_k, 6)``, ``angle_bins[k]
+    (O_k,)``, ``graphs[k]``, ``room_sizes[k] (3,)``), the same arrays as one call each; the
+    relation rules are judged for all layouts together, once per sweep."""
     s = settings or RepairSettings()
-    start = np.array(boxes, dtype=np.float64)
-    bins = np.asarray(angle_bins)
-    if start.shape != (graph.num_objects, 6):
-        raise ValueError(f"boxes must be ({graph.num_objects}, 6) for this graph, got {start.shape}")
-    edges = [(a, vocab.PREDICATE_INDEX[p], _SECTORS[p], b)
-             for a, p, b in graph.relations if p in _SECTORS]  # (subject, predicate, sector, object)
-    collide = s.resolve_collisions and graph.num_objects > 1
-    if not edges and not collide:
-        return start
-    wanted = np.array([vocab.PREDICATE_INDEX[p] for _, p, _ in graph.relations], dtype=np.int64)
-    pairs = np.array([(a, b) for a, _, b in graph.relations], dtype=np.int64).reshape(-1, 2)
+    jobs = [_Job(b, a, g, r, s) for b, a, g, r in zip(boxes, angle_bins, graphs, room_sizes,
+                                                        strict=True)]
+    active = [j for j in jobs if not j.trivial]
+    # Sweeps: judge with the exact rules on the current boxes, fix what fails. At the first
+    # sweep the boxes are the input's (translated by zero), so the input's predicates serve.
+    for job, pred in zip(active, _judge(active, [j.start for j in active])):
+        job.pred_start = pred
+    for sweep in range(s.max_sweeps):
+        if not active:
+            break
+        preds = ([j.pred_start for j in active] if sweep == 0
+                 else _judge(active, [j.boxes() for j in active]))
+        for job, pred in zip(active, preds):
+            job.sweep(pred)
+        active = [j for j in active if not j.stopped]
 
-    def held(b: np.ndarray) -> np.ndarray:
-        m = relation_matrix(b, bins, s.relations)
-        return m[pairs[:, 0], pairs[:, 1]] == wanted
-
-    def satisfied(b: np.ndarray) -> int:
-        return int(held(b).sum())
-
-    lo, hi = footprint_bounds(start, bins)  # (O, 2) each
-    centre = (lo + hi) / 2  # (O, 2) footprint centres: what the relation rules compare
-    half = (hi - lo) / 2  # (O, 2) fixed: rotations do not change
-    root = _support_roots(graph)
-    members = [np.nonzero(root == r)[0] for r in range(graph.num_objects)]
-    area = 4 * half[:, 0] * half[:, 1]
-    mobility = 1.0 / (area + 0.1)  # (O,) per group root: big furniture moves less
-    room = np.asarray(room_size, dtype=np.float64)[:2]
-    # Room bounds of each group's root centre: every member's footprint stays inside.
-    group_lo = np.zeros((graph.num_objects, 2))
-    group_hi = np.zeros((graph.num_objects, 2))
-    for r in range(graph.num_objects):
-        if len(members[r]):
-            mem = members[r]
-            group_lo[r] = np.max(half[mem] - (centre[mem] - centre[r]), axis=0)
-            group_hi[r] = np.min(room - half[mem] - (centre[mem] - centre[r]), axis=0)
-    margin = s.relations.touch_margin_m
-    if collide:
-        may_overlap = _may_overlap(graph, root)
-        iu, ju = np.triu_indices(graph.num_objects, 1)
-        keep = ~may_overlap[iu, ju]
-        iu, ju = iu[keep], ju[keep]
-        z_lo, z_hi = start[:, 2], start[:, 5]
-        z_overlap = np.minimum(z_hi[iu], z_hi[ju]) - np.maximum(z_lo[iu], z_lo[ju]) > 0.005
-        iu, ju = iu[z_overlap], ju[z_overlap]  # heights never change: only these can collide
-
-    def move(i: int, delta: np.ndarray) -> None:
-        r = root[i]
-        target = centre[r] + delta
-        # Keep the group in the room (a group wider than the room stays centred).
-        target = np.where(group_lo[r] <= group_hi[r],
-                          np.clip(target, group_lo[r], group_hi[r]), (group_lo[r] + group_hi[r]) / 2)
-        centre[members[r]] += target - centre[r]
-
-    def shift_pair(i: int, j: int, change: np.ndarray) -> None:
-        """Change the offset centre[i] - centre[j] by ``change`` (shared by mobility; what a
-        wall keeps one of them from taking, the other takes)."""
-        ri, rj = root[i], root[j]
-        share = mobility[ri] / (mobility[ri] + mobility[rj])
-        before = centre[ri] - centre[rj]
-        move(i, share * change)
-        move(j, -(1 - share) * change)
-        rest = change - ((centre[ri] - centre[rj]) - before)
-        if np.abs(rest).max() > 1e-9:
-            move(i, rest)
-            rest = change - ((centre[ri] - centre[rj]) - before)
-            move(j, -rest)
-
-    def push_apart() -> int:
-        """One pass over interpenetrating pairs; returns how many it moved."""
-        if not collide or not len(iu):
-            return 0
-        moved = 0
-        # Vectorized test first; only the (few) overlapping pairs are visited one by one, with
-        # their overlap recomputed since an earlier push may have moved them.
-        overlap_all = half[iu] + half[ju] - np.abs(centre[iu] - centre[ju])  # (P, 2)
-        hit = (overlap_all > 0.005).all(1)
-        for i, j in zip(iu[hit].tolist(), ju[hit].tolist()):
-            d = centre[i] - centre[j]
-            overlap = half[i] + half[j] - np.abs(d)  # (2,) footprint overlap per axis
-            if overlap[0] <= 0.005 or overlap[1] <= 0.005:
-                continue
-            k = int(np.argmin(overlap))  # the cheaper axis to separate along
-            sign = 1.0 if d[k] >= 0 else -1.0
-            if d[k] == 0:
-                sign = 1.0 if centre[i][k] < room[k] / 2 else -1.0
-            change = np.zeros(2)
-            change[k] = sign * (overlap[k] + s.collision_margin_m)
-            shift_pair(i, j, change)
-            moved += 1
-        return moved
-
-    # Sweeps: judge with the exact rules on the current boxes, fix what fails.
-    for _ in range(s.max_sweeps):
-        current = _boxes_at(start, lo, hi, centre)
-        m = relation_matrix(current, bins, s.relations)
-        violated = [(i, sector, j) for i, pred, sector, j in edges if m[i, j] != pred]
-        if not violated:
-            # Pushes ripple through chains (a stand between a wardrobe at the wall and the
-            # bed): several cheap passes per sweep.
-            moved = 0
-            for _ in range(s.collision_passes):
-                if not push_apart():
-                    break
-                moved += 1
-            if not moved:
-                break
+    # Judge the results: nothing moved -> the input's predicates; judged on exactly these
+    # centres in the last sweep -> those; else anew.
+    done = [j for j in jobs if not j.trivial]
+    stale = [j for j in done if j.groups.moved and not j.fresh]
+    after = {id(j): p for j, p in zip(stale, _judge(stale, [j.boxes() for j in stale]))}
+    out: list[np.ndarray | None] = [j.repaired() for j in jobs]
+    fallback = []
+    for k, job in enumerate(jobs):
+        if job.trivial:
             continue
-        for i, (axis, touching), j in violated:
-            if root[i] == root[j]:
-                continue  # one rigid group: settle decides their arrangement
-            a = np.asarray(axis)
-            p = np.array([-a[1], a[0]])  # perpendicular axis
-            d = centre[i] - centre[j]
-            u, w = float(d @ a), float(d @ p)
-            # 1. into the sector: u >= |w| + margin (projection onto the wedge's boundary).
-            need = s.sector_margin_m - (u - abs(w))
-            if need > 0:
-                sign = 1.0 if w >= 0 else -1.0
-                shift_pair(i, j, need / 2 * (a - sign * p))
-                d = centre[i] - centre[j]
-                u, w = float(d @ a), float(d @ p)
-            ext_a = float(abs(a) @ (half[i] + half[j]))  # centre distance at flush contact
-            ext_p = float(abs(p) @ (half[i] + half[j]))
-            gap = u - ext_a  # footprint gap along the axis (< 0: overlapping)
-            if not touching:
-                # 2. apart: the enlarged footprints must not overlap along the axis.
-                need = margin + s.gap_margin_m - gap
-                if need > 0 and abs(w) < ext_p + margin:
-                    shift_pair(i, j, need * a)
-            else:
-                # 2. together: flush (gap 0) when farther apart than the margin allows.
-                if gap > margin / 2:
-                    shift_pair(i, j, -gap * a)
-                # 3. overlapping across the axis (with a little slack).
-                d = centre[i] - centre[j]
-                w = float(d @ p)
-                excess = abs(w) - (ext_p - s.gap_margin_m)
-                if excess > 0:
-                    shift_pair(i, j, -np.sign(w) * excess * p)
-        push_apart()
-    repaired = _boxes_at(start, lo, hi, centre)
-    before, after = held(start), held(repaired)
-    if collide:
-        # Keep the result only when it breaks no relation that held and is no worse overall;
-        # otherwise fall back to repairing the relations alone.
-        if np.all(after | ~before) and after.sum() >= before.sum():
-            return repaired
-        return repair_relations(start, bins, graph, room_size,
-                                dataclasses.replace(s, resolve_collisions=False))
-    return repaired if after.sum() >= before.sum() else start
+        before = job.pred_start == job.plan.wanted
+        if not job.groups.moved:
+            held = before
+        else:
+            held = after.get(id(job), job.pred) == job.plan.wanted
+        if job.collide:
+            # Keep the result only when it breaks no relation that held and is no worse
+            # overall; otherwise fall back to repairing the relations alone.
+            if not (np.all(held | ~before) and held.sum() >= before.sum()):
+                fallback.append(k)
+        elif held.sum() < before.sum():
+            out[k] = job.start
+    if fallback:
+        redo = repair_relations_batch([jobs[k].start for k in fallback],
+                                      [jobs[k].bins for k in fallback],
+                                      [jobs[k].graph for k in fallback],
+                                      [jobs[k].room_size for k in fallback],
+                                      dataclasses.replace(s, resolve_collisions=False))
+        for k, b in zip(fallback, redo):
+            out[k] = b
+    return out
 
 
 def _may_overlap(graph: SceneGraph, root: np.ndarray) -> np.ndarray:
@@ -296,6 +498,45 @@ def post_process_boxes(boxes: np.ndarray, angle_bins: np.ndarray, graph: SceneGr
         boxes = settle_supported_objects(clip_boxes_to_room(boxes, angle_bins, room_size),
                                          angle_bins, graph)
     return np.array(boxes, dtype=np.float64)
+
+
+def post_process_batch(boxes: np.ndarray, angle_bins: np.ndarray, graphs: Sequence[SceneGraph],
+                       room_sizes, *, repair: bool = True, settle: bool = True) -> np.ndarray:
+    """:func:`post_process_boxes` of many layouts at once, row for row the same numbers.
+
+    Args:
+        boxes: (M, 6) metric boxes of all layouts, graph after graph (M = sum of O_g), fitting
+            their rooms. angle_bins: (M,) yaw bins.
+        graphs: the G scene graphs, in order. room_sizes: (G, 3) metres.
+    Returns:
+        A new (M, 6) float64 array. The clips work row by row, so they run once for the whole
+        batch (with each row's room); the repair judges all layouts together
+        (:func:`repair_relations_batch`), and settle runs per layout, only for graphs that
+        stand something on something.
+    """
+    counts = [g.num_objects for g in graphs]
+    bins = np.asarray(angle_bins)
+    out = np.array(boxes, dtype=np.float64).reshape(-1, 6)
+    if out.shape[0] != sum(counts) or bins.shape != (out.shape[0],):
+        raise ValueError(f"boxes must be ({sum(counts)}, 6) and angle_bins ({sum(counts)},) for "
+                         f"these graphs, got {out.shape} and {bins.shape}")
+    if not graphs:
+        return out
+    room = np.repeat(np.asarray(room_sizes, dtype=np.float64).reshape(-1, 3), counts, axis=0)
+    spans = [(e - n, e) for n, e in zip(counts, np.cumsum(counts).tolist())]
+    if repair:
+        out = clip_boxes_to_room(out, bins, room)
+        out = np.concatenate(repair_relations_batch([out[a:e] for a, e in spans],
+                                                    [bins[a:e] for a, e in spans], graphs,
+                                                    list(room_sizes)))
+    if settle:
+        from .settle import settle_supported_objects, support_edges
+
+        out = clip_boxes_to_room(out, bins, room)
+        for g, (a, e) in zip(graphs, spans):
+            if support_edges(g):
+                out[a:e] = settle_supported_objects(out[a:e], bins[a:e], g)
+    return out
 
 
 def repair_layout(layout: Layout, graph: SceneGraph) -> Layout:

@@ -19,9 +19,13 @@ post-process on sampled layouts (:class:`pipeline.sampling.LayoutGenerator` appl
 """
 from __future__ import annotations
 
+import functools
+import math
+
 import numpy as np
 
 from ..data.layout import footprint_bounds
+from ..graph import vocab
 from ..graph.scene_graph import SceneGraph
 
 INSET_M = 0.01  # keep the settled footprint this far inside the support's (strict containment)
@@ -43,6 +47,28 @@ def support_edges(graph: SceneGraph) -> list[tuple[int, int]]:
     return sorted(edges, key=lambda e: depth[e[0]])
 
 
+@functools.lru_cache(maxsize=None)
+def _cos_sin(angle_bin) -> tuple[float, float]:
+    """cos and sin of a bin's yaw, computed exactly as :func:`footprint_bounds` computes them
+    for a one-box array."""
+    yaw = np.asarray([angle_bin], dtype=np.float64) * (2 * math.pi / vocab.NUM_ANGLE_BINS)
+    return float(np.cos(yaw)[0]), float(np.sin(yaw)[0])
+
+
+def _bounds(box: list[float], angle_bin) -> tuple[float, float, float, float]:
+    """``footprint_bounds`` of one box as ``(lo x, lo y, hi x, hi y)`` Python floats, bit for
+    bit (the same IEEE operations in the same order; settling one support edge is a dozen
+    scalar steps, and numpy's call overhead on (1, 2) arrays was most of its cost)."""
+    c, s = _cos_sin(angle_bin)
+    cx, cy = (box[0] + box[3]) / 2, (box[1] + box[4]) / 2
+    hx, hy = (box[3] - box[0]) / 2, (box[4] - box[1]) / 2
+    ex, ey = abs(c * hx) + abs(s * hy), abs(c * hy) + abs(s * hx)
+    if not (math.isfinite(ex) and math.isfinite(ey)):
+        lo, hi = footprint_bounds(np.array([box]), np.array([angle_bin]))
+        return lo[0, 0], lo[0, 1], hi[0, 0], hi[0, 1]
+    return cx - ex, cy - ey, cx + ex, cy + ey
+
+
 def settle_supported_objects(boxes: np.ndarray, angle_bins: np.ndarray,
                              graph: SceneGraph) -> np.ndarray:
     """Boxes (O, 6) in metres with every ``on`` edge of ``graph`` made true; a new array.
@@ -56,20 +82,31 @@ def settle_supported_objects(boxes: np.ndarray, angle_bins: np.ndarray,
     bins = np.asarray(angle_bins)
     if out.shape != (graph.num_objects, 6):
         raise ValueError(f"boxes must be ({graph.num_objects}, 6) for this graph, got {out.shape}")
-    for s, o in support_edges(graph):
-        lo_s, hi_s = (a[0] for a in footprint_bounds(out[s:s + 1], bins[s:s + 1]))
-        lo_o, hi_o = (a[0] for a in footprint_bounds(out[o:o + 1], bins[o:o + 1]))
-        room_for_s = np.maximum(hi_o - lo_o - 2 * INSET_M, 1e-3)  # (2,)
-        extent_s = hi_s - lo_s
-        k = float(min(1.0, *(room_for_s / np.maximum(extent_s, 1e-12))))
-        centre = (out[s, :3] + out[s, 3:]) / 2
-        half = (out[s, 3:] - out[s, :3]) / 2
-        half[:2] *= k
-        lo_s = centre[:2] - (centre[:2] - lo_s) * k
-        hi_s = centre[:2] + (hi_s - centre[:2]) * k
-        shift = np.where(lo_s < lo_o + INSET_M, lo_o + INSET_M - lo_s, 0.0)
-        shift += np.where(hi_s > hi_o - INSET_M, hi_o - INSET_M - hi_s, 0.0)
-        centre[:2] += shift
-        centre[2] = out[o, 5] + half[2]
-        out[s, :3], out[s, 3:] = centre - half, centre + half
-    return out
+    edges = support_edges(graph)
+    if not edges:
+        return out
+    # Python floats from here: the same arithmetic as numpy on each coordinate, in order.
+    rows, bin_of = out.tolist(), bins.tolist()
+    inset = INSET_M
+    for s, o in edges:
+        bs, bo = rows[s], rows[o]
+        slx, sly, shx, shy = _bounds(bs, bin_of[s])
+        olx, oly, ohx, ohy = _bounds(bo, bin_of[o])
+        # 1. shrink in plan (uniformly, about the centre) until s's footprint fits in o's.
+        room_x = max(ohx - olx - 2 * inset, 1e-3)
+        room_y = max(ohy - oly - 2 * inset, 1e-3)
+        k = min(1.0, room_x / max(shx - slx, 1e-12), room_y / max(shy - sly, 1e-12))
+        centre = [(bs[0] + bs[3]) / 2, (bs[1] + bs[4]) / 2, (bs[2] + bs[5]) / 2]
+        half = [(bs[3] - bs[0]) / 2 * k, (bs[4] - bs[1]) / 2 * k, (bs[5] - bs[2]) / 2]
+        slx, sly = centre[0] - (centre[0] - slx) * k, centre[1] - (centre[1] - sly) * k
+        shx, shy = centre[0] + (shx - centre[0]) * k, centre[1] + (shy - centre[1]) * k
+        # 2. the least plan translation that puts it inside (with the inset).
+        centre[0] += ((olx + inset - slx if slx < olx + inset else 0.0)
+                      + (ohx - inset - shx if shx > ohx - inset else 0.0))
+        centre[1] += ((oly + inset - sly if sly < oly + inset else 0.0)
+                      + (ohy - inset - shy if shy > ohy - inset else 0.0))
+        # 3. its bottom on the support's top.
+        centre[2] = bo[5] + half[2]
+        rows[s] = [centre[0] - half[0], centre[1] - half[1], centre[2] - half[2],
+                   centre[0] + half[0], centre[1] + half[1], centre[2] + half[2]]
+    return np.array(rows, dtype=np.float64)

@@ -1,0 +1,117 @@
+"""Mutation testing of the core modules: how many small deliberate bugs the tests catch.
+
+    pip install "mutmut<3"
+    python -m bench.mutation [--modules relations metrics ...] [--out bench/results/mutation.md]
+
+For each module, a copy of the working tree (mutmut edits files in place, so never the checkout
+itself) runs ``mutmut run`` with that module's test selection (the tests that cover it, kept to
+a few seconds, since every mutant re-runs them), and the kill rate is read from mutmut's cache.
+Killed: a test failed or timed out on the mutant; survived: every test passed. Slow (about 4 s
+per mutant on 2 cores) and opt-in: not part of CI. Prints a markdown table.
+"""
+from __future__ import annotations
+
+import argparse
+import shutil
+import sqlite3
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+MAX_SHOWN = 60  # survivors' diffs written to --out per module
+
+# module -> (path to mutate, the tests that cover it: the runner's selection)
+MODULES = {
+    "relations": ("pipeline/data/relations.py", ["tests/test_relations.py"]),
+    "layout": ("pipeline/data/layout.py", ["tests/test_layout.py"]),
+    "metrics": ("pipeline/eval/metrics.py", ["tests/test_metrics.py", "tests/test_pins.py"]),
+    "evaluate": ("pipeline/apps/evaluate.py", ["tests/test_evaluate.py", "tests/test_pins.py"]),
+    "exr": ("pipeline/render/exr.py", ["tests/test_exr.py"]),
+    "repair": ("pipeline/post/repair.py", ["tests/test_repair.py", "tests/test_pins.py"]),
+    "refine_losses": ("pipeline/refine/losses.py", ["tests/test_pins.py", "tests/test_refine.py"]),
+}
+# The refinement loss's selection leaves out the slow refinement runs (see docs/benchmarks.md).
+SELECT = {"refine_losses": ["-k", "class_conditioned or depth_loss or multiscale or semantic_ce "
+                            "or size_l1 or circular or refinement_loss or semantic_term or "
+                            "size_term or depth_term or a_step_on or batched_loss or "
+                            "image_metrics_of"]}
+
+
+def copy_tree(dest: Path) -> None:
+    """The checkout's tracked and untracked (not ignored) files into ``dest``."""
+    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=REPO,
+                           check=True, capture_output=True).stdout.decode().split("\0")
+    for name in filter(None, files):
+        src = REPO / name
+        if src.is_file():
+            (dest / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / name)
+
+
+def run_module(name: str, timeout_s: float) -> dict:
+    path, tests = MODULES[name]
+    runner = " ".join([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider",
+                       *tests, *(f'"{a}"' if " " in a else a for a in SELECT.get(name, []))])
+    with tempfile.TemporaryDirectory(prefix=f"mutation-{name}-") as tmp:
+        work = Path(tmp)
+        copy_tree(work)
+        t0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-m", "mutmut", "run", "--paths-to-mutate", path,
+                               "--runner", runner, "--no-progress"], cwd=work,
+                              capture_output=True, text=True, timeout=timeout_s)
+        wall = time.perf_counter() - t0
+        cache = work / ".mutmut-cache"
+        if not cache.exists():
+            raise SystemExit(f"mutation: mutmut made no cache for {name} (exit {proc.returncode}):"
+                             f" {proc.stdout[-400:]} {proc.stderr[-400:]}")
+        with sqlite3.connect(cache) as db:
+            counts = dict(db.execute("select status, count(*) from Mutant group by status"))
+            alive = [i for (i,) in db.execute("select id from Mutant where status = "
+                                              "'bad_survived' order by id")]
+        survivors = "\n".join(subprocess.run([sys.executable, "-m", "mutmut", "show", str(i)],
+                                             cwd=work, capture_output=True, text=True).stdout
+                              for i in alive[:MAX_SHOWN])
+    killed = counts.get("ok_killed", 0) + counts.get("bad_timeout", 0)
+    total = sum(counts.values()) - counts.get("skipped", 0)
+    return {"module": name, "path": path, "tests": " ".join(tests), "killed": killed,
+            "total": total, "counts": counts, "wall_s": wall, "survivors": survivors}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--modules", nargs="+", choices=sorted(MODULES), default=list(MODULES))
+    ap.add_argument("--timeout-minutes", type=float, default=60.0, help="per module")
+    ap.add_argument("--out", default=None, help="also write the table (and survivors) here")
+    args = ap.parse_args(argv)
+    try:
+        import mutmut  # noqa: F401
+    except ImportError:
+        raise SystemExit('mutation: mutmut is not installed; run `pip install "mutmut<3"`')
+    rows = []
+    for name in args.modules:
+        r = run_module(name, 60 * args.timeout_minutes)
+        rows.append(r)
+        print(f"{name}: {r['killed']} of {r['total']} killed ({100 * r['killed'] / max(1, r['total']):.0f} %), "
+              f"{r['wall_s'] / 60:.1f} min, {r['counts']}", flush=True)
+    lines = ["| module | tests run per mutant | killed / mutants | kill rate | minutes |",
+             "|---|---|---:|---:|---:|"]
+    for r in rows:
+        lines.append(f"| `{r['path']}` | {r['tests']} | {r['killed']} / {r['total']} | "
+                     f"{100 * r['killed'] / max(1, r['total']):.0f} % | {r['wall_s'] / 60:.1f} |")
+    k, t = sum(r["killed"] for r in rows), sum(r["total"] for r in rows)
+    lines.append(f"| all | | {k} / {t} | {100 * k / max(1, t):.0f} % | "
+                 f"{sum(r['wall_s'] for r in rows) / 60:.1f} |")
+    table = "\n".join(lines)
+    print(table)
+    if args.out:
+        body = [table, ""] + [f"## Survivors of {r['module']}\n\n```\n{r['survivors']}\n```\n"
+                              for r in rows]
+        Path(args.out).write_text("\n".join(body))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
