@@ -12,6 +12,7 @@ per mutant on 2 cores) and opt-in: not part of CI. Prints a markdown table.
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import sqlite3
 import subprocess
@@ -58,9 +59,12 @@ def run_module(name: str, timeout_s: float) -> dict:
     with tempfile.TemporaryDirectory(prefix=f"mutation-{name}-") as tmp:
         work = Path(tmp)
         copy_tree(work)
+        # The copy shares the checkout's dataset cache (tests that need a split do not
+        # regenerate it per mutant).
+        env = {**os.environ, "SLN_DATA_DIR": os.environ.get("SLN_DATA_DIR", str(REPO / "data"))}
         t0 = time.perf_counter()
         proc = subprocess.run([sys.executable, "-m", "mutmut", "run", "--paths-to-mutate", path,
-                               "--runner", runner, "--no-progress"], cwd=work,
+                               "--runner", runner, "--no-progress"], cwd=work, env=env,
                               capture_output=True, text=True, timeout=timeout_s)
         wall = time.perf_counter() - t0
         cache = work / ".mutmut-cache"
@@ -72,7 +76,8 @@ def run_module(name: str, timeout_s: float) -> dict:
             alive = [i for (i,) in db.execute("select id from Mutant where status = "
                                               "'bad_survived' order by id")]
         survivors = "\n".join(subprocess.run([sys.executable, "-m", "mutmut", "show", str(i)],
-                                             cwd=work, capture_output=True, text=True).stdout
+                                             cwd=work, env=env, capture_output=True,
+                                             text=True).stdout
                               for i in alive[:MAX_SHOWN])
     killed = counts.get("ok_killed", 0) + counts.get("bad_timeout", 0)
     total = sum(counts.values()) - counts.get("skipped", 0)
