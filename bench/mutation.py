@@ -28,17 +28,24 @@ MAX_SHOWN = 60  # survivors' diffs written to --out per module
 MODULES = {
     "relations": ("pipeline/data/relations.py", ["tests/test_relations.py"]),
     "layout": ("pipeline/data/layout.py", ["tests/test_layout.py"]),
+    "exr": ("pipeline/render/exr.py", ["tests/test_exr.py", "tests/test_pins.py"]),
+    "repair": ("pipeline/post/repair.py", ["tests/test_repair.py", "tests/test_pins.py"]),
     "metrics": ("pipeline/eval/metrics.py", ["tests/test_metrics.py", "tests/test_pins.py"]),
     "evaluate": ("pipeline/apps/evaluate.py", ["tests/test_evaluate.py", "tests/test_pins.py"]),
-    "exr": ("pipeline/render/exr.py", ["tests/test_exr.py"]),
-    "repair": ("pipeline/post/repair.py", ["tests/test_repair.py", "tests/test_pins.py"]),
     "refine_losses": ("pipeline/refine/losses.py", ["tests/test_pins.py", "tests/test_refine.py"]),
 }
-# The refinement loss's selection leaves out the slow refinement runs (see docs/benchmarks.md).
-SELECT = {"refine_losses": ["-k", "class_conditioned or depth_loss or multiscale or semantic_ce "
-                            "or size_l1 or circular or refinement_loss or semantic_term or "
-                            "size_term or depth_term or a_step_on or batched_loss or "
-                            "image_metrics_of"]}
+# -k selections keep each mutant's test run to a few seconds: the pins that cover the module,
+# and for the refinement loss no slow refinement runs (see docs/benchmarks.md).
+SELECT = {
+    "exr": ["-k", "not pins or exr_channel"],
+    "repair": ["-k", "not pins or repair_layout"],
+    "metrics": ["-k", "not pins or collision"],
+    "evaluate": ["-k", "not pins or evaluation_collision or improvement_percent"],
+    "refine_losses": ["-k", "class_conditioned or depth_loss or multiscale or semantic_ce "
+                      "or size_l1 or circular or refinement_loss or semantic_term or "
+                      "size_term or depth_term or a_step_on or batched_loss or "
+                      "image_metrics_of"],
+}
 
 
 def copy_tree(dest: Path) -> None:
@@ -54,8 +61,11 @@ def copy_tree(dest: Path) -> None:
 
 def run_module(name: str, timeout_s: float) -> dict:
     path, tests = MODULES[name]
-    runner = " ".join([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider",
+    pytest = " ".join([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider",
                        *tests, *(f'"{a}"' if " " in a else a for a in SELECT.get(name, []))])
+    # mutmut 2 counts only exit status 1 as a failing test run; a mutant that breaks the
+    # module's import makes pytest exit 2 (collection error) and would count as survived.
+    runner = f"bash -c '{pytest} || exit 1'"
     with tempfile.TemporaryDirectory(prefix=f"mutation-{name}-") as tmp:
         work = Path(tmp)
         copy_tree(work)

@@ -338,6 +338,27 @@ def test_vectorized_matrix_matches_brute_force_reference(settings):
     assert all(counts[vocab.PREDICATE_INDEX[p]] > 0 for p in NAMES[1:]), dict(zip(NAMES, counts))
 
 
+@pytest.mark.parametrize("settings", [RelationSettings(), RelationSettings(0.0, 0.0),
+                                      RelationSettings(0.1, 0.05)])
+def test_pair_predicates_equal_the_matrix_entries(settings):
+    """``pair_predicates`` (the repair's per-pair judge) gives exactly ``relation_matrix``'s
+    entries for any list of pairs, -1 for a pair of an object with itself."""
+    from pipeline.data.relations import pair_predicates
+
+    rng = np.random.default_rng(99)
+    seen = set()
+    for _ in range(150):
+        boxes, bins = random_scene(rng, int(rng.integers(2, 14)))
+        m = relation_matrix(boxes, bins, settings)
+        i = rng.integers(0, len(boxes), 3 * len(boxes))
+        j = rng.integers(0, len(boxes), 3 * len(boxes))
+        got = pair_predicates(boxes, bins, i, j, settings)
+        assert got.dtype == np.int64 and got.shape == i.shape
+        np.testing.assert_array_equal(got, m[i, j])
+        seen.update(got.tolist())
+    assert seen >= {-1} | {vocab.PREDICATE_INDEX[p] for p in NAMES[1:]}, seen  # all exercised
+
+
 def test_relation_matrix_of_zero_and_one_object_and_no_mutation():
     assert relation_matrix(np.zeros((0, 6)), np.zeros(0, int)).shape == (0, 0)
     assert relation_matrix(np.array([STAND]), np.array([0])).tolist() == [[-1]]
