@@ -59,7 +59,12 @@ def copy_tree(dest: Path) -> None:
             shutil.copy2(src, dest / name)
 
 
-def run_module(name: str, timeout_s: float) -> dict:
+def run_module(name: str, timeout_s: float, work_root: Path | None = None) -> dict:
+    """Mutate one module in a copy of the tree and count what its tests kill.
+
+    ``work_root``: keep the copy in ``work_root/name`` (made on first use): mutmut's cache there
+    lets a later call resume a stopped run. Past ``timeout_s`` mutmut is stopped and the result
+    counts the mutants tested so far (``partial``)."""
     path, tests = MODULES[name]
     pytest = " ".join([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider",
                        *tests, *(f'"{a}"' if " " in a else a for a in SELECT.get(name, []))])
@@ -67,20 +72,26 @@ def run_module(name: str, timeout_s: float) -> dict:
     # module's import makes pytest exit 2 (collection error) and would count as survived.
     runner = f"bash -c '{pytest} || exit 1'"
     with tempfile.TemporaryDirectory(prefix=f"mutation-{name}-") as tmp:
-        work = Path(tmp)
-        copy_tree(work)
+        work = Path(tmp) if work_root is None else Path(work_root) / name
+        if not (work / "pipeline").is_dir():
+            work.mkdir(parents=True, exist_ok=True)
+            copy_tree(work)
         # The copy shares the checkout's dataset cache (tests that need a split do not
         # regenerate it per mutant).
         env = {**os.environ, "SLN_DATA_DIR": os.environ.get("SLN_DATA_DIR", str(REPO / "data"))}
         t0 = time.perf_counter()
-        proc = subprocess.run([sys.executable, "-m", "mutmut", "run", "--paths-to-mutate", path,
-                               "--runner", runner, "--no-progress"], cwd=work, env=env,
-                              capture_output=True, text=True, timeout=timeout_s)
+        partial = False
+        try:
+            subprocess.run([sys.executable, "-m", "mutmut", "run", "--paths-to-mutate", path,
+                            "--runner", runner, "--no-progress"], cwd=work, env=env,
+                           capture_output=True, text=True, timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            partial = True
         wall = time.perf_counter() - t0
         cache = work / ".mutmut-cache"
         if not cache.exists():
-            raise SystemExit(f"mutation: mutmut made no cache for {name} (exit {proc.returncode}):"
-                             f" {proc.stdout[-400:]} {proc.stderr[-400:]}")
+            raise SystemExit(f"mutation: mutmut made no cache for {name}; run it by hand in "
+                             f"{work} to see why")
         with sqlite3.connect(cache) as db:
             counts = dict(db.execute("select status, count(*) from Mutant group by status"))
             alive = [i for (i,) in db.execute("select id from Mutant where status = "
@@ -90,9 +101,23 @@ def run_module(name: str, timeout_s: float) -> dict:
                                              text=True).stdout
                               for i in alive[:MAX_SHOWN])
     killed = counts.get("ok_killed", 0) + counts.get("bad_timeout", 0)
-    total = sum(counts.values()) - counts.get("skipped", 0)
+    total = killed + counts.get("bad_survived", 0) + counts.get("ok_suspicious", 0)
     return {"module": name, "path": path, "tests": " ".join(tests), "killed": killed,
-            "total": total, "counts": counts, "wall_s": wall, "survivors": survivors}
+            "total": total, "counts": counts, "wall_s": wall, "survivors": survivors,
+            "partial": partial or counts.get("untested", 0) > 0}
+
+
+def _table(rows: list[dict]) -> str:
+    lines = ["| module | tests run per mutant | killed / mutants | kill rate | minutes |",
+             "|---|---|---:|---:|---:|"]
+    for r in rows:
+        lines.append(f"| `{r['path']}`{' (partial)' if r['partial'] else ''} | {r['tests']} | "
+                     f"{r['killed']} / {r['total']} | "
+                     f"{100 * r['killed'] / max(1, r['total']):.0f} % | {r['wall_s'] / 60:.1f} |")
+    k, t = sum(r["killed"] for r in rows), sum(r["total"] for r in rows)
+    lines.append(f"| all | | {k} / {t} | {100 * k / max(1, t):.0f} % | "
+                 f"{sum(r['wall_s'] for r in rows) / 60:.1f} |")
+    return "\n".join(lines)
 
 
 def main(argv=None) -> int:
@@ -100,6 +125,8 @@ def main(argv=None) -> int:
     ap.add_argument("--modules", nargs="+", choices=sorted(MODULES), default=list(MODULES))
     ap.add_argument("--timeout-minutes", type=float, default=60.0, help="per module")
     ap.add_argument("--out", default=None, help="also write the table (and survivors) here")
+    ap.add_argument("--work-dir", default=None,
+                    help="keep each module's mutated copy here (a rerun resumes from its cache)")
     args = ap.parse_args(argv)
     try:
         import mutmut  # noqa: F401
@@ -107,24 +134,17 @@ def main(argv=None) -> int:
         raise SystemExit('mutation: mutmut is not installed; run `pip install "mutmut<3"`')
     rows = []
     for name in args.modules:
-        r = run_module(name, 60 * args.timeout_minutes)
+        r = run_module(name, 60 * args.timeout_minutes, args.work_dir)
         rows.append(r)
-        print(f"{name}: {r['killed']} of {r['total']} killed ({100 * r['killed'] / max(1, r['total']):.0f} %), "
-              f"{r['wall_s'] / 60:.1f} min, {r['counts']}", flush=True)
-    lines = ["| module | tests run per mutant | killed / mutants | kill rate | minutes |",
-             "|---|---|---:|---:|---:|"]
-    for r in rows:
-        lines.append(f"| `{r['path']}` | {r['tests']} | {r['killed']} / {r['total']} | "
-                     f"{100 * r['killed'] / max(1, r['total']):.0f} % | {r['wall_s'] / 60:.1f} |")
-    k, t = sum(r["killed"] for r in rows), sum(r["total"] for r in rows)
-    lines.append(f"| all | | {k} / {t} | {100 * k / max(1, t):.0f} % | "
-                 f"{sum(r['wall_s'] for r in rows) / 60:.1f} |")
-    table = "\n".join(lines)
-    print(table)
-    if args.out:
-        body = [table, ""] + [f"## Survivors of {r['module']}\n\n```\n{r['survivors']}\n```\n"
-                              for r in rows]
-        Path(args.out).write_text("\n".join(body))
+        print(f"{name}: {r['killed']} of {r['total']} killed "
+              f"({100 * r['killed'] / max(1, r['total']):.0f} %), {r['wall_s'] / 60:.1f} min, "
+              f"{r['counts']}", flush=True)
+        table = _table(rows)
+        if args.out:  # after every module, so that a stopped run keeps what it measured
+            body = [table, ""] + [f"## Survivors of {x['module']}\n\n```\n{x['survivors']}\n```\n"
+                                  for x in rows]
+            Path(args.out).write_text("\n".join(body))
+    print(_table(rows))
     return 0
 
 

@@ -206,3 +206,69 @@ def test_clip_boxes_to_room():
     # from_arrays(clip_to_room=True) yields a valid layout from out-of-room boxes.
     layout = Layout.from_arrays((4.0, 3.6, 2.7), ["sofa"] * 2, boxes[:2], bins[:2], clip_to_room=True)
     assert layout.boxes == pytest.approx(out[:2])
+
+
+def _batch(rng, n_layouts=12):
+    """Random (room sizes, classes, boxes, bins, attributes) of n layouts, stacked."""
+    from pipeline.graph import vocab
+
+    rooms, classes, attrs, boxes, bins = [], [], [], [], []
+    names = [c for c in vocab.OBJECT_CLASSES if c != vocab.ROOM_CLASS]
+    for _ in range(n_layouts):
+        room = [float(rng.uniform(2.4, 7)), float(rng.uniform(2.4, 7)), float(rng.uniform(2.5, 3.2))]
+        n = int(rng.integers(1, 8))
+        size = rng.uniform(0.2, 1.2, (n, 3))
+        # centres 0.7 m from the walls: a box of sides <= 1.2 m fits at any of the 4 yaws
+        lo = rng.uniform(0.7, np.array(room) - 0.7, (n, 3)) - size / 2
+        lo[:, 2] = 0.0
+        rooms.append(room)
+        classes.append([names[k] for k in rng.integers(0, len(names), n)])
+        attrs.append(["none"] * n)
+        boxes.append(np.concatenate([lo, lo + size], 1))
+        bins.append(rng.choice([0, 6, 12, 18], n))
+    return rooms, classes, np.concatenate(boxes), np.concatenate(bins), attrs
+
+
+def test_layouts_from_arrays_equals_one_from_arrays_per_layout():
+    """The batch builder (sampling's) gives the same Layouts as one ``from_arrays`` each, with
+    each layout's rows checked against its own room."""
+    from pipeline.data.layout import layouts_from_arrays
+
+    rng = np.random.default_rng(5)
+    rooms, classes, boxes, bins, attrs = _batch(rng)
+    got = layouts_from_arrays(rooms, classes, boxes, bins, attrs)
+    end = 0
+    for room, cls_g, attr_g, lay in zip(rooms, classes, attrs, got):
+        n = len(cls_g)
+        want = Layout.from_arrays(room, cls_g, boxes[end:end + n], bins[end:end + n], attr_g)
+        assert lay == want and lay.to_json() == want.to_json()
+        end += n
+    with pytest.raises(ValueError, match="objects but boxes"):
+        layouts_from_arrays(rooms, classes, boxes[:-1], bins[:-1], attrs)
+
+
+@pytest.mark.parametrize("damage", ["outside", "nan", "inverted", "too_high"])
+def test_layouts_from_arrays_reports_a_bad_layout_as_from_arrays_does(damage):
+    """A box that is invalid only for its own room (another layout's larger room would hold
+    it) is refused with the same message as ``from_arrays`` gives for that layout."""
+    from pipeline.data.layout import layouts_from_arrays
+
+    rng = np.random.default_rng(6)
+    rooms, classes, boxes, bins, attrs = _batch(rng, 3)
+    rooms = [[3.0, 3.0, 2.6], [6.5, 6.5, 3.2], [6.5, 6.5, 3.2]]
+    counts = [len(c) for c in classes]
+    k = 0  # the first layout's first object, in the smallest room
+    boxes = boxes.copy()
+    if damage == "outside":  # fits the 6.5 m rooms, not the 3 m one
+        boxes[k] = [3.5, 0.5, 0.0, 4.0, 1.0, 0.5]
+    elif damage == "nan":
+        boxes[k, 3] = np.nan
+    elif damage == "inverted":
+        boxes[k, 3] = boxes[k, 0] - 0.1
+    else:  # taller than the 2.6 m room, fine in a 3.2 m one
+        boxes[k, 5] = 2.9
+    with pytest.raises(InputError) as batch_error:
+        layouts_from_arrays(rooms, classes, boxes, bins, attrs)
+    with pytest.raises(InputError) as single_error:
+        Layout.from_arrays(rooms[0], classes[0], boxes[:counts[0]], bins[:counts[0]], attrs[0])
+    assert str(batch_error.value) == str(single_error.value)

@@ -150,3 +150,99 @@ def test_collision_resolution_can_be_turned_off():
     from pipeline.eval.metrics import collisions
 
     assert len(collisions(on, bins).pairs) == 0
+
+
+def _noisy_rooms(n, sigma=0.15):
+    """n procedural rooms with training graphs, boxes jittered in plan by ``sigma`` metres."""
+    from pipeline.data.procedural import generate_room
+    from pipeline.data.relations import sample_training_graph
+
+    rng = np.random.default_rng(8)
+    out = []
+    for k in range(n):
+        layout = generate_room(np.random.default_rng(100 + k))
+        graph = sample_training_graph(layout, np.random.default_rng(k))
+        noisy = layout.boxes.copy()
+        shift = rng.normal(0, sigma, size=(layout.num_objects, 2))
+        noisy[:, 0:2] += shift
+        noisy[:, 3:5] += shift
+        out.append((noisy, layout.angle_bins, graph, layout.room_size))
+    return out
+
+
+def test_batched_repair_equals_one_repair_per_layout():
+    """Judging all layouts of a batch together (sampling's path) changes no number: each
+    layout comes back exactly as its own call returns it, fallbacks included."""
+    from pipeline.post.repair import repair_relations_batch
+
+    rooms = _noisy_rooms(24)
+    batch = repair_relations_batch(*zip(*rooms))
+    changed = 0
+    for (boxes, bins, graph, room), got in zip(rooms, batch):
+        want = repair_relations(boxes, bins, graph, room)
+        np.testing.assert_array_equal(got, want)
+        changed += not np.array_equal(got, boxes)
+    assert changed >= 12  # the jitter gives the repair work in most rooms
+
+
+def test_batched_post_process_equals_one_call_per_layout():
+    from pipeline.post.repair import post_process_batch, post_process_boxes
+
+    rooms = _noisy_rooms(12)
+    for repair, settle in ((True, True), (True, False), (False, True)):
+        boxes = np.concatenate([r[0] for r in rooms])
+        bins = np.concatenate([r[1] for r in rooms])
+        got = post_process_batch(boxes, bins, [r[2] for r in rooms], [r[3] for r in rooms],
+                                 repair=repair, settle=settle)
+        want = np.concatenate([post_process_boxes(b, a, g, room, repair=repair, settle=settle)
+                               for b, a, g, room in rooms])
+        np.testing.assert_array_equal(got, want)
+    with pytest.raises(ValueError, match="boxes must be"):
+        post_process_batch(boxes[:-1], bins[:-1], [r[2] for r in rooms], [r[3] for r in rooms])
+
+
+SECTOR_CASES = [  # predicate, the subject-minus-object direction it asks for, touching
+    ("left of", (-1, 0), False), ("right of", (1, 0), False),
+    ("behind", (0, 1), False), ("in front of", (0, -1), False),
+    ("right touching", (-1, 0), True), ("left touching", (1, 0), True),
+    ("front touching", (0, 1), True), ("behind touching", (0, -1), True),
+]
+
+
+@pytest.mark.parametrize("predicate, axis, touching", SECTOR_CASES)
+def test_each_sector_predicate_is_repaired_along_its_own_axis_by_the_least_move(
+        predicate, axis, touching):
+    """Two 0.6 m boxes, the subject 0.9 m on the wrong side of the object (and 0.1 m off the
+    axis): the repair makes the relation hold by changing their offset along the predicate's
+    axis by what the rule needs and no more: 0.9 m back, then 0.6 m to clear (flush for the
+    touching predicates, plus the 2 cm touch margin and 1 cm gap margin for the apart ones);
+    an apart pair first steps onto the sector's edge, diagonally."""
+    room = (6.0, 6.0, 2.6)
+    a, p = np.array(axis, float), np.array([-axis[1], axis[0]], float)
+    c_obj = np.array([3.0, 3.0])
+    c_sub = c_obj - 0.9 * a + 0.1 * p
+    half = 0.3
+    boxes = np.array([[*(c_sub - half), 0.0, *(c_sub + half), 0.5],
+                      [*(c_obj - half), 0.0, *(c_obj + half), 0.5]])
+    bins = np.zeros(2, int)
+    graph = _graph(["nightstand", "nightstand"], [(0, predicate, 1)])
+    layout = lambda b: Layout.from_arrays(room, ["nightstand"] * 2, b, bins)
+    assert not relation_satisfied(layout(boxes), graph).all()
+    out = repair_relations(boxes, bins, graph, room)
+    assert relation_satisfied(layout(out), graph).all()
+    centre = (out[:, :2] + out[:, 3:5]) / 2
+    offset = centre[0] - centre[1]
+    u, w = offset @ a, offset @ p
+    s = RepairSettings()
+    if touching:
+        np.testing.assert_allclose(u, 2 * half, atol=s.relations.touch_margin_m)  # flush
+    else:
+        np.testing.assert_allclose(u, 2 * half + s.relations.touch_margin_m + s.gap_margin_m,
+                                   atol=1e-6)
+    if touching:
+        assert abs(w) <= 0.1 + 1e-9  # nothing moved it further off the axis
+    else:  # into the sector first: half the need along the axis, half across (the wedge's edge)
+        need = s.sector_margin_m + 0.9 + 0.1
+        np.testing.assert_allclose(abs(w), abs(0.1 - need / 2), atol=1e-6)
+        assert abs(w) < u  # inside the sector
+    np.testing.assert_allclose(out[:, 3:] - out[:, :3], boxes[:, 3:] - boxes[:, :3])  # sizes
