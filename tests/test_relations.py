@@ -370,10 +370,29 @@ def test_relation_matrix_of_zero_and_one_object_and_no_mutation():
 
 
 def test_relation_settings_reject_bad_values():
-    with pytest.raises(InputError, match="touch_margin_m"):
+    with pytest.raises(InputError, match=r"^relation settings: touch_margin_m must be a finite "
+                                         r"number >= 0 \(metres\), got -0\.01$"):
         RelationSettings(touch_margin_m=-0.01)
-    with pytest.raises(InputError, match="on_tolerance_m"):
+    with pytest.raises(InputError, match=r"^relation settings: on_tolerance_m must be a finite "
+                                         r"number >= 0 \(metres\), got nan$"):
         RelationSettings(on_tolerance_m=float("nan"))
+    RelationSettings(0.0, 0.0)  # zero is allowed: exact rules
+
+
+def test_relation_settings_are_immutable():
+    import dataclasses
+
+    s = RelationSettings()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.touch_margin_m = 0.5
+
+
+def test_angle_bins_may_come_as_a_column():
+    """(O, 1) bins (a column from a table) are read as (O,): the same matrix."""
+    rng = np.random.default_rng(4)
+    boxes, bins = random_scene(rng, 6)
+    np.testing.assert_array_equal(relation_matrix(boxes, bins.reshape(-1, 1)),
+                                  relation_matrix(boxes, bins))
 
 
 # ------------------------------------------------------------------------ graph-level API
