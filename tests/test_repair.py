@@ -246,3 +246,39 @@ def test_each_sector_predicate_is_repaired_along_its_own_axis_by_the_least_move(
         np.testing.assert_allclose(abs(w), abs(0.1 - need / 2), atol=1e-6)
         assert abs(w) < u  # inside the sector
     np.testing.assert_allclose(out[:, 3:] - out[:, :3], boxes[:, 3:] - boxes[:, :3])  # sizes
+
+
+def test_mobility_shares_the_move_by_footprint_area():
+    """The 4 cm gap of a touching pair is closed by both, each in inverse proportion to its
+    footprint area plus 0.1 m^2: a 1.6 x 2.0 m bed and a 0.5 x 0.4 m stand move 1 : 11."""
+    graph = _graph(["double_bed", "nightstand"], [(1, "right touching", 0)])
+    boxes = np.array([[1.0, 1.0, 0.0, 2.6, 3.0, 0.6],
+                      [0.46, 2.5, 0.0, 0.96, 2.9, 0.5]])
+    bins = np.zeros(2, int)
+    out = repair_relations(boxes, bins, graph, ROOM)
+    moved = out[:, 0] - boxes[:, 0]
+    assert moved[0] < 0 < moved[1]  # towards each other
+    assert moved[1] / -moved[0] == pytest.approx((3.2 + 0.1) / (0.2 + 0.1), rel=1e-6)
+    assert moved[1] - moved[0] == pytest.approx(0.04, abs=1e-9)  # exactly flush
+
+
+def test_a_support_group_stops_where_its_overhanging_member_meets_the_wall():
+    """A stand that must go left of the bed, with a lamp (on it by the graph) overhanging its
+    left edge by 0.2 m: the wall stops the group when the *lamp* reaches it, and the bed takes
+    the rest of the move."""
+    graph = _graph(["double_bed", "nightstand", "table_lamp"],
+                   [(1, "left of", 0), (2, "on", 1)])
+    boxes = np.array([[0.7, 1.0, 0.0, 2.3, 3.0, 0.6],    # bed
+                      [0.5, 2.0, 0.0, 1.0, 2.4, 0.5],    # stand, overlapping the bed
+                      [0.3, 2.05, 0.5, 0.6, 2.35, 0.9]])  # lamp 0.2 m beyond the stand's edge
+    bins = np.zeros(3, int)
+    out = repair_relations(boxes, bins, graph, ROOM)
+    assert _holds(out, bins, graph)[0]
+    np.testing.assert_allclose(out[2, :2] - out[1, :2], boxes[2, :2] - boxes[1, :2])  # rigid
+    lo, hi = footprint_bounds(out, bins)
+    assert (lo >= -1e-9).all() and (hi <= np.array(ROOM[:2]) + 1e-9).all()
+    assert lo[2, 0] == pytest.approx(0.0, abs=1e-9)  # the lamp against the wall
+    assert out[0, 0] > boxes[0, 0]  # the bed moved right to make room ...
+    s = RepairSettings()
+    gap = s.relations.touch_margin_m + s.gap_margin_m
+    assert out[0, 0] - hi[1, 0] == pytest.approx(gap, abs=1e-9)  # ... as far as the rule needs
