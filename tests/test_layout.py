@@ -272,3 +272,98 @@ def test_layouts_from_arrays_reports_a_bad_layout_as_from_arrays_does(damage):
     with pytest.raises(InputError) as single_error:
         Layout.from_arrays(rooms[0], classes[0], boxes[:counts[0]], bins[:counts[0]], attrs[0])
     assert str(batch_error.value) == str(single_error.value)
+
+
+# ------------------------------------------------------ validation: exact limits and messages
+def _box_layout(boxes, room=(4.0, 3.0, 2.5), bins=None):
+    boxes = np.asarray(boxes, float)
+    return Layout.from_arrays(room, ["nightstand"] * len(boxes), boxes,
+                              bins if bins is not None else np.zeros(len(boxes), int))
+
+
+def test_outside_tolerance_is_five_centimetres_on_every_side():
+    t = OUTSIDE_TOLERANCE_M
+    assert t == 0.05
+    e = 1e-6  # the footprint's centre +- half extent rounds; a micrometre inside is exact enough
+    inside = [[-t + e, -t + e, -t + e, 0.5, 0.5, 0.5],
+              [3.5, 2.5, 0.0, 4.0 + t - e, 3.0 + t - e, 2.5 + t - e]]
+    _box_layout(inside)  # at the tolerance: accepted
+    for k, v in [(0, -t - 1e-6), (1, -t - 1e-6), (2, -t - 1e-6)]:
+        b = [0.0, 0.0, 0.0, 0.5, 0.5, 0.5]
+        b[k] = v
+        with pytest.raises(InputError, match="by more than 0.05 m; move it inside$"):
+            _box_layout([b])
+    for k, limit in [(3, 4.0), (4, 3.0), (5, 2.5)]:
+        b = [3.0, 2.0, 1.0, 3.5, 2.5, 2.0]
+        b[k] = limit + t + 1e-6
+        with pytest.raises(InputError, match=r"^layout: objects\[0\] \(nightstand\) box .* lies "
+                                             r"outside the room \[0, 0, 0\]\.\.\[4\.0, 3\.0, 2\.5\]"):
+            _box_layout([b])
+
+
+def test_an_object_larger_than_the_room_is_told_to_shrink_not_move():
+    with pytest.raises(InputError, match=r"it is 4\.2 m along X, larger than the room; shrink it "
+                                         r"or enlarge room\.size$"):
+        _box_layout([[-0.1, 0.0, 0.0, 4.1, 1.0, 1.0]])
+    with pytest.raises(InputError, match=r"it is 2\.7 m along Z, larger than the room"):
+        _box_layout([[0.0, 0.0, -0.1, 1.0, 1.0, 2.6]])
+    # just inside the tolerance along X: "move it", not "shrink it" (it only sticks out)
+    with pytest.raises(InputError, match="move it inside"):
+        _box_layout([[0.5, 0.0, 0.0, 4.55, 1.0, 1.0]])
+
+
+def test_every_object_outside_is_counted_and_the_first_five_after_the_first_named():
+    out = [[4.5, 0.0, 0.0, 5.0, 0.5, 0.5]]
+    with pytest.raises(InputError) as one:
+        _box_layout(out)
+    assert "more outside" not in str(one.value)
+    for n, shown, dots in [(2, 1, False), (6, 5, False), (7, 5, True), (9, 5, True)]:
+        with pytest.raises(InputError) as err:
+            _box_layout(out * n)
+        msg = str(err.value)
+        assert f"; {n - 1} more outside: " in msg
+        named = msg.split("more outside: ")[1]
+        assert named.count("objects[") == shown
+        assert named.startswith("objects[1] (nightstand)")
+        assert named.endswith(", ...") == dots
+
+
+def test_angle_bin_and_room_limits_are_exact():
+    from pipeline.errors import MAX_LENGTH_M, MAX_OBJECTS
+
+    obj = LayoutObject("nightstand", (1.5, 1.0, 0.0, 2.0, 1.5, 0.5), angle_bin=23)
+    Layout((4.0, 3.0, 2.5), (obj,))  # bin 23 is the last valid one
+    for bad in (24, -1):
+        with pytest.raises(InputError, match=rf"angle_bin {bad} is out of range; use 0\.\.23$"):
+            Layout((4.0, 3.0, 2.5), (LayoutObject("nightstand", obj.box, angle_bin=bad),))
+    rug = (LayoutObject("rug", (0.0, 0.0, 0.0, 0.1, 0.1, 0.01)),)
+    Layout((MAX_LENGTH_M, 1.0, 1.0), rug)  # a side of exactly the limit is accepted
+    with pytest.raises(InputError, match="per side"):
+        Layout((MAX_LENGTH_M * 1.0001, 1.0, 1.0), rug)
+    Layout((0.5, 0.5, 0.5), rug)  # small rooms are valid (half a metre)
+    many = tuple([LayoutObject("rug", (0.0, 0.0, 0.0, 0.1, 0.1, 0.01))] * MAX_OBJECTS)
+    Layout((4.0, 3.0, 2.5), many)  # exactly the limit
+    with pytest.raises(InputError, match=rf"objects; the limit is {MAX_OBJECTS}$"):
+        Layout((4.0, 3.0, 2.5), many + many[:1])
+
+
+def test_json_names_the_format_and_keeps_six_decimals():
+    lay = _box_layout([[0.1234564, 0.0, 0.0, 0.5, 0.5, 0.5]], room=(4.0000004, 3.0, 2.5))
+    doc = lay.to_json()
+    assert doc["format"] == "sln-layout/1"
+    assert doc["room"]["size"][0] == 4.0 and doc["objects"][0]["box"][0] == 0.123456
+
+
+def test_unchecked_keeps_what_validation_would_refuse():
+    """A generator's raw boxes (outside the room, bins past 23) are kept as they are, bins
+    wrapped into 0..23 and attributes defaulting to 'none'."""
+    boxes = np.array([[-1.0, 0.0, 0.0, 0.5, 0.5, 0.5], [3.0, 2.0, 0.0, 9.0, 2.5, 0.5]])
+    lay = Layout.unchecked((4.0, 3.0, 2.5), ["desk", "chair"], boxes, [25, -1])
+    np.testing.assert_array_equal(lay.boxes, boxes)
+    assert lay.angle_bins.tolist() == [1, 23]
+    assert [o.attribute for o in lay.objects] == ["none", "none"]
+    assert list(lay.classes) == ["desk", "chair"]
+    with pytest.raises(InputError):
+        lay.validate()
+    with pytest.raises(ValueError):
+        Layout.unchecked((4.0, 3.0, 2.5), ["desk"], boxes, [0, 0])  # one class for two boxes
