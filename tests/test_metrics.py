@@ -22,6 +22,22 @@ def cube(x, y, z, s=1.0, h=None):
 
 
 # ------------------------------------------------------------------------------- room edges
+def test_objects_in_room_checks_floor_and_ceiling_at_the_tolerance():
+    """Height counts like the footprint: a box 6 cm below the floor or above the ceiling is
+    out, one 4 cm past either is in (tolerance 5 cm); sides: the same both ways."""
+    room = (4.0, 3.0, 2.5)
+    boxes = np.array([[1.0, 1.0, -0.06, 1.5, 1.5, 0.5],    # below the floor
+                      [1.0, 1.0, -0.04, 1.5, 1.5, 0.5],
+                      [1.0, 1.0, 2.0, 1.5, 1.5, 2.56],     # through the ceiling
+                      [1.0, 1.0, 2.0, 1.5, 1.5, 2.54],
+                      [-0.04, 1.0, 0.0, 0.5, 1.5, 0.5],    # the wall at x = 0
+                      [3.5, 2.5, 0.0, 4.04, 3.04, 0.5],    # the far corner
+                      [3.5, 2.5, 0.0, 4.06, 3.0, 0.5]])
+    got = metrics.objects_in_room(boxes, np.zeros(7, int), room)
+    assert got.tolist() == [False, True, False, True, True, True, False]
+    assert not metrics.objects_in_room(boxes[1:2], np.zeros(1, int), room, tolerance_m=0.03)[0]
+
+
 def test_objects_in_room_uses_rotated_footprint_and_tolerance():
     room = (10.0, 10.0, 3.0)
     boxes = np.array([
