@@ -209,3 +209,53 @@ def test_target_image_validates_and_is_read_only():
         t.depth[0, 0] = 1.0
     with pytest.raises(InputError, match="must match"):
         TargetImage(t.depth[:, :3], t.labels, None, t.camera, t.vocabulary, t.graph, t.room_size)
+
+
+# ----------------------------------------------------------- preview colours, hand-computed
+def test_colorize_labels_maps_each_class_and_clips_out_of_range_labels():
+    from pipeline.render.exr import LABEL_COLOURS, colorize_labels
+
+    n = len(LABEL_COLOURS)
+    labels = np.array([[0, 1, n - 1], [n, n + 5, -3]])
+    got = colorize_labels(labels)
+    assert got.shape == (2, 3, 3) and got.dtype == LABEL_COLOURS.dtype
+    np.testing.assert_array_equal(got[0], LABEL_COLOURS[[0, 1, n - 1]])
+    np.testing.assert_array_equal(got[1], LABEL_COLOURS[[n - 1, n - 1, 0]])
+
+
+def test_colorize_depth_is_magma_reversed_and_rounded():
+    from matplotlib import colormaps
+    from pipeline.render.exr import colorize_depth
+
+    magma = colormaps["magma"]
+    depth = np.array([[0.0, 1.0], [2.0, 4.0]])
+    got = colorize_depth(depth)  # scaled by the largest depth, 4 m
+    assert got.shape == (2, 2, 3) and got.dtype == np.uint8
+    for (i, j), t in {(0, 0): 1.0, (0, 1): 0.75, (1, 0): 0.5, (1, 1): 0.0}.items():
+        want = np.floor(np.asarray(magma(t)[:3]) * 255 + 0.5)
+        np.testing.assert_array_equal(got[i, j], want)
+    # a fixed scale: 2 m and beyond are the far colour
+    far = np.floor(np.asarray(magma(0.0)[:3]) * 255 + 0.5)
+    np.testing.assert_array_equal(colorize_depth(depth, max_depth=2.0)[1, 1], far)
+    np.testing.assert_array_equal(colorize_depth(np.zeros((1, 1)))[0, 0],
+                                  np.floor(np.asarray(magma(1.0)[:3]) * 255 + 0.5))
+
+
+def test_preview_rgb_is_linear_light_darkened_by_distance():
+    """sRGB class colour -> linear (the standard curve, both branches), times 1 - 0.6 d / d_max."""
+    from pipeline.render.exr import LABEL_COLOURS, preview_rgb
+
+    dark = int(np.flatnonzero((LABEL_COLOURS <= 10).any(1))[0])  # a colour on the linear branch
+    labels = np.array([[1, dark, 2]])
+    depth = np.array([[0.0, 2.0, 4.0]])
+    got = preview_rgb(depth, labels)
+    assert got.dtype == np.float32 and got.shape == (1, 3, 3)
+
+    def linear(c):  # the sRGB transfer function, by hand
+        c = c / 255.0
+        return c / 12.92 if c <= 0.04045 else ((c + 0.055) / 1.055) ** 2.4
+
+    for j, shade in enumerate([1.0, 0.7, 0.4]):
+        want = [linear(c) * shade for c in LABEL_COLOURS[labels[0, j]]]
+        np.testing.assert_allclose(got[0, j], want, rtol=1e-6)
+    assert linear(255) == pytest.approx(1.0)
