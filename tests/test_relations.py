@@ -488,6 +488,18 @@ def test_attribute_cutoffs_on_a_hand_computed_set():
         assign_attribute(cut, "wardrobe", (1, 1, 1), "weight")
 
 
+def test_attribute_cutoffs_depend_on_sizes_not_positions():
+    """The same wardrobes standing elsewhere (and 0.2 m up) give the same cut-offs: sizes are
+    max - min, never max + min."""
+    moved = [Layout((8.0, 8.0, 3.5), tuple(
+        LayoutObject(o.cls, (o.box[0] + 1.5, o.box[1] + 2.0, o.box[2] + 0.2,
+                             o.box[3] + 1.5, o.box[4] + 2.0, o.box[5] + 0.2)) for o in lay.objects))
+        for lay in wardrobe_layouts()]
+    a, b = compute_attribute_cutoffs(wardrobe_layouts()), compute_attribute_cutoffs(moved)
+    assert a.height == pytest.approx(b.height) and a.volume == pytest.approx(b.volume)
+    assert b.height["wardrobe"] == pytest.approx((1.6, 2.4))
+
+
 def test_attribute_cutoffs_json_round_trip_and_validation():
     cut = compute_attribute_cutoffs(wardrobe_layouts())
     data = json.loads(json.dumps(cut.to_json()))
