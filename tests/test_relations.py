@@ -496,7 +496,10 @@ def test_attribute_cutoffs_depend_on_sizes_not_positions():
                              o.box[3] + 1.5, o.box[4] + 2.0, o.box[5] + 0.2)) for o in lay.objects))
         for lay in wardrobe_layouts()]
     a, b = compute_attribute_cutoffs(wardrobe_layouts()), compute_attribute_cutoffs(moved)
-    assert a.height == pytest.approx(b.height) and a.volume == pytest.approx(b.volume)
+    assert set(a.height) == set(b.height) == {"wardrobe", "sofa"}
+    for cls in a.height:
+        assert b.height[cls] == pytest.approx(a.height[cls])
+        assert b.volume[cls] == pytest.approx(a.volume[cls])
     assert b.height["wardrobe"] == pytest.approx((1.6, 2.4))
 
 
