@@ -35,7 +35,7 @@ import torch
 from ..data.layout import Layout, clip_boxes_to_room, denormalize_boxes, layouts_from_arrays
 from ..errors import InputError, check_device, short_repr
 from ..graph.scene_graph import SceneGraph
-from ..post.repair import post_process_batch, post_process_boxes
+from ..post.repair import post_process_batch
 from .checkpoint import DEFAULT_CHECKPOINT, load_checkpoint_file, model_from_checkpoint
 from .model import GraphBatch, LayoutModel, collate, fit_boxes_to_room, sanitize_boxes
 from .prior import autocast, covariance_factor, sample_prior
@@ -145,33 +145,24 @@ class LayoutGenerator:
         """One Layout from decoded ``boxes_norm (O, 6)`` and ``angle_logits (O, 24)``."""
         b = torch.as_tensor(boxes_norm).detach().float().cpu().numpy()
         bins = torch.as_tensor(angle_logits).detach().argmax(-1).cpu().numpy()
-        return self._layout(graph, b, bins, room_size)
-
-    def _layout(self, graph: SceneGraph, b: np.ndarray, bins: np.ndarray, room_size) -> Layout:
-        """:meth:`to_layout` of numpy ``b (O, 6)`` float32 room-normalized boxes and ``bins (O,)``."""
-        if self.model.cfg.box_coding == "room":
-            # The paper's coding can emit inverted or flat boxes; the metric coding cannot
-            # (sizes are exponentials), and a room-relative minimum side would make a 1 cm rug
-            # 3 cm thick.
-            b = sanitize_boxes(b, self.model.cfg.min_box_side)
-        b = fit_boxes_to_room(denormalize_boxes(b, room_size), bins, room_size)
-        b = post_process_boxes(b, bins, graph, room_size, repair=self.repair_relations,
-                               settle=self.settle_supports)
-        return Layout.from_arrays(room_size, [o.cls for o in graph.objects], b, bins,
-                                  [o.attribute for o in graph.objects], clip_to_room=True)
+        return self._layouts([graph], b, bins, [room_size])[0]
 
     def _layouts(self, graphs: Sequence[SceneGraph], b: np.ndarray, bins: np.ndarray,
                  sizes) -> list[Layout]:
-        """:meth:`_layout` of every graph of a batch: ``b (M, 6)`` float32 room-normalized
-        boxes and ``bins (M,)`` of all graphs' objects, graph after graph; sizes: G rooms.
+        """Delivered Layouts of a batch: ``b (M, 6)`` float32 room-normalized boxes and
+        ``bins (M,)`` of all graphs' objects, graph after graph; sizes: G rooms.
 
-        The same Layouts as one :meth:`_layout` call per graph: every step but repair and
-        settle works row by row, so those steps run once on all M rows, each row with its own
-        room (:func:`~pipeline.post.repair.post_process_batch`).
+        Each layout comes out as if processed alone (sanitize, denormalize, shrink to fit,
+        repair, settle, clip): every step but repair and settle works row by row, so all run
+        once on all M rows, each row with its own room
+        (:func:`~pipeline.post.repair.post_process_batch`).
         """
         counts = [g.num_objects for g in graphs]
         room = np.repeat(np.asarray(sizes, dtype=np.float64).reshape(-1, 3), counts, axis=0)
         if self.model.cfg.box_coding == "room":
+            # The paper's coding can emit inverted or flat boxes; the metric coding cannot
+            # (sizes are exponentials), and a room-relative minimum side would make a 1 cm rug
+            # 3 cm thick.
             b = sanitize_boxes(b, self.model.cfg.min_box_side)
         b = fit_boxes_to_room(np.asarray(b, dtype=np.float64) * np.concatenate([room, room], 1),
                               bins, room)  # denormalize_boxes, row by row

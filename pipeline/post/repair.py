@@ -489,15 +489,8 @@ def post_process_boxes(boxes: np.ndarray, angle_bins: np.ndarray, graph: SceneGr
     relation repair, then objects settled onto their supports (:mod:`pipeline.settle`), each
     after a clip into the room (supports must be in their final place before objects settle on
     them: clipping after would move a support without what stands on it). A new array."""
-    from .settle import settle_supported_objects
-
-    if repair:
-        boxes = repair_relations(clip_boxes_to_room(boxes, angle_bins, room_size), angle_bins,
-                                 graph, room_size)
-    if settle:
-        boxes = settle_supported_objects(clip_boxes_to_room(boxes, angle_bins, room_size),
-                                         angle_bins, graph)
-    return np.array(boxes, dtype=np.float64)
+    return post_process_batch(boxes, angle_bins, [graph], [room_size], repair=repair,
+                              settle=settle)
 
 
 def post_process_batch(boxes: np.ndarray, angle_bins: np.ndarray, graphs: Sequence[SceneGraph],
