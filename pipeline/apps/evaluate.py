@@ -453,7 +453,7 @@ def evaluate(
             instead of stopping at the first.
     """
     _check_seed(seed)
-    if n is not None and (not isinstance(n, (int, np.integer)) or n < 1):
+    if n is not None and (not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1):
         raise InputError(f"n must be an integer >= 1, got {n!r}")
     wanted = list(METHOD_NAMES if methods is None else methods)
     unknown = [m for m in wanted if m not in METHOD_NAMES]
@@ -484,7 +484,7 @@ def evaluate(
             raise InputError(f"cutoffs must be 'dataset', AttributeCutoffs or None, got {cutoffs!r}")
         from ..data import dataset
 
-        cutoffs = dataset.attribute_cutoffs()
+        cutoffs = dataset.attribute_cutoffs(cache_dir=cache_dir)  # the split size_ranges read
     if settings.graph_mix == "mixed":
         from .quality import mixed_test_graphs
 

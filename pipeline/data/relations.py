@@ -104,7 +104,8 @@ class RelationSettings:
     def __post_init__(self):
         for name in ("on_tolerance_m", "touch_margin_m"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+            if not (isinstance(value, (int, float)) and not isinstance(value, bool)
+                    and math.isfinite(value) and value >= 0):
                 raise InputError(
                     f"relation settings: {name} must be a finite number >= 0 (metres), got {value!r}"
                 )
@@ -442,7 +443,8 @@ def sample_training_graph(
 
     Same ``rng`` state, same graph.
     """
-    if not isinstance(partners_per_object, (int, np.integer)) or partners_per_object < 0:
+    if (not isinstance(partners_per_object, (int, np.integer))
+            or isinstance(partners_per_object, bool) or partners_per_object < 0):
         raise InputError(
             f"partners_per_object must be an integer >= 0, got {partners_per_object!r}"
         )

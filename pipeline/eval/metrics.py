@@ -68,17 +68,27 @@ class MetricSettings:
     collision_free_classes: tuple[str, ...] = ("rug",)
 
     def __post_init__(self):
-        if not (np.isfinite(self.room_tolerance_m) and self.room_tolerance_m >= 0):
+        for name in ("room_tolerance_m", "collision_fraction"):
+            if not _is_real(getattr(self, name)):
+                raise ValueError(f"{name} must be a number, got {getattr(self, name)!r}")
+        if not (np.isfinite(self.room_tolerance_m)
+                and self.room_tolerance_m >= 0):
             raise ValueError(f"room_tolerance_m must be >= 0 metres, got {self.room_tolerance_m}")
         if not 0 <= self.collision_fraction < 1:
             raise ValueError(
                 f"collision_fraction must lie in [0, 1), got {self.collision_fraction}"
             )
-        if self.std_ddof not in (0, 1):
-            raise ValueError(f"std_ddof must be 0 or 1, got {self.std_ddof}")
+        # True == 1 and 1.0 == 1 in Python, so the type is checked too.
+        if type(self.std_ddof) is not int or self.std_ddof not in (0, 1):
+            raise ValueError(f"std_ddof must be 0 or 1, got {self.std_ddof!r}")
         object.__setattr__(self, "collision_free_classes", tuple(self.collision_free_classes))
         for cls in self.collision_free_classes:
             vocab.class_index(cls, where="collision_free_classes")
+
+
+def _is_real(value) -> bool:
+    """A real number (a bool or a string is not, although Python compares them with numbers)."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
 
 
 # ------------------------------------------------------------------------------ room edges

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -38,6 +39,7 @@ import numpy as np
 from ..graph import vocab
 from ..data.layout import Layout, clip_boxes_to_room, footprint_bounds
 from ..data.relations import RelationSettings, pair_predicates
+from ..errors import InputError
 from ..graph.scene_graph import SceneGraph
 from .settle import support_edges
 
@@ -84,6 +86,25 @@ class RepairSettings:
     resolve_collisions: bool = True
     collision_margin_m: float = 0.01
     collision_passes: int = 30
+
+    def __post_init__(self):
+        for name in ("max_sweeps", "collision_passes"):
+            value = getattr(self, name)
+            if type(value) is not int or value < 0:
+                raise InputError(f"repair settings: {name} must be an integer >= 0, got "
+                                 f"{value!r}")
+        for name in ("sector_margin_m", "gap_margin_m", "collision_margin_m"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and not isinstance(value, bool)
+                    and math.isfinite(value) and value >= 0):
+                raise InputError(f"repair settings: {name} must be a finite number >= 0 "
+                                 f"(metres), got {value!r}")
+        if not isinstance(self.relations, RelationSettings):
+            raise InputError(f"repair settings: relations must be a RelationSettings, got "
+                             f"{type(self.relations).__name__}")
+        if not isinstance(self.resolve_collisions, bool):
+            raise InputError(f"repair settings: resolve_collisions must be True or False, got "
+                             f"{self.resolve_collisions!r}")
 
 
 def _support_roots(graph: SceneGraph) -> np.ndarray:
@@ -310,9 +331,10 @@ class _Job:
                  s: RepairSettings):
         self.start = np.array(boxes, dtype=np.float64)  # (O, 6)
         self.bins = np.asarray(angle_bins)  # (O,)
-        if self.start.shape != (graph.num_objects, 6):
-            raise ValueError(f"boxes must be ({graph.num_objects}, 6) for this graph, got "
-                             f"{self.start.shape}")
+        n = graph.num_objects
+        if self.start.shape != (n, 6) or self.bins.shape != (n,):
+            raise ValueError(f"boxes must be ({n}, 6) and angle_bins ({n},) for this graph of "
+                             f"{n} objects, got {self.start.shape} and {self.bins.shape}")
         self.graph, self.room_size, self.s = graph, room_size, s
         self.plan = plan = _graph_plan(graph)
         self.collide = s.resolve_collisions and graph.num_objects > 1

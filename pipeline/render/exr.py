@@ -146,9 +146,10 @@ class TargetImage:
         if instances is not None and instances.size:
             n = self.graph.num_objects
             if instances.min() < 0 or instances.max() > n:
+                bad = int(instances.min()) if instances.min() < 0 else int(instances.max())
                 raise InputError(
                     f"target: instance ids must be 0..{n} (object index + 1 for the "
-                    f"{n} graph objects), found {int(instances.max())}"
+                    f"{n} graph objects), found {bad}"
                 )
         try:
             size = tuple(float(v) for v in self.room_size)
