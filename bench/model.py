@@ -99,7 +99,10 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
-    print(f"torch {torch.__version__}, {torch.get_num_threads()} CPU threads")
+    # bfloat16 autocast is fast only where the CPU has bfloat16 instructions (AVX512-BF16,
+    # AMX); on an AVX2-only CPU it is emulated and several times slower than float32.
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} CPU threads, CPU capability "
+          f"{torch.backends.cpu.get_cpu_capability()}")
     layouts, graphs = graphs_for_bench(128)
     gen = LayoutGenerator.load(args.checkpoint)
     r = bench_sampling(gen, graphs, layouts, args.repeats)
