@@ -12,7 +12,7 @@ per mutant on 2 cores) and opt-in: not part of CI. Prints a markdown table.
 Each mutant's test run goes through a small fork server (``--runner fork``, the default): one
 process per module imports the heavy libraries (torch, Mitsuba, numpy, pytest) once, and every
 test run is a ``fork`` of it that imports the package afresh from the copy and calls
-``pytest.main``. That removes about 3.5 s of interpreter and import start-up per mutant;
+``pytest.main``. That removes 1-3.5 s of interpreter and import start-up per mutant;
 ``--runner subprocess`` keeps mutmut's plain ``python -m pytest`` runs for comparison.
 """
 from __future__ import annotations

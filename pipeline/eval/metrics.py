@@ -71,8 +71,7 @@ class MetricSettings:
         for name in ("room_tolerance_m", "collision_fraction"):
             if not _is_real(getattr(self, name)):
                 raise ValueError(f"{name} must be a number, got {getattr(self, name)!r}")
-        if not (np.isfinite(self.room_tolerance_m)
-                and self.room_tolerance_m >= 0):
+        if not (np.isfinite(self.room_tolerance_m) and self.room_tolerance_m >= 0):
             raise ValueError(f"room_tolerance_m must be >= 0 metres, got {self.room_tolerance_m}")
         if not 0 <= self.collision_fraction < 1:
             raise ValueError(
