@@ -11,14 +11,17 @@ by every variant (rows of the table):
 * ``ours``: prior start given only the scene graph, 3D point warm-up + point term, projective
   (silhouette-correct) gradients, latent codes + decoder copy optimized -- what
   ``run_refine.py`` does.
-* ``paperloss``: ours with the paper's loss only (no 3D point term, no warm-up).
+* ``paperloss``: ours with the paper's loss only (class-conditioned depth, no 3D point term,
+  no warm-up).
 * ``aov``: the same loop, depth and semantics from Mitsuba's ``aov`` integrator (derivatives in
   object interiors only, no silhouette terms): the baseline.
 * ``latent``: ours, latent codes only (decoder frozen).
 * ``paper``: the paper's protocol: the start is drawn from the encoder's posterior of the
   ground-truth layout (it sees the answer; labelled as such, for reading beside Table 2).
-* ``plain``: ours plus a plain per-pixel depth MSE term (the class-conditioned term alone can
-  fall while the per-pixel depth gets worse).
+* ``classdepth`` / ``fitclassdepth``: ours / init fit with the paper's class-conditioned depth
+  term in place of the plain per-pixel depth MSE; ``bothdepth``: both terms.
+* ``fit`` and its ablations (``fitseen``, ``floating``, ``fitlr03``), ``nophysics`` and the
+  single-hinge ablations, ``noschedule``, ``sequential``: see ``VARIANTS`` below.
 
 Columns: Pre / Post / Improvement of mean 3D IoU (rotated boxes, per object, matched by graph
 node), class-conditioned depth MSE and semantic CE; scene-graph accuracy after refinement;
@@ -50,15 +53,28 @@ VARIANTS = {
     "ours": ({}, "ours: prior start, 3D point warm-up + term, projective gradients, "
                  "latent + decoder"),
     "aov": ({"integrator": "aov"}, "baseline: same loop, aov integrator (no silhouette gradients)"),
-    "paperloss": ({"point_weight": 0.0, "point_warmup_steps": 0},
-                  "ours with the paper's loss only (no 3D point term or warm-up)"),
+    "paperloss": ({"point_weight": 0.0, "point_warmup_steps": 0, "beta": 1.0, "delta": 0.0},
+                  "ours with the paper's loss only (class-conditioned depth, no 3D point term "
+                  "or warm-up)"),
     "latent": ({"optimize": "latent"}, "ours, latent codes only"),
     "sil1": ({"silhouette_spp": 1}, "ours, 1 edge sample per pixel in the silhouette pass"),
     "paper": ({"init": "posterior"}, "paper protocol: start from the GT layout's posterior"),
-    "plain": ({"delta": 1.0}, "ours + plain per-pixel depth MSE (weight 1)"),
+    "bothdepth": ({"beta": 1.0}, "ours + the class-conditioned depth term (weight 1)"),
     "sequential": ({"batched": False}, "ours, attempts one after another (one renderer and "
                                        "decoder pass each; no coarse phase or dropping)"),
     "fit": ({"init": "fit"}, "ours from boxes fitted to the target's pixels, encoded (init fit)"),
+    "floating": ({"init": "fit", "ground_objects": False},
+                 "init fit, heights free (objects not kept on the floor / their support)"),
+    "fitlr03": ({"init": "fit", "fit_lr_scale": 0.3},
+                "init fit at the previous rate (learning rates x 0.3 instead of x 0.1)"),
+    "classdepth": ({"beta": 1.0, "delta": 0.0},
+                   "ours with the paper's class-conditioned depth term instead of plain depth MSE"),
+    "fitbothdepth": ({"init": "fit", "beta": 1.0},
+                     "init fit with both depth terms (class-conditioned and per-pixel)"),
+    "fitclassdepth": ({"init": "fit", "beta": 1.0, "delta": 0.0},
+                      "init fit with the paper's class-conditioned depth term"),
+    "fitseen": ({"init": "fit", "fit_hidden_sides": False},
+                "init fit with the boxes as seen (hidden sides not completed)"),
     "nophysics": ({"relation_weight": 0.0, "penetration_weight": 0.0, "outside_weight": 0.0},
                   "ours without the relation / penetration / room hinges"),
     "norelation": ({"relation_weight": 0.0}, "ours without the relation hinge"),
@@ -147,6 +163,7 @@ def summarize(rows: list[dict], variants: list[str]) -> dict:
         entry["mean_seconds_by_part"] = {k[len("seconds_"):]: _mean(r.get(k) for r in rs)
                                          for k in parts}
         entry["median_seconds_per_scene"] = statistics.median(r["seconds"] for r in rs)
+        entry["mean_seconds_per_scene"] = statistics.fmean(r["seconds"] for r in rs)
         entry["median_seconds_per_step"] = statistics.median(r["seconds_per_step"] for r in rs)
         out[v] = entry
     return out
@@ -160,12 +177,12 @@ def results_markdown(summary: dict, meta: dict) -> str:
     head = ("| variant | scenes | 3D IoU pre | post | impr. % | depth MSE pre | post | impr. % "
             "| sem. CE pre | post | impr. % | sem. CE (T=3) pre | post | impr. % "
             "| SG acc. pre | post | SG kept % | Col_obj pre | post | Col kept % "
-            "| s/scene (median) | s/step (median) |")
+            "| s/scene (median) | s/scene, machine | s/step (median) |")
     lines = [f"# Refinement benchmark ({meta['scenes']} targets, {meta['steps']} steps x "
              f"{meta['attempts']} attempts, {meta['resolution']}^2, spp {meta['spp']}, "
              f"{meta['workers']} workers x {meta['threads']} threads)", "",
              f"Command: `{meta['command']}`  ", f"Wall time: {meta['wall_seconds']:.1f} s", "",
-             head, "|" + "---|" * 22]
+             head, "|" + "---|" * 23]
     for v, e in summary.items():
         cells = [v, str(e["scenes"])]
         for key, _, _ in METRICS:
@@ -174,9 +191,13 @@ def results_markdown(summary: dict, meta: dict) -> str:
         cells += [_f(e["scene_graph_accuracy_pre"], 3), _f(e["scene_graph_accuracy_post"], 3),
                   pct(e["sg_kept_share"]), _f(e["collision_pre"], 3), _f(e["collision_post"], 3),
                   pct(e["collision_kept_share"]), _f(e["median_seconds_per_scene"], 2),
+                  _f(e["mean_seconds_per_scene"] / meta["workers"], 2),
                   _f(e["median_seconds_per_step"], 3)]
         lines.append("| " + " | ".join(cells) + " |")
-    lines += ["", "Mean seconds per scene by part (warm-up = starts + 3D point warm-up; backward "
+    lines += ["", f"*s/scene, machine*: the machine's time per scene with its {meta['workers']} "
+              "workers busy (mean seconds of one scene's refinement / workers), i.e. its "
+              "throughput; *s/scene (median)*: one scene's latency on one worker.", "",
+              "Mean seconds per scene by part (warm-up = starts + 3D point warm-up; backward "
               "includes the render gradients):", "",
               "| variant | " + " | ".join(PARTS) + " |", "|" + "---|" * (len(PARTS) + 1)]
     for v, e in summary.items():

@@ -152,3 +152,24 @@ def test_contact_weight_scales_only_the_contact_hinges():
         relation, *_ = box_losses.plausibility_terms(boxes, bins, triples, room, pairs, allowed,
                                                      objects, contact_weight=w)
         assert float(relation) == pytest.approx((w * on_miss + right_miss) / 2)
+
+
+def test_diversity_hinge_hand_computed_and_gradient():
+    a = torch.tensor([[0.0, 0.0], [0.5, 0.5], [0.2, 0.1]], dtype=torch.float64, requires_grad=True)
+    b = torch.tensor([[0.03, 0.04], [0.5, 0.9], [0.2, 0.1]], dtype=torch.float64)
+    # distances 0.05, 0.4, 0.0 -> shortfalls of a 0.15 margin: 0.10, 0, 0.15 -> mean 0.25 / 3
+    value = box_losses.diversity_hinge(a, b, 0.15)
+    assert float(value.detach()) == pytest.approx(0.25 / 3)
+    value.backward()
+    # d/da of (0.15 - |a - b|) / 3 for the first row: -(a - b) / |a - b| / 3
+    assert torch.allclose(a.grad[0], torch.tensor([0.6, 0.8], dtype=torch.float64) / 3)
+    assert torch.all(a.grad[1] == 0)
+    eps = 1e-6
+    for row, col in ((0, 0), (0, 1)):
+        shifted = a.detach().clone()
+        shifted[row, col] += eps
+        fd = (float(box_losses.diversity_hinge(shifted, b, 0.15)) - float(value)) / eps
+        assert fd == pytest.approx(float(a.grad[row, col]), rel=1e-4)
+    assert float(box_losses.diversity_hinge(a[:0], b[:0], 0.15)) == 0.0
+    with pytest.raises(ValueError, match="must both be"):
+        box_losses.diversity_hinge(a, b[:2], 0.15)

@@ -146,3 +146,77 @@ def test_cli_print_graph(tmp_path, capsys):
     assert len(data["relations"]) == 15  # every pair of 6 objects
     assert main(["exemplar", str(path)]) == 2
     assert "--out" in capsys.readouterr().err
+
+
+def test_complete_hidden_sides_grows_away_from_the_eye():
+    from pipeline.render.lift import complete_hidden_sides
+
+    # a wardrobe seen from the front (eye at -Y): 1.0 m wide, 5 cm deep as seen
+    seen = np.array([1.0, 2.0, 0.0, 2.0, 2.05, 2.0])
+    done = complete_hidden_sides(seen, 0, (1.0, 0.6, 2.0), eye=(1.5, 0.0, 1.5), fraction=0.5)
+    np.testing.assert_allclose(done, [1.0, 2.0, 0.0, 2.0, 2.6, 2.0])  # depth grown to +Y
+    # the eye behind it: grown towards -Y instead; the seen face stays put
+    back = complete_hidden_sides(seen, 0, (1.0, 0.6, 2.0), eye=(1.5, 4.0, 1.5), fraction=0.5)
+    np.testing.assert_allclose(back, [1.0, 1.45, 0.0, 2.0, 2.05, 2.0])
+    # sides at least fraction * typical are kept; so is the height
+    wide = complete_hidden_sides(seen, 0, (1.9, 0.09, 2.6), eye=(1.5, 0.0, 1.5), fraction=0.5)
+    np.testing.assert_allclose(wide, seen)
+    # turned a quarter (bin 6): local width runs along world +Y, local depth along world -X;
+    # the eye at +X sees the local -Y face, so the local +Y side (world -X) was hidden
+    turned = np.array([1.0, 1.475, 0.0, 2.0, 1.525, 2.0])  # centre (1.5, 1.5), w 1.0, d 0.05
+    t = complete_hidden_sides(turned, 6, (1.0, 0.6, 2.0), eye=(5.0, 1.5, 1.5), fraction=0.5)
+    np.testing.assert_allclose(t, [0.725, 1.2, 0.0, 1.725, 1.8, 2.0], atol=1e-12)
+
+
+def test_completed_sides_stop_short_of_space_the_camera_saw_through():
+    from pipeline.render.lift import complete_hidden_sides, free_space_points
+
+    seen = np.array([1.0, 2.0, 0.0, 2.0, 2.05, 2.0])  # the wardrobe above, 5 cm deep as seen
+    eye = (1.5, 0.0, 1.5)
+    # a ray that passed 2.4 m deep (y) at mid-width and 1 m up: the box may grow to 2.38 only
+    free = np.array([[1.5, 2.4, 1.0]])
+    done = complete_hidden_sides(seen, 0, (1.0, 0.6, 2.0), eye=eye, fraction=0.5,
+                                 free_points=free, margin=0.02)
+    np.testing.assert_allclose(done, [1.0, 2.0, 0.0, 2.0, 2.38, 2.0])
+    # free points beside it, above it, or in front of the seen face change nothing
+    aside = np.array([[2.5, 2.4, 1.0], [1.5, 2.4, 2.5], [1.5, 1.5, 1.0]])
+    np.testing.assert_allclose(complete_hidden_sides(seen, 0, (1.0, 0.6, 2.0), eye=eye,
+                                                     fraction=0.5, free_points=aside),
+                               [1.0, 2.0, 0.0, 2.0, 2.6, 2.0])
+    # a free point just behind the seen face: the side stays as seen, never cut
+    tight = np.array([[1.5, 2.06, 1.0]])
+    np.testing.assert_allclose(complete_hidden_sides(seen, 0, (1.0, 0.6, 2.0), eye=eye,
+                                                     fraction=0.5, free_points=tight), seen)
+    # free-space samples lie on the rays, in front of what each pixel hit
+    points = np.array([[[1.0, 4.0, 1.5], [2.0, 4.0, 0.0]]])  # (H=1, W=2, 3)
+    valid = np.array([[True, False]])
+    fs = free_space_points(points, valid, eye, stride=1, near_m=0.08)
+    assert fs.shape == (5, 3)
+    np.testing.assert_allclose(fs[:, 2], 1.5)  # along the one valid ray, at the eye's height
+    np.testing.assert_allclose(np.linalg.norm(fs - np.array(eye), axis=1),
+                               [0.25 * np.hypot(0.5, 4), 0.5 * np.hypot(0.5, 4),
+                                0.7 * np.hypot(0.5, 4), 0.85 * np.hypot(0.5, 4),
+                                np.hypot(0.5, 4) - 0.08])
+
+
+def test_typical_sizes_recover_a_wardrobe_seen_from_the_front(mitsuba_variant):
+    from pipeline.eval.metrics import BIN_RADIANS, box_iou_3d
+    from pipeline.render.renderer import RenderSettings, render_layout
+
+    layout = bedroom()
+    cam = Camera.for_room(layout.room_size, 96)
+    views = render_layout(layout, cam, RenderSettings(spp=8, seed=0))
+    args = (views.depth.numpy(), np.asarray(views.labels), cam, layout.room_size)
+    inst = np.asarray(views.instances)
+    typical = {c: tuple((b[3:] - b[:3]).tolist()) for c, b in zip(layout.classes, layout.boxes)}
+    seen = fit_views(*args, instances=inst)
+    done = fit_views(*args, instances=inst, typical_sizes=typical)
+
+    def iou(fit, k):
+        return box_iou_3d(fit.layout.boxes[k], fit.layout.angle_bins[k] * BIN_RADIANS,
+                          layout.boxes[k], layout.angle_bins[k] * BIN_RADIANS)
+
+    assert layout.classes[4] == "wardrobe"
+    assert iou(done, 4) > iou(seen, 4) + 0.2  # its hidden back is completed
+    assert np.mean([iou(done, k) for k in range(layout.num_objects)]) > \
+        np.mean([iou(seen, k) for k in range(layout.num_objects)])

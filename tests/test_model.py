@@ -283,6 +283,31 @@ def test_metric_model_decodes_boxes_and_trains_with_hinges():
     assert (boxes[obj, 3:] > boxes[obj, :3]).all()  # metric coding: never inverted
 
 
+def test_diversity_term_adds_a_second_prior_decode_and_trains():
+    from pipeline.generator.model import GeometryWeights
+
+    rng = np.random.default_rng(3)
+    lays = [bedroom_layout(rng) for _ in range(4)]
+    model = _metric_model()
+    batch = collate([_graph_of(lay) for lay in lays], [lay.room_size for lay in lays], lays)
+    g = lambda: torch.Generator().manual_seed(0)  # noqa: E731
+    off = model.loss(batch, 0.1, generator=g(), geometry=GeometryWeights())
+    on = model.loss(batch, 0.1, generator=g(), geometry=GeometryWeights(diversity=2.0,
+                                                                        diversity_margin=10.0))
+    assert off.diversity is None and "diversity" not in off.as_floats()
+    # a 10-room margin is never met: the term is 10 minus the mean centre distance, > 9
+    assert 9.0 < float(on.diversity) < 10.0
+    assert float((on.total - off.total).detach()) == pytest.approx(2.0 * float(on.diversity),
+                                                                    rel=1e-5)
+    on.total.backward()
+    assert all(torch.isfinite(p.grad).all() for p in model.decoder.parameters()
+               if p.grad is not None)
+    # without prior samples there is no pair to compare
+    none = model.loss(batch, 0.1, generator=g(),
+                      geometry=GeometryWeights(prior_samples=False, diversity=2.0))
+    assert none.diversity is None
+
+
 def test_free_bits_floor_the_kl_of_each_dimension():
     rng = np.random.default_rng(2)
     lays = [bedroom_layout(rng) for _ in range(4)]

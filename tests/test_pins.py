@@ -123,7 +123,7 @@ def test_a_step_on_the_point_term_moves_the_box_onto_its_points():
 
 
 def test_refinement_loss_adds_each_term_with_its_positive_weight():
-    settings = RefineSettings(alpha=1.0, beta=2.0, gamma=0.5, pool_scales=(1,),
+    settings = RefineSettings(alpha=1.0, beta=2.0, gamma=0.5, delta=3.0, pool_scales=(1,),
                               candidate_mask="soft")
     tdepth = torch.full((4, 4), 3.0, dtype=torch.float64)
     probs = _one_hot(torch.roll(LABELS, 1, dims=1))
@@ -132,9 +132,10 @@ def test_refinement_loss_adds_each_term_with_its_positive_weight():
                                point_term=torch.tensor(0.25, dtype=torch.float64))
     assert float(t.size) == pytest.approx(0.1)
     assert float(t.semantic) == pytest.approx(float(losses.semantic_ce(probs, LABELS)))
+    assert float(t.plain_depth) == pytest.approx(0.25)  # every pixel 0.5 m off
     assert min(float(t.size), float(t.depth), float(t.semantic)) > 0
     assert float(t.total) == pytest.approx(
-        1.0 * float(t.size) + 2.0 * float(t.depth) + 0.5 * float(t.semantic)
+        1.0 * float(t.size) + 2.0 * float(t.depth) + 3.0 * 0.25 + 0.5 * float(t.semantic)
         + settings.point_weight * 0.25)
 
 

@@ -362,10 +362,21 @@ def test_refine_loop_mechanics(monkeypatch, batched):
     np.testing.assert_array_equal(res.losses, again.losses)
 
 
+@pytest.fixture
+def float64_default():
+    """torch's default dtype float64 for one test (the toy generator and every tensor the loop
+    makes follow it), restored afterwards."""
+    old = torch.get_default_dtype()
+    torch.set_default_dtype(torch.float64)
+    yield
+    torch.set_default_dtype(old)
+
+
 @pytest.mark.parametrize("optimize", ["latent+decoder", "latent"])
-def test_batched_attempts_move_as_the_sequential_ones(optimize):
-    """Lock step (one decode of all decoder copies, one loss, one Adam over the stacks) gives
-    each attempt the losses it has when run alone, step by step, with every loss term on."""
+def test_batched_attempts_move_as_the_sequential_ones_in_float64(optimize, float64_default):
+    """In float64 the two paths agree to rounding: the float32 drift of the test below is
+    summation order, not a different computation (grounded objects make Adam amplify it: a
+    1.4e-3 relative drift in float32, 0 in float64)."""
     points = _points_of(Layout.from_arrays(ROOM, [o.cls for o in GRAPH.objects],
                                            [[0.6, 0.6, 0.0, 1.6, 1.8, 0.75],
                                             [2.4, 2.0, 0.0, 3.4, 3.2, 0.75]], [0, 0]))
@@ -373,6 +384,27 @@ def test_batched_attempts_move_as_the_sequential_ones(optimize):
                 lr_decoder=1e-2, progress=False, point_weight=5.0, point_warmup_steps=5,
                 relation_weight=1.0, penetration_weight=1.0, outside_weight=1.0,
                 optimize=optimize, box_offsets=True, coarse_fraction=0.0, keep_attempts=0)
+    seq, _, _ = _fake_refine(RefineSettings(**base, batched=False), points=points)
+    bat, _, _ = _fake_refine(RefineSettings(**base, batched=True), points=points)
+    np.testing.assert_allclose(bat.losses, seq.losses, rtol=1e-9, atol=1e-12)
+    for a, b in zip(bat.attempts, seq.attempts):
+        np.testing.assert_allclose(a.refined.boxes, b.refined.boxes, rtol=1e-9, atol=1e-12)
+    assert np.all(seq.losses[:, -1] < seq.losses[:, 0])  # every attempt did optimize
+
+
+@pytest.mark.parametrize("optimize", ["latent+decoder", "latent"])
+def test_batched_attempts_move_as_the_sequential_ones(optimize):
+    """Lock step (one decode of all decoder copies, one loss, one Adam over the stacks) gives
+    each attempt the losses it has when run alone, step by step, with every loss term on
+    (float32, heights free: see the float64 test above for the grounded default)."""
+    points = _points_of(Layout.from_arrays(ROOM, [o.cls for o in GRAPH.objects],
+                                           [[0.6, 0.6, 0.0, 1.6, 1.8, 0.75],
+                                            [2.4, 2.0, 0.0, 3.4, 3.2, 0.75]], [0, 0]))
+    base = dict(steps=12, attempts=3, resolution=16, pool_scales=(1, 2), lr_latent=0.1,
+                lr_decoder=1e-2, progress=False, point_weight=5.0, point_warmup_steps=5,
+                relation_weight=1.0, penetration_weight=1.0, outside_weight=1.0,
+                optimize=optimize, box_offsets=True, coarse_fraction=0.0, keep_attempts=0,
+                ground_objects=False)
     seq, _, _ = _fake_refine(RefineSettings(**base, batched=False), points=points)
     bat, _, _ = _fake_refine(RefineSettings(**base, batched=True), points=points)
     # float32 sums in another order drift apart over 12 Adam steps: 2.2e-4 relative on one
@@ -691,8 +723,11 @@ def test_fit_start_places_the_seen_objects_where_the_target_shows_them(
     from pipeline.refine.run import fitted_target, load_inputs
     from pipeline.render.exr import read_target
 
+    from pipeline.generator.sampling import LayoutGenerator
+
     truth = read_target(small_target).layout
-    fit = fitted_target(load_inputs(small_target, resolution=32))
+    typical = LayoutGenerator.load(checkpoint).typical_sizes()  # what the run completes with
+    fit = fitted_target(load_inputs(small_target, resolution=32), typical)
     seen = [i for i in fit.source if i >= 0]
     assert seen
 
@@ -709,8 +744,10 @@ def test_fit_start_places_the_seen_objects_where_the_target_shows_them(
         assert run.metrics["settings"]["init"] == init
     assert starts["fit"] > starts["prior"] + 0.1, (starts, seen)  # measured 0.58 vs 0.44
     for a in run.result.attempts:  # every attempt starts with the seen objects on their fits
-        for f, i in enumerate(fit.source):
-            np.testing.assert_allclose(a.initial.boxes[i], fit.layout.boxes[f], atol=2e-3)
+        for f, i in enumerate(fit.source):  # (bottoms grounded: floor or support, tops kept)
+            np.testing.assert_allclose(a.initial.boxes[i, [0, 1, 3, 4, 5]],
+                                       fit.layout.boxes[f, [0, 1, 3, 4, 5]], atol=2e-3)
+            assert a.initial.boxes[i, 2] <= fit.layout.boxes[f, 2] + 2e-3
 
 
 def test_physical_terms_hand_cases():

@@ -145,7 +145,7 @@ def test_refinement_loss_is_the_weighted_sum_of_its_parts():
     s0 = t([[1.0, 1.0, 1.0]])
     sizes = t([[1.6, 1.0, 1.0]])  # size L1 0.2
     cand = t([[2.0, 3.0]])  # depth term 0.625 (see test_depth_loss_by_hand)
-    settings = RefineSettings(alpha=2.0, beta=3.0, gamma=5.0, pool_scales=(1,))
+    settings = RefineSettings(alpha=2.0, beta=3.0, gamma=5.0, pool_scales=(1,), delta=0.0)
     terms = refinement_loss(cand, probs, sizes, s0, depth, labels, settings, cand_labels=labels)
     sem = float(semantic_ce(probs, labels))
     assert float(terms.size) == pytest.approx(0.2)
@@ -156,6 +156,7 @@ def test_refinement_loss_is_the_weighted_sum_of_its_parts():
                            RefineSettings(alpha=2.0, beta=3.0, gamma=5.0, pool_scales=(1,),
                                           delta=4.0), cand_labels=labels)
     assert float(plus.total) == pytest.approx(float(terms.total) + 4 * 0.5)
+    assert plus.as_floats()["plain_depth"] == pytest.approx(0.5)
     # The point term and the physical hinges, each times its weight.
     hinges = {"relation": t(0.1), "penetration": t(0.2), "outside": t(0.3)}
     full = refinement_loss(cand, probs, sizes, s0, depth, labels, settings, cand_labels=labels,
@@ -165,7 +166,7 @@ def test_refinement_loss_is_the_weighted_sum_of_its_parts():
     assert float(full.total) == pytest.approx(float(terms.total) + extra)
     parts = full.as_floats()
     assert parts == pytest.approx({"total": float(full.total), "size": 0.2, "depth": 0.625,
-                                   "semantic": sem, "points": 0.5, "relation": 0.1,
+                                   "plain_depth": 0.0, "semantic": sem, "points": 0.5, "relation": 0.1,
                                    "penetration": 0.2, "outside": 0.3})
 
 
@@ -177,7 +178,7 @@ def test_loss_parts_of_unused_terms_are_zero():
     floats = terms.as_floats()
     assert floats["points"] == 0.0 and floats["relation"] == 0.0 and floats["size"] == 0.0
     per = LossTerms(t([1.0, 2.0]), t([0.0, 0.5]), t([0.0, 0.0]), t([1.0, 1.5])).per_candidate()
-    assert set(per) == {"total", "size", "depth", "semantic", "points", "relation",
+    assert set(per) == {"total", "size", "depth", "plain_depth", "semantic", "points", "relation",
                         "penetration", "outside"}
     assert per["total"].tolist() == [1.0, 2.0] and per["size"].tolist() == [0.0, 0.5]
     assert per["points"].tolist() == [0.0, 0.0] and per["outside"].dtype == np.float64

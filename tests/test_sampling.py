@@ -282,3 +282,32 @@ def test_sample_command_with_tiny_checkpoint(tmp_path, tiny_run):
                  "--checkpoint", str(tiny_run[0].checkpoint_path),
                  "--room-size", "4", "3.5", "2.7"]) == 0
     assert (out2 / "layout_000.json").read_text() == first
+
+
+@pytest.mark.parametrize("field, value", [
+    ("diversity_weight", -0.5), ("diversity_weight", float("nan")), ("diversity_weight", True),
+    ("diversity_margin", -1.0), ("diversity_margin", "0.1"),
+    ("contact_weight", -1.0), ("free_bits", float("inf")), ("geometry_weight", -2.0),
+])
+def test_train_settings_refuse_bad_loss_weights(field, value):
+    from pipeline.errors import InputError
+    from pipeline.generator.train import TrainSettings
+
+    flag = "--" + field.replace("_", "-")
+    with pytest.raises(InputError, match=flag):
+        TrainSettings(**{field: value})
+
+
+def test_training_with_the_diversity_term_logs_it(tiny_data, tmp_path):
+    """``diversity_weight`` reaches the loss: the run's history records the term (off: absent)."""
+    train_set, val_set, cutoffs = tiny_data
+    kw = dict(iters=4, batch_size=8, lr=1e-3, warmup_iters=1, val_every=2, val_graphs=4,
+              fit_rooms=16, weights_dtype="float32", model_kwargs=SMALL)
+    on = train(TrainSettings(**kw, diversity_weight=1.0, diversity_margin=5.0),
+               out=tmp_path / "on.pt", state=tmp_path / "on.state.pt", train_layouts=train_set,
+               val_layouts=val_set, cutoffs=cutoffs, progress=False)
+    logged = [r for r in torch.load(on.checkpoint_path, weights_only=True)["history"]
+              if "diversity" in r]
+    # a 5-room margin is never met: the term is 5 minus the mean centre distance
+    assert len(logged) == 2 and all(4.0 < r["diversity"] < 5.0 for r in logged)
+    assert TrainSettings().diversity_weight == 0.0  # off by default: the shipped recipe

@@ -55,6 +55,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="weight of the relation / non-penetration / room / size hinges")
     parser.add_argument("--contact-weight", type=float, default=4.0,
                         help="factor on the touching / on / inside / surrounding hinges")
+    parser.add_argument("--diversity-weight", type=float, default=0.0,
+                        help="weight of the mode-seeking term on pairs of prior samples (0: off)")
+    parser.add_argument("--diversity-margin", type=float, default=0.15,
+                        help="plan distance (fraction of the room) the term asks two samples' "
+                             "objects to keep apart")
     parser.add_argument("--no-prior-geometry", action="store_true",
                         help="apply the hinges to posterior decodes only, not to prior samples")
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
@@ -86,7 +91,9 @@ def run(args: argparse.Namespace) -> int:
                              dense_fraction=args.dense_fraction, max_partners=args.max_partners,
                              free_bits=args.free_bits, geometry_weight=args.geometry_weight,
                              geometry_prior_samples=not args.no_prior_geometry,
-                             contact_weight=args.contact_weight)
+                             contact_weight=args.contact_weight,
+                             diversity_weight=args.diversity_weight,
+                             diversity_margin=args.diversity_margin)
     out = Path(args.out) if args.out else CHECKPOINT_DIR / f"{args.model}.pt"
     train_layouts = None
     if args.train_rooms is not None:

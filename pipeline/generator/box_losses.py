@@ -172,6 +172,13 @@ class GeometryWeights:
             "inside", "surrounding") inside the relation mean. They are a few percent of the
             triples and need centimetre precision, so at factor 1 the far more numerous
             directional triples dominate the mean.
+        diversity: weight of a mode-seeking term (0: off; needs ``prior_samples``): a second
+            prior sample of every graph is decoded and each object's plan centre is pushed to
+            lie at least ``diversity_margin`` (room-normalized) from its place in the first
+            one, :func:`diversity_hinge`. The hinges alone make every prior sample valid by
+            making them all alike; this term asks for valid *and* different.
+        diversity_margin: the plan distance between two samples' centres below which an
+            object is pushed, a fraction of the room.
     """
 
     relation: float = 1.0
@@ -180,6 +187,8 @@ class GeometryWeights:
     size: float = 1.0
     prior_samples: bool = True
     contact: float = 1.0
+    diversity: float = 0.0
+    diversity_margin: float = 0.15
 
     @property
     def enabled(self) -> bool:
@@ -225,3 +234,16 @@ def plausibility_terms(boxes: torch.Tensor, angle_bins: torch.Tensor, triples: t
         logsize, low, high = log_sizes
         size = (torch.relu(low - logsize) + torch.relu(logsize - high)).sum(1)[objects].mean()
     return relation, collision, room, size
+
+
+def diversity_hinge(centres_a: torch.Tensor, centres_b: torch.Tensor, margin: float) -> torch.Tensor:
+    """Mean of ``max(0, margin - |a - b|)`` over objects: how far two samples' plan centres
+    ``(M, 2)`` (room-normalized, one row per object) fall short of ``margin`` apart. Zero
+    when every object moved at least ``margin`` between the samples."""
+    if centres_a.shape != centres_b.shape or centres_a.shape[-1] != 2:
+        raise ValueError(f"diversity_hinge: centres must both be (M, 2), got "
+                         f"{tuple(centres_a.shape)} and {tuple(centres_b.shape)}")
+    if centres_a.shape[0] == 0:
+        return centres_a.sum() * 0.0
+    gap = torch.linalg.vector_norm(centres_a - centres_b, dim=-1)  # (M,)
+    return torch.relu(margin - gap).mean()

@@ -432,9 +432,11 @@ class LossTerms:
     collision: torch.Tensor | None = None
     room: torch.Tensor | None = None
     size: torch.Tensor | None = None
+    diversity: torch.Tensor | None = None
 
     def as_floats(self) -> dict[str, float]:
-        names = ("total", "box", "angle", "kl", "relation", "collision", "room", "size")
+        names = ("total", "box", "angle", "kl", "relation", "collision", "room", "size",
+                 "diversity")
         return {k: float(getattr(self, k).detach()) for k in names if getattr(self, k) is not None}
 
 
@@ -581,7 +583,19 @@ class LayoutModel(nn.Module):
         relation, collision, room_t, size = terms
         total = (total + geometry.relation * relation + geometry.collision * collision
                  + geometry.room * room_t + geometry.size * size)
-        return LossTerms(total, box, angle, kl, relation, collision, room_t, size)
+        diversity = None
+        if geometry.prior_samples and geometry.diversity > 0:
+            # A second prior sample of the same graphs; only the pair's distance is trained
+            # (the hinges above already reach every prior sample, the two being alike in law).
+            z_other = torch.randn(n, self.cfg.latent_dim, generator=generator, device=eps.device)
+            o_params, _ = self.decoder(batch, z_other)
+            first = self.params_to_boxes(batch, p_params.float())
+            other = self.params_to_boxes(batch, o_params.float())
+            centre = lambda b: (b[obj, :2] + b[obj, 3:5]) / 2  # (M, 2) room-normalized
+            diversity = box_losses.diversity_hinge(centre(first), centre(other),
+                                                   geometry.diversity_margin)
+            total = total + geometry.diversity * diversity
+        return LossTerms(total, box, angle, kl, relation, collision, room_t, size, diversity)
 
 
 def _graph_offsets(batch: GraphBatch) -> list[int]:

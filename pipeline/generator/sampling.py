@@ -34,6 +34,7 @@ import torch
 
 from ..data.layout import Layout, clip_boxes_to_room, denormalize_boxes, layouts_from_arrays
 from ..errors import InputError, check_device, short_repr
+from ..graph import vocab
 from ..graph.scene_graph import SceneGraph
 from ..post.repair import post_process_batch
 from .checkpoint import DEFAULT_CHECKPOINT, load_checkpoint_file, model_from_checkpoint
@@ -120,6 +121,15 @@ class LayoutGenerator:
 
     def decoder_parameters(self):
         return self.model.decoder.parameters()
+
+    def typical_sizes(self) -> dict[str, tuple[float, float, float]]:
+        """Per class, the median training size ``(width, depth, height)`` in metres that the
+        metric box coding is relative to; empty for a checkpoint with room-normalized boxes."""
+        if not self.model.metric:
+            return {}
+        median = self.model.size_log_median.detach().double().exp().cpu().numpy()  # (C, 3)
+        return {cls: tuple(float(v) for v in median[k])
+                for k, cls in enumerate(vocab.OBJECT_CLASSES)}
 
     # ------------------------------------------------------------------------- helpers
     def _room_sizes(self, n: int, seed: int, room_size) -> list[tuple[float, float, float]]:

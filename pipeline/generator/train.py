@@ -107,6 +107,8 @@ class TrainSettings:
             4 lifted raw "on" accuracy from 15 % to 39 % in a short ablation (docs/model.md).
         prior_posterior_variance: the fitted prior adds the mean posterior variance to the
             covariance of the encoder means (see :func:`fit_prior`); False: the authors' prior.
+        diversity_weight, diversity_margin: the mode-seeking term on pairs of prior samples
+            (:attr:`pipeline.generator.box_losses.GeometryWeights.diversity`; 0: off).
     """
 
     model: str = "sln"
@@ -137,6 +139,8 @@ class TrainSettings:
     geometry_prior_samples: bool = True
     contact_weight: float = 4.0
     prior_posterior_variance: bool = True
+    diversity_weight: float = 0.0
+    diversity_margin: float = 0.15
 
     def __post_init__(self):
         for name in ("subgraph_fraction", "dense_fraction"):
@@ -149,6 +153,11 @@ class TrainSettings:
             raise InputError(f"--free-bits: must be a number >= 0, got {self.free_bits!r}")
         if not (self.contact_weight >= 0 and math.isfinite(self.contact_weight)):
             raise InputError(f"--contact-weight: must be a number >= 0, got {self.contact_weight!r}")
+        for name in ("diversity_weight", "diversity_margin"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+                    or v < 0:
+                raise InputError(f"--{name.replace('_', '-')}: must be a number >= 0, got {v!r}")
         if not (self.geometry_weight >= 0 and math.isfinite(self.geometry_weight)):
             raise InputError(f"--geometry-weight: must be a number >= 0, got {self.geometry_weight!r}")
         if self.model not in ("sln", "gcn"):
@@ -412,7 +421,9 @@ def train(
     model = model.to(device)
     geometry = GeometryWeights(*(4 * [settings.geometry_weight]),
                                prior_samples=settings.geometry_prior_samples,
-                               contact=settings.contact_weight)
+                               contact=settings.contact_weight,
+                               diversity=settings.diversity_weight,
+                               diversity_margin=settings.diversity_margin)
     opt = torch.optim.Adam(model.parameters(), lr=settings.lr)
     start_iter, elapsed0, history = 0, 0.0, []
     parent = None

@@ -31,7 +31,8 @@ import torch
 import torch.nn.functional as F
 
 from ..graph.scene_graph import SceneGraph
-from .decoding import AttemptDecoders, adam, apply_offsets, layout_from_tensors
+from .decoding import (AttemptDecoders, adam, apply_offsets, ground_objects, height_plan,
+                       layout_from_tensors)
 from .losses import PHYSICS_TERMS, refinement_loss
 from .physics import GraphGeometry, physical_terms
 from .points import TargetPoints, point_box_terms
@@ -39,7 +40,7 @@ from .records import AttemptRecord, detached_views
 from .selection import iterate_choice
 from .settings import RefineSettings, render_seed
 
-TERM_NAMES = ("size", "depth", "semantic", "points") + PHYSICS_TERMS
+TERM_NAMES = ("size", "depth", "plain_depth", "semantic", "points") + PHYSICS_TERMS
 
 
 def resample_target(depth: torch.Tensor, labels: torch.Tensor, resolution: int
@@ -124,9 +125,15 @@ def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: 
                        "lr": settings.lr_decoder * settings.lr_scale})
     optimizer = adam(groups)
     schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda t: lr_factor(settings, t))
+    plan = height_plan(graph) if settings.ground_objects else ((), ())
+    frozen_decode = None
+    if not settings.refines_latents and not decoders.train:
+        with torch.no_grad():  # (A, O, 3), (A, O, 3), (A, O): the same every step
+            frozen_decode = tuple(t.detach() for t in decoders(graph, z, room_size, settings))
     with torch.no_grad():  # each attempt's start: its prior sample (before any warm-up)
         c0, s0, y0 = apply_offsets(*decoders(graph, z_prior, room_size, settings),
                                    offsets)  # (A, O, 3), (A, O)
+        c0 = ground_objects(c0, s0, plan)
     initial_sizes = s0.detach().clone()
     initial = [layout_from_tensors(c0[a], s0[a], y0[a], graph, room_size) for a in range(a_count)]
     sizes_np = initial_sizes.cpu().numpy().astype(np.float64)
@@ -158,10 +165,14 @@ def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: 
         idx = torch.tensor(live)
         everyone = len(live) == a_count
         with torch.set_grad_enabled(grad):
+            if frozen_decode is not None:  # only the offsets move: the decode never changes
+                decoded = tuple(t if everyone else t[idx] for t in frozen_decode)
+            else:
+                decoded = decoders(graph, z if everyone else z[idx], room_size, settings,
+                                   active=None if everyone else idx)
             centers, sizes, yaw = apply_offsets(
-                *decoders(graph, z if everyone else z[idx], room_size, settings,
-                          active=None if everyone else idx),
-                None if offsets is None else offsets if everyone else offsets[idx])
+                *decoded, None if offsets is None else offsets if everyone else offsets[idx])
+            centers = ground_objects(centers, sizes, plan)
             clock.lap("decode")
             views = [renderers[res][a](params_type(centers=centers[k], sizes=sizes[k],
                                                    yaw=yaw[k]),

@@ -97,7 +97,8 @@ def initial_latents(generator, graph: SceneGraph, settings: RefineSettings,
                                                          prior=settings.prior)).detach()
         with torch.no_grad():
             boxes, logits = generator.decode(graph, z_prior, fitted.layout.room_size)
-        layouts = fitted_start_layouts(generator, graph, boxes, logits, fitted)
+        layouts = fitted_start_layouts(generator, graph, boxes, logits, fitted,
+                                       ground=settings.ground_objects)
         if return_layouts:
             return layouts
         out = []
@@ -119,7 +120,8 @@ def initial_latents(generator, graph: SceneGraph, settings: RefineSettings,
 
 
 def fitted_start_layouts(generator, graph: SceneGraph, boxes_norm: torch.Tensor,
-                         angle_logits: torch.Tensor, fitted) -> list[Layout]:
+                         angle_logits: torch.Tensor, fitted, *, ground: bool = False
+                         ) -> list[Layout]:
     """One start layout per prior sample: its boxes, with each object the target shows replaced
     by the box fitted to its pixels.
 
@@ -129,6 +131,9 @@ def fitted_start_layouts(generator, graph: SceneGraph, boxes_norm: torch.Tensor,
             matched to a graph node by its instance id when that node has its class (a target
             rendered from the graph's own layout), else to the nearest unmatched node of its
             class (Hungarian assignment on footprint-centre distance, per class).
+        ground: extend each fitted box of a standing object down to what it stands on
+            (:func:`height_plan`; the camera rarely sees a plant's pot or a stand's feet), its
+            top kept, as refinement with ``ground_objects`` will hold it.
     """
     from scipy.optimize import linear_sum_assignment
 
@@ -159,6 +164,14 @@ def fitted_start_layouts(generator, graph: SceneGraph, boxes_norm: torch.Tensor,
             for r, c in zip(rows, cols):
                 i = nodes[c]
                 boxes[i], bins[i], taken[i] = fit_boxes[fs[r]], fit_bins[fs[r]], True
+        if ground:
+            floor, stacked = height_plan(graph)
+            bottoms = {i: 0.0 for i in floor}
+            for s, o in stacked:
+                bottoms[s] = float(boxes[o, 5])  # supports come first: o is already final
+            for i, bottom in bottoms.items():
+                if taken[i]:
+                    boxes[i, 2] = min(bottom, boxes[i, 5] - 0.02)
         out.append(Layout.from_arrays(room, classes, boxes, bins,
                                       [o.attribute for o in graph.objects], clip_to_room=True))
     return out
@@ -175,6 +188,53 @@ def apply_offsets(centers: torch.Tensor, sizes: torch.Tensor, yaw: torch.Tensor,
         return centers, sizes, yaw
     return (centers + offsets[..., :3], sizes * torch.exp(offsets[..., 3:6]),
             yaw + offsets[..., 6])
+
+
+# Classes that hang from the ceiling: their height is left to the optimization.
+HANGING_CLASSES = frozenset({"ceiling_lamp", "pendant_lamp"})
+
+
+def height_plan(graph: SceneGraph) -> tuple[tuple[int, ...], tuple[tuple[int, int], ...]]:
+    """Who stands on what, for :func:`ground_objects`: ``(floor, stacked)``.
+
+    ``floor``: objects that stand on the floor: every object that is not the subject of an
+    ``on`` edge and does not hang from the ceiling, plus those ``on`` a rug (a rug is a few
+    millimetres of cloth; the training rooms stand them at height 0). ``stacked``:
+    ``(subject, support)`` of the other ``on`` edges, supports first, one per subject.
+    """
+    from ..post.settle import support_edges
+
+    classes = [o.cls for o in graph.objects]
+    stacked, seen = [], set()
+    for s, o in support_edges(graph):
+        if s not in seen and classes[o] != "rug":
+            stacked.append((s, o))
+            seen.add(s)
+    floor = tuple(i for i, c in enumerate(classes)
+                  if i not in seen and c not in HANGING_CLASSES)
+    return floor, tuple(stacked)
+
+
+def ground_objects(centers: torch.Tensor, sizes: torch.Tensor, plan) -> torch.Tensor:
+    """Centres (..., O, 3) with every standing object's bottom on what it stands on.
+
+    ``plan`` is :func:`height_plan`'s: floor objects get ``z = height / 2``, a stacked object
+    ``z = top of its support + height / 2``, hanging ones keep theirs. Differentiable in both
+    inputs; heights still change, only the vertical position is implied. Without it
+    refinement lifts night stands and TV stands a few centimetres off the floor to match the
+    depth at their outlines (30 validation targets from the fit start at 0.3x rates: 3D IoU
+    0.404 -> 0.374 with heights free, 0.412 -> 0.386 grounded).
+    """
+    floor, stacked = plan
+    if not floor and not stacked:
+        return centers
+    z = list(centers[..., 2].unbind(-1))
+    h = sizes[..., 2]
+    for i in floor:
+        z[i] = h[..., i] / 2
+    for s, o in stacked:
+        z[s] = z[o] + (h[..., o] + h[..., s]) / 2
+    return torch.cat([centers[..., :2], torch.stack(z, -1)[..., None]], -1)
 
 
 def offsets_to(layouts: Sequence[Layout], centers: torch.Tensor, sizes: torch.Tensor,

@@ -19,7 +19,8 @@ from ..graph.scene_graph import SceneGraph
 from .batched import TERM_NAMES, StepClock, lr_factor, optimizer_step, refine_batched
 from .decoding import (  # noqa: F401  (re-exported: the loop's public helpers)
     adam, apply_offsets, boxes_to_metric, decoded_params, decoder_copy, decoder_parameters,
-    initial_latents, layout_from_tensors, object_class_indices, offsets_to, point_warmup)
+    ground_objects, height_plan, initial_latents, layout_from_tensors, object_class_indices,
+    offsets_to, point_warmup)
 from .losses import refinement_loss
 from .physics import graph_geometry, physical_terms
 from .points import TargetPoints, point_box_terms
@@ -134,6 +135,7 @@ def refine_sequential(generator, graph: SceneGraph, tdepth, tlabels, make_render
     returns as :func:`pipeline.refine.batched.refine_batched`; no coarse phase or dropping)."""
     records, step_seconds, final_views, start_views, renderers = [], [], [], [], []
     clock = StepClock()
+    plan = height_plan(graph) if settings.ground_objects else ((), ())
     for a in range(settings.attempts):
         gen = decoder_copy(generator)  # per attempt: never touch the caller's weights or grads
         z = torch.nn.Parameter(z_start[a].clone(), requires_grad=settings.refines_latents)
@@ -154,6 +156,7 @@ def refine_sequential(generator, graph: SceneGraph, tdepth, tlabels, make_render
         with torch.no_grad():  # the attempt's start: the prior sample (before any warm-up)
             c0, s0, y0 = apply_offsets(*decoded_params(gen, graph, z_prior[a], room_size,
                                                        settings), offsets)
+            c0 = ground_objects(c0, s0, plan)
         initial_sizes = s0.detach().clone()
         renderer = make_renderer(initial_sizes.cpu().numpy().astype(np.float64))
         renderers.append(renderer)
@@ -166,6 +169,7 @@ def refine_sequential(generator, graph: SceneGraph, tdepth, tlabels, make_render
             with torch.set_grad_enabled(not final):
                 centers, sizes, yaw = apply_offsets(
                     *decoded_params(gen, graph, z, room_size, settings), offsets)
+                centers = ground_objects(centers, sizes, plan)
                 clock.lap("decode")
                 views = renderer(params_type(centers=centers, sizes=sizes, yaw=yaw),
                                  seed=render_seed(settings.seed, a, step))

@@ -144,9 +144,11 @@ class LossTerms:
     semantic: torch.Tensor
     points: torch.Tensor | None = None  # the 3D point term, when used
     physics: dict | None = None  # PHYSICS_TERMS -> hinge (metres), when used
+    plain_depth: torch.Tensor | None = None  # the per-pixel depth MSE, when used (delta > 0)
 
     def _parts(self) -> dict[str, torch.Tensor | None]:
-        parts = {k: getattr(self, k) for k in ("total", "size", "depth", "semantic", "points")}
+        parts = {k: getattr(self, k)
+                 for k in ("total", "size", "depth", "plain_depth", "semantic", "points")}
         for k in PHYSICS_TERMS:
             parts[k] = None if self.physics is None else self.physics.get(k)
         return parts
@@ -182,8 +184,8 @@ def candidate_class_weights(cand_semantics: torch.Tensor, cand_labels: torch.Ten
 def refinement_loss(cand_depth, cand_semantics, sizes, initial_sizes, target_depth, target_labels,
                     settings: RefineSettings, cand_labels=None, point_term=None,
                     physics: dict | None = None) -> LossTerms:
-    """``alpha * size L1 + beta * class-conditioned depth L2 + gamma * semantic CE``
-    (``+ point_weight * point_term`` when a 3D point term is given, ``+ relation_weight *
+    """``alpha * size L1 + beta * class-conditioned depth L2 + delta * per-pixel depth L2 +
+    gamma * semantic CE`` (defaults: beta 0, delta 1; ``+ point_weight * point_term`` when a 3D point term is given, ``+ relation_weight *
     relation + penetration_weight * penetration + outside_weight * outside`` when the physical
     hinges of :func:`pipeline.refine.physics.physical_terms` are given).
 
@@ -198,17 +200,19 @@ def refinement_loss(cand_depth, cand_semantics, sizes, initial_sizes, target_dep
     depth = depth_loss(cand_depth, weights, target_depth, target_labels, settings.pool_scales)
     sem = semantic_ce(cand_semantics, target_labels, settings.pool_scales)
     total = settings.alpha * size + settings.beta * depth + settings.gamma * sem
+    plain_depth = None
     if settings.delta:
         plain = [((c - t) ** 2).mean((-3, -2, -1)) for c, t in zip(
             multiscale_pool(cand_depth.unsqueeze(-3), settings.pool_scales),
             multiscale_pool(target_depth.to(cand_depth.dtype)[None], settings.pool_scales))]
-        total = total + settings.delta * torch.stack(plain).mean(0)
+        plain_depth = torch.stack(plain).mean(0)
+        total = total + settings.delta * plain_depth
     if point_term is not None:
         total = total + settings.point_weight * point_term
     if physics is not None:
         for name in PHYSICS_TERMS:
             total = total + getattr(settings, f"{name}_weight") * physics[name]
-    return LossTerms(total, size, depth, sem, point_term, physics)
+    return LossTerms(total, size, depth, sem, point_term, physics, plain_depth)
 
 
 # --------------------------------------------------------------------------- image metrics

@@ -210,7 +210,8 @@ def refine_inputs(inputs: RefineInputs, generator, settings: RefineSettings
     if settings.point_weight > 0 or settings.point_warmup_steps > 0:
         points = target_points(inputs.depth, inputs.labels, inputs.camera, seed=settings.seed)
     if settings.init == "fit":
-        fitted = fitted_target(inputs)
+        fitted = fitted_target(inputs, generator.typical_sizes()
+                               if settings.fit_hidden_sides else None)
     result = refine(generator, inputs.graph, inputs.depth, inputs.labels, make_renderer,
                     LayoutParams, settings, room_size=inputs.room_size,
                     ground_truth=inputs.ground_truth, points=points, fitted=fitted)
@@ -218,9 +219,11 @@ def refine_inputs(inputs: RefineInputs, generator, settings: RefineSettings
                                inputs.ground_truth)
 
 
-def fitted_target(inputs: RefineInputs):
+def fitted_target(inputs: RefineInputs, typical_sizes=None):
     """Boxes fitted to the target's pixels (:func:`pipeline.render.lift.fit_views`, at the
-    target's own resolution, with its instance image when it has one): ``init="fit"``'s start."""
+    target's own resolution, with its instance image when it has one): ``init="fit"``'s start.
+    With ``typical_sizes`` (the generator's class medians) sides the camera could not see are
+    completed to the class's typical size."""
     from ..render.lift import fit_views
 
     target = inputs.target
@@ -229,7 +232,7 @@ def fitted_target(inputs: RefineInputs):
         instances = None
     try:
         return fit_views(np.asarray(target.depth), np.asarray(target.labels), target.camera,
-                         inputs.room_size, instances=instances)
+                         inputs.room_size, instances=instances, typical_sizes=typical_sizes)
     except InputError:  # no object big enough to fit: the starts stay prior samples
         return False
 

@@ -35,8 +35,9 @@ class RefineSettings:
             gradients; the benchmark's baseline).
         lr_latent: Adam learning rate of the latent codes.
         lr_decoder: Adam learning rate of the decoder copy (``optimize="latent+decoder"``).
-        alpha, beta, gamma: weights of size L1, class-conditioned depth L2, semantic CE.
-            The defaults (learning rates included) were picked on 4 held-out test rooms
+        alpha, beta, gamma: weights of size L1, class-conditioned depth L2 (the paper's
+            depth term; off by default, see ``delta``), semantic CE.
+            The learning rates and alpha, gamma were picked on 4 held-out test rooms
             (10-13), 30 steps x 2 attempts at 64^2, an interim checkpoint: mean 3D IoU
             0.103 -> 0.127, class-conditioned depth MSE 0.296 -> 0.056, semantic CE 3.08 -> 2.00;
             with lr 0.05 / 1e-4 and alpha 0.1, gamma 0.1 the IoU fell (0.103 -> 0.047).
@@ -56,8 +57,16 @@ class RefineSettings:
             noise (sign-random against finite differences); at 3.0 they agree.
         lr_final_fraction: the learning rates decay (cosine) to this fraction at the last step.
         warmup_steps: the learning rates ramp up linearly over this many first steps.
-        delta: weight of an extra plain per-pixel depth MSE term (multi-scale pooled too); 0 is
-            the paper's loss.
+        delta: weight of the plain per-pixel depth MSE term (multi-scale pooled too). The
+            default depth term is this one, not the paper's class-conditioned one (beta=1,
+            delta=0): the class-conditioned maps switch between a pixel's depth and its class
+            mean where a silhouette crosses it, a jump its gradient cannot see (the hard masks
+            carry none), and from a fitted start descending it raised that very loss. On 30
+            validation targets (val 0-29, 6 x 60 at 128^2; 3D IoU start -> refined,
+            class-conditioned depth MSE and semantic CE change, Col_obj after): prior start,
+            class-conditioned 0.109 -> 0.261, -92 %, -56 %, 0.026; plain 0.099 -> 0.301,
+            -84 %, -82 %, 0.009. Fit start: class-conditioned 0.415 -> 0.405, -19 %, -2 %;
+            plain 0.416 -> 0.419, -9 %, -19 %.
         keep_best_step: an attempt's result is its lowest-loss iterate (start and final layout
             included), not necessarily the last one; the attempts then compete by that loss.
         keep_graph: an iterate may be an attempt's result only when its scene-graph accuracy
@@ -127,7 +136,12 @@ class RefineSettings:
         lr_offsets: Adam learning rate of the offsets.
         fit_lr_scale: with ``init="fit"`` every learning rate is multiplied by this: the start
             already matches the target, and Adam moves every parameter by about its learning
-            rate per step whatever the gradient's size, so full rates walk it away.
+            rate per step whatever the gradient's size, so full rates walk it away. On 30
+            validation targets (val 0-29, 6 x 60 at 128^2, fit start with hidden sides and
+            grounding; 3D IoU start -> refined, depth MSE and CE change): 0.3: 0.412 -> 0.386,
+            -43 %, +3 %; 0.1: 0.415 -> 0.405, -19 %, -2 %. The image terms cannot tell a thin
+            object's depth or a hidden side, and every step they take moves well-fitted boxes
+            a little: the smaller rate keeps more of the fit.
         fit_refines: with ``init="fit"`` (and ``box_offsets``), what refinement moves:
             ``"offsets"`` (the per-object offsets only; latents and decoder stay) or ``"all"``
             (as from a prior start). Measured on 4 validation targets (val 0-3, 6 x 60 at
@@ -137,6 +151,11 @@ class RefineSettings:
             image cannot pin down (hidden ones, and through them their neighbours).
         fit_posterior_scale: with ``init="fit"``, the posterior noise scale of the starts
             (0: every attempt starts at the posterior mean of its start layout).
+        ground_objects: keep every standing object's bottom on the floor or on its ``on``
+            support (:func:`pipeline.refine.decoding.ground_objects`); hanging lamps move freely.
+        fit_hidden_sides: with ``init="fit"``, complete the plan sides the camera could not
+            see to the generator's typical size of the class
+            (:func:`pipeline.render.lift.complete_hidden_sides`); False keeps the boxes as seen.
         seed: seeds prior samples and render noise; same seed, same result (0 .. 2^32 - 1).
         progress: show a tqdm bar (step, attempt, loss).
     """
@@ -150,7 +169,7 @@ class RefineSettings:
     lr_latent: float = 0.02
     lr_decoder: float = 3e-5
     alpha: float = 1.0
-    beta: float = 1.0
+    beta: float = 0.0
     gamma: float = 0.5
     pool_scales: tuple[int, ...] = (1, 2, 4, 8)
     optimize: str = "latent+decoder"
@@ -161,7 +180,7 @@ class RefineSettings:
     semantic_temperature: float = 3.0
     lr_final_fraction: float = 0.1
     warmup_steps: int = 5
-    delta: float = 0.0
+    delta: float = 1.0
     keep_best_step: bool = True
     keep_graph: bool = False
     candidate_mask: str = "hard"
@@ -180,9 +199,11 @@ class RefineSettings:
     outside_weight: float = 10.0
     box_offsets: bool = True
     lr_offsets: float = 0.01
-    fit_lr_scale: float = 0.3
+    fit_lr_scale: float = 0.1
     fit_refines: str = "offsets"
     fit_posterior_scale: float = 1.0
+    fit_hidden_sides: bool = True
+    ground_objects: bool = True
     seed: int = 0
     progress: bool = True
 

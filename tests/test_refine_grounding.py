@@ -1,0 +1,72 @@
+"""Standing objects keep their bottoms on the floor or on their support during refinement."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from pipeline.graph.scene_graph import GraphObject, SceneGraph
+from pipeline.refine.decoding import ground_objects, height_plan
+
+
+def _graph():
+    # 0 bed, 1 night stand, 2 lamp on the stand, 3 ceiling lamp, 4 rug, 5 table on the rug,
+    # 6 vase-like plant on the lamp's stand via a chain: plant on lamp (odd, but a chain)
+    objects = [GraphObject("double_bed"), GraphObject("nightstand"), GraphObject("table_lamp"),
+               GraphObject("ceiling_lamp"), GraphObject("rug"), GraphObject("table"),
+               GraphObject("plant")]
+    relations = [(2, "on", 1), (5, "on", 4), (6, "on", 2), (1, "left of", 0)]
+    return SceneGraph(objects, relations)
+
+
+def test_height_plan_floor_stacked_and_hanging():
+    floor, stacked = height_plan(_graph())
+    assert floor == (0, 1, 4, 5)  # the table on the rug stands on the floor
+    assert stacked == ((2, 1), (6, 2))  # supports first; the ceiling lamp (3) is free
+
+
+def test_ground_objects_hand_computed_and_differentiable():
+    plan = height_plan(_graph())
+    centers = torch.tensor([[1.0, 1.0, 0.7], [0.2, 1.0, 0.1], [0.2, 1.0, 0.9],
+                            [1.0, 1.0, 2.5], [1.0, 0.5, 0.3], [1.0, 0.5, 0.8],
+                            [0.2, 1.0, 3.0]], dtype=torch.float64, requires_grad=True)
+    sizes = torch.tensor([[1.6, 2.0, 0.9], [0.5, 0.4, 0.6], [0.3, 0.3, 0.4],
+                          [0.5, 0.5, 0.2], [2.0, 1.0, 0.02], [0.8, 0.8, 0.7],
+                          [0.2, 0.2, 0.3]], dtype=torch.float64, requires_grad=True)
+    out = ground_objects(centers, sizes, plan)
+    z = out[:, 2].detach().numpy()
+    # floor: h / 2; lamp: stand top 0.6 + 0.2; plant: lamp top 1.0 + 0.15; ceiling lamp kept
+    np.testing.assert_allclose(z, [0.45, 0.3, 0.8, 2.5, 0.01, 0.35, 1.15])
+    assert torch.equal(out[:, :2], centers[:, :2])
+    assert torch.autograd.gradcheck(lambda c, s: ground_objects(c, s, plan), (centers, sizes))
+    # the plant's height depends on the stand's and the lamp's heights, not their z
+    g_c, g_s = torch.autograd.grad(out[6, 2], (centers, sizes))
+    assert float(g_c.abs().sum()) == 0.0
+    np.testing.assert_allclose(g_s[:, 2].numpy(), [0, 1.0, 1.0, 0, 0, 0, 0.5])
+
+
+def test_ground_objects_batched_and_no_plan():
+    plan = height_plan(_graph())
+    centers = torch.rand(3, 7, 3, dtype=torch.float64)
+    sizes = torch.rand(3, 7, 3, dtype=torch.float64) + 0.1
+    out = ground_objects(centers, sizes, plan)
+    for a in range(3):
+        torch.testing.assert_close(out[a], ground_objects(centers[a], sizes[a], plan))
+    assert ground_objects(centers, sizes, ((), ())) is centers
+
+
+@pytest.mark.parametrize("batched", [True, False])
+def test_refined_standing_objects_stay_grounded(batched):
+    import dataclasses
+
+    from pipeline.refine.settings import RefineSettings
+    from test_refine import _fake_refine
+
+    base = RefineSettings(steps=4, attempts=2, resolution=16, pool_scales=(1, 2), progress=False,
+                          point_weight=0.0, point_warmup_steps=0, batched=batched, init="prior")
+    grounded, _, _ = _fake_refine(base)
+    free, _, _ = _fake_refine(dataclasses.replace(base, ground_objects=False))
+    for lay in (grounded.initial, grounded.refined):
+        np.testing.assert_allclose(lay.boxes[:, 2], 0.0, atol=1e-6)  # bed and wardrobe
+    # the toy decoder puts box centres at 0.2..0.8 of the room height: off the floor
+    assert np.all(free.initial.boxes[:, 2] > 0.1)
