@@ -168,8 +168,8 @@ def test_diversity_hinge_hand_computed_and_gradient():
     for row, col in ((0, 0), (0, 1)):
         shifted = a.detach().clone()
         shifted[row, col] += eps
-        fd = (float(box_losses.diversity_hinge(shifted, b, 0.15)) - float(value)) / eps
+        fd = (float(box_losses.diversity_hinge(shifted, b, 0.15)) - float(value.detach())) / eps
         assert fd == pytest.approx(float(a.grad[row, col]), rel=1e-4)
-    assert float(box_losses.diversity_hinge(a[:0], b[:0], 0.15)) == 0.0
+    assert float(box_losses.diversity_hinge(a[:0].detach(), b[:0], 0.15)) == 0.0
     with pytest.raises(ValueError, match="must both be"):
         box_losses.diversity_hinge(a, b[:2], 0.15)
