@@ -199,6 +199,27 @@ def test_completed_sides_stop_short_of_space_the_camera_saw_through():
                                 np.hypot(0.5, 4) - 0.08])
 
 
+def test_an_object_cut_by_the_frame_grows_towards_the_camera_up_to_the_wall():
+    from pipeline.render.lift import complete_hidden_sides
+
+    # a bed whose foot the image border cuts: 1.6 m wide, 1.2 m of its 2.0 m seen, from
+    # y = 0.5 on; the eye at y = -0.2 (the room's front wall is y = 0)
+    seen = np.array([1.0, 0.5, 0.0, 2.6, 1.7, 0.5])
+    eye = (1.8, -0.2, 1.5)
+    free = np.array([[5.0, 5.0, 5.0]])  # nothing seen through near it
+    args = dict(eye=eye, fraction=0.5, free_points=free, room_size=(4.0, 4.0, 2.6))
+    # not cut: 1.2 of 2.0 is over half the typical side, so it stays as seen
+    np.testing.assert_allclose(complete_hidden_sides(seen, 0, (1.6, 2.0, 0.5), **args), seen)
+    # cut: grows 0.8 towards the eye, but only 0.5 fit before the wall at y = 0
+    cut = complete_hidden_sides(seen, 0, (1.6, 2.0, 0.5), cut_by_frame=True, **args)
+    np.testing.assert_allclose(cut, [1.0, 0.0, 0.0, 2.6, 1.7, 0.5], atol=1e-6)
+    # floor the camera saw in front of the bed (y = 0.3) stops the growth 2 cm short of it
+    seen_floor = np.array([[1.8, 0.3, 0.2]])
+    carved = complete_hidden_sides(seen, 0, (1.6, 2.0, 0.5), cut_by_frame=True,
+                                   **{**args, "free_points": seen_floor})
+    np.testing.assert_allclose(carved, [1.0, 0.32, 0.0, 2.6, 1.7, 0.5], atol=1e-9)
+
+
 def test_typical_sizes_recover_a_wardrobe_seen_from_the_front(mitsuba_variant):
     from pipeline.eval.metrics import BIN_RADIANS, box_iou_3d
     from pipeline.render.renderer import RenderSettings, render_layout

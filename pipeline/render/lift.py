@@ -35,7 +35,11 @@ refinement (:mod:`pipeline.refine`).
    hit, ``FitSettings.carve_free_space``), so a completed box never covers what the target
    shows behind it: on the same 30 targets, one attempt's fitted start, 3D IoU 0.407 either
    way, per-pixel depth MSE 0.184 -> 0.170, semantic CE 1.06 -> 0.94, objects in collision
-   0.227 -> 0.187, scene-graph accuracy 0.863 -> 0.879 with the carving. For relations alone
+   0.227 -> 0.187, scene-graph accuracy 0.863 -> 0.879 with the carving. An object whose
+   pixels touch the image border (a bed whose foot is below the view) may also go on towards
+   the camera, outside the view: a side still shorter than typical grows on the camera's side
+   as well, carved the same way and stopped at the walls (start IoU 0.408 -> 0.414 on those
+   targets; semantic CE 0.94 -> 0.96, collisions 0.187 -> 0.197). For relations alone
    it gains nothing (pair agreement 0.886 with it, 0.891 without, 8 procedural rooms), so the
    exemplar path keeps the boxes as seen.
 
@@ -85,6 +89,10 @@ class FitSettings:
             away from the camera (see the module docstring, step 4).
         carve_free_space: a completed side stops short of space the camera saw through
             (:func:`free_space_points`), so it never covers what the target shows behind it.
+        complete_cut_by_frame: an object whose pixels touch the image border may go on
+            outside the view towards the camera: its short sides also grow on the camera's
+            side, up to the typical size, carved and kept inside the room
+            (``complete_hidden_sides(cut_by_frame=True)``).
     """
 
     min_pixels: int = 6
@@ -96,6 +104,7 @@ class FitSettings:
     support_gap_m: float = 0.08
     hidden_side_fraction: float = 0.5
     carve_free_space: bool = True
+    complete_cut_by_frame: bool = True
 
     def __post_init__(self):
         if self.min_pixels < 1 or not 0 <= self.trim_percent < 50:
@@ -235,10 +244,33 @@ def _carve(lo: np.ndarray, hi: np.ndarray, seen_lo: np.ndarray, seen_hi: np.ndar
             lo[axis] = min(seen_lo[axis], max(lo[axis], float(behind.max()) + margin))
 
 
+def _inside_room(lo, hi, grown_lo, grown_hi, centre, c, s, room_size):
+    """The part of a growth from ``lo, hi`` to ``grown_lo, grown_hi`` (local plan extents
+    around ``centre``, turned by cos ``c`` / sin ``s``) that keeps the footprint inside the
+    room: the largest share of it (bisection) whose corners stay within the walls."""
+    room = np.asarray(room_size, np.float64)[:2]
+    rot = np.array([[c, -s], [s, c]])
+
+    def fits(t):
+        a, b = lo + t * (grown_lo - lo), hi + t * (grown_hi - hi)
+        corners = np.array([[a[0], a[1]], [a[0], b[1]], [b[0], a[1]], [b[0], b[1]]]) @ rot.T
+        corners = corners + centre
+        return bool(np.all(corners >= -1e-9) and np.all(corners <= room + 1e-9))
+
+    if fits(1.0):
+        return grown_lo, grown_hi
+    low, high = 0.0, 1.0
+    for _ in range(30):
+        mid = (low + high) / 2
+        low, high = (mid, high) if fits(mid) else (low, mid)
+    return lo + low * (grown_lo - lo), hi + low * (grown_hi - hi)
+
+
 def complete_hidden_sides(box: np.ndarray, angle_bin: int, typical_size: Sequence[float],
                           eye: Sequence[float], fraction: float,
                           free_points: np.ndarray | None = None,
-                          margin: float = 0.02) -> np.ndarray:
+                          margin: float = 0.02, cut_by_frame: bool = False,
+                          room_size: Sequence[float] | None = None) -> np.ndarray:
     """Extend a fitted box's short plan sides to the class's typical size, away from the eye.
 
     Args:
@@ -250,6 +282,10 @@ def complete_hidden_sides(box: np.ndarray, angle_bin: int, typical_size: Sequenc
         free_points: optional (N, 3) points the camera saw through
             (:func:`free_space_points`): a grown side stops ``margin`` short of the first one
             it would swallow, so a completed box never covers what the camera saw behind it.
+        cut_by_frame: the object's pixels touch the image border, so part of it may lie
+            outside the view, on the camera's side: a side still shorter than typical then
+            also grows towards the eye (carved by ``free_points`` like the far side, which
+            keeps it out of the view, and stopped at the walls of ``room_size``).
     Returns:
         (6,) a new box: same height, each short side grown on the far side from the eye (the
         side the camera could not see), so the part that was seen stays where it was.
@@ -278,6 +314,22 @@ def complete_hidden_sides(box: np.ndarray, angle_bin: int, typical_size: Sequenc
                 lo[axis] -= grow
             if free_local is not None:
                 _carve(lo, hi, seen_lo, seen_hi, free_local, (box[2], box[5]), axis, margin)
+    if cut_by_frame and free_local is not None:
+        for axis in range(2):
+            short = typical[axis] - (hi[axis] - lo[axis])
+            if short <= 0:
+                continue
+            grown_lo, grown_hi = lo.copy(), hi.copy()
+            if eye_local[axis] < 0:  # the eye is on the low side: grow the low side
+                grown_lo[axis] -= short
+            else:
+                grown_hi[axis] += short
+            _carve(grown_lo, grown_hi, np.minimum(seen_lo, lo), np.maximum(seen_hi, hi),
+                   free_local, (box[2], box[5]), axis, margin)
+            if room_size is not None:
+                grown_lo, grown_hi = _inside_room(lo, hi, grown_lo, grown_hi, centre, c, s,
+                                                  room_size)
+            lo, hi = grown_lo, grown_hi
     mid = (lo + hi) / 2
     new_centre = centre + np.array([c * mid[0] - s * mid[1], s * mid[0] + c * mid[1]])
     half = (hi - lo) / 2
@@ -287,7 +339,8 @@ def complete_hidden_sides(box: np.ndarray, angle_bin: int, typical_size: Sequenc
 
 def _complete_best_turn(box: np.ndarray, angle_bin: int, typical_size: Sequence[float],
                         eye: Sequence[float], room_size: Sequence[float], fraction: float,
-                        free_points: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+                        free_points: np.ndarray | None = None, cut_by_frame: bool = False
+                        ) -> tuple[np.ndarray, int]:
     """:func:`complete_hidden_sides` for the fitted yaw or for a quarter turn of it (the
     footprint alone cannot tell a shallow wardrobe's width from its depth), facing the room
     centre of its two opposite yaws. The turn is judged on the sides as seen: a side longer
@@ -305,7 +358,8 @@ def _complete_best_turn(box: np.ndarray, angle_bin: int, typical_size: Sequence[
         score = float(np.maximum(ratio, 0).sum() + 0.5 * np.maximum(-ratio, 0).sum())
         if best is None or score < best[0] - 1e-9:
             best = (score, complete_hidden_sides(cand, b, typical, eye, fraction,
-                                                 free_points), b)
+                                                 free_points, cut_by_frame=cut_by_frame,
+                                                 room_size=room_size), b)
     _, done, b = best
     to_centre = np.asarray(room_size, np.float64)[:2] / 2 - (done[:2] + done[3:5]) / 2
     fronts = []
@@ -376,7 +430,8 @@ def fit_views(depth: np.ndarray, labels: np.ndarray, camera: Camera,
         else:
             pts = points[mask]
         box, angle = fit_box(pts, cls, room_size, s)
-        fitted.append([cls, box, angle, n, src])
+        cut = bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
+        fitted.append([cls, box, angle, n, src, cut])
     if inst is None:
         fitted = _merge_split_objects(fitted, notes)
     if typical_sizes:
@@ -384,7 +439,8 @@ def fit_views(depth: np.ndarray, labels: np.ndarray, camera: Camera,
         for f in fitted:
             if f[0] in typical_sizes:
                 f[1], f[2] = _complete_best_turn(f[1], f[2], typical_sizes[f[0]], camera.origin,
-                                                 room_size, s.hidden_side_fraction, free)
+                                                 room_size, s.hidden_side_fraction, free,
+                                                 cut_by_frame=f[5] and s.complete_cut_by_frame)
     _grow_supports(fitted, s)
     if not fitted:
         raise InputError("exemplar: no object of at least "
@@ -450,7 +506,7 @@ def _merge_split_objects(fitted: list, notes: list[str]) -> list:
                                           np.maximum(a[1][3:], b[1][3:])])
                     keep = a if a[3] >= b[3] else b
                     notes.append(f"two overlapping {a[0]} regions merged into one object")
-                    fitted[i] = [a[0], box, keep[2], a[3] + b[3], -1]
+                    fitted[i] = [a[0], box, keep[2], a[3] + b[3], -1, a[5] or b[5]]
                     del fitted[j]
                     merged = True
                     break
