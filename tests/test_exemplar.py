@@ -191,10 +191,11 @@ def test_completed_sides_stop_short_of_space_the_camera_saw_through():
     points = np.array([[[1.0, 4.0, 1.5], [2.0, 4.0, 0.0]]])  # (H=1, W=2, 3)
     valid = np.array([[True, False]])
     fs = free_space_points(points, valid, eye, stride=1, near_m=0.08)
-    assert fs.shape == (5, 3)
+    assert fs.shape == (6, 3)
     np.testing.assert_allclose(fs[:, 2], 1.5)  # along the one valid ray, at the eye's height
     np.testing.assert_allclose(np.linalg.norm(fs - np.array(eye), axis=1),
-                               [0.25 * np.hypot(0.5, 4), 0.5 * np.hypot(0.5, 4),
+                               [0.1 * np.hypot(0.5, 4), 0.25 * np.hypot(0.5, 4),
+                                0.5 * np.hypot(0.5, 4),
                                 0.7 * np.hypot(0.5, 4), 0.85 * np.hypot(0.5, 4),
                                 np.hypot(0.5, 4) - 0.08])
 

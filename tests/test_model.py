@@ -297,8 +297,8 @@ def test_diversity_term_adds_a_second_prior_decode_and_trains():
     assert off.diversity is None and "diversity" not in off.as_floats()
     # a 10-room margin is never met: the term is 10 minus the mean centre distance, > 9
     assert 9.0 < float(on.diversity.detach()) < 10.0
-    assert float((on.total - off.total).detach()) == pytest.approx(2.0 * float(on.diversity.detach()),
-                                                                    rel=1e-5)
+    extra = float((on.total - off.total).detach())
+    assert extra == pytest.approx(2.0 * float(on.diversity.detach()), rel=1e-5)
     on.total.backward()
     assert all(torch.isfinite(p.grad).all() for p in model.decoder.parameters()
                if p.grad is not None)

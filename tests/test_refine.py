@@ -372,11 +372,9 @@ def float64_default():
     torch.set_default_dtype(old)
 
 
-@pytest.mark.parametrize("optimize", ["latent+decoder", "latent"])
-def test_batched_attempts_move_as_the_sequential_ones_in_float64(optimize, float64_default):
-    """In float64 the two paths agree to rounding: the float32 drift of the test below is
-    summation order, not a different computation (grounded objects make Adam amplify it: a
-    1.4e-3 relative drift in float32, 0 in float64)."""
+def _lockstep_case(optimize: str, **extra):
+    """Target points of a two-object layout and the settings of the lock-step comparisons
+    (every loss term on, 3 attempts, 12 steps, full resolution every step)."""
     points = _points_of(Layout.from_arrays(ROOM, [o.cls for o in GRAPH.objects],
                                            [[0.6, 0.6, 0.0, 1.6, 1.8, 0.75],
                                             [2.4, 2.0, 0.0, 3.4, 3.2, 0.75]], [0, 0]))
@@ -384,6 +382,15 @@ def test_batched_attempts_move_as_the_sequential_ones_in_float64(optimize, float
                 lr_decoder=1e-2, progress=False, point_weight=5.0, point_warmup_steps=5,
                 relation_weight=1.0, penetration_weight=1.0, outside_weight=1.0,
                 optimize=optimize, box_offsets=True, coarse_fraction=0.0, keep_attempts=0)
+    return points, {**base, **extra}
+
+
+@pytest.mark.parametrize("optimize", ["latent+decoder", "latent"])
+def test_batched_attempts_move_as_the_sequential_ones_in_float64(optimize, float64_default):
+    """In float64 the two paths agree to rounding: the float32 drift of the test below is
+    summation order, not a different computation (grounded objects make Adam amplify it: a
+    1.4e-3 relative drift in float32, 0 in float64)."""
+    points, base = _lockstep_case(optimize)
     seq, _, _ = _fake_refine(RefineSettings(**base, batched=False), points=points)
     bat, _, _ = _fake_refine(RefineSettings(**base, batched=True), points=points)
     np.testing.assert_allclose(bat.losses, seq.losses, rtol=1e-9, atol=1e-12)
@@ -397,14 +404,7 @@ def test_batched_attempts_move_as_the_sequential_ones(optimize):
     """Lock step (one decode of all decoder copies, one loss, one Adam over the stacks) gives
     each attempt the losses it has when run alone, step by step, with every loss term on
     (float32, heights free: see the float64 test above for the grounded default)."""
-    points = _points_of(Layout.from_arrays(ROOM, [o.cls for o in GRAPH.objects],
-                                           [[0.6, 0.6, 0.0, 1.6, 1.8, 0.75],
-                                            [2.4, 2.0, 0.0, 3.4, 3.2, 0.75]], [0, 0]))
-    base = dict(steps=12, attempts=3, resolution=16, pool_scales=(1, 2), lr_latent=0.1,
-                lr_decoder=1e-2, progress=False, point_weight=5.0, point_warmup_steps=5,
-                relation_weight=1.0, penetration_weight=1.0, outside_weight=1.0,
-                optimize=optimize, box_offsets=True, coarse_fraction=0.0, keep_attempts=0,
-                ground_objects=False)
+    points, base = _lockstep_case(optimize, ground_objects=False)
     seq, _, _ = _fake_refine(RefineSettings(**base, batched=False), points=points)
     bat, _, _ = _fake_refine(RefineSettings(**base, batched=True), points=points)
     # float32 sums in another order drift apart over 12 Adam steps: 2.2e-4 relative on one

@@ -44,7 +44,7 @@ class RefineSettings:
         pool_scales: average-pooling kernel sizes (1 = full resolution) of the image terms.
         optimize: ``"latent"`` or ``"latent+decoder"``.
         init: ``"fit"`` (the default: boxes fitted to the target's pixels, encoded, the
-            offsets on the fit; it scored best on held-out targets: 3D IoU 0.430 after vs
+            offsets on the fit; it scored best on held-out targets: 3D IoU 0.426 after vs
             0.312 from the prior, 30 test rooms), ``"prior"`` (z from the prior given the graph
             only: the paper's start) or ``"posterior"`` (the paper's evaluation protocol: z
             from the encoder's posterior of the ground-truth layout; needs it).

@@ -37,9 +37,11 @@ refinement (:mod:`pipeline.refine`).
    way, per-pixel depth MSE 0.184 -> 0.170, semantic CE 1.06 -> 0.94, objects in collision
    0.227 -> 0.187, scene-graph accuracy 0.863 -> 0.879 with the carving. An object whose
    pixels touch the image border (a bed whose foot is below the view) may also go on towards
-   the camera, outside the view: a side still shorter than typical grows on the camera's side
-   as well, carved the same way and stopped at the walls (start IoU 0.408 -> 0.414 on those
-   targets; semantic CE 0.94 -> 0.96, collisions 0.187 -> 0.197). For relations alone
+   the camera, outside the view: its side along the axis that points most at the camera, if
+   still shorter than typical, grows on the camera's side as well, carved the same way and
+   stopped at the walls (start IoU 0.408 -> 0.411 on those targets, semantic CE 0.94 -> 0.97,
+   collisions 0.187 either way; test rooms 100-129 after refinement 0.417 -> 0.426). For
+   relations alone
    it gains nothing (pair agreement 0.886 with it, 0.891 without, 8 procedural rooms), so the
    exemplar path keeps the boxes as seen.
 
@@ -208,7 +210,7 @@ def fit_box(points: np.ndarray, cls: str, room_size: Sequence[float],
 def free_space_points(points: np.ndarray, valid: np.ndarray, eye: Sequence[float],
                       stride: int = 2, near_m: float = 0.08) -> np.ndarray:
     """(N, 3) points the camera saw through: on every ``stride``-th pixel's ray, in front of
-    the surface it hit (at 25, 50, 70, 85 % of the way and ``near_m`` short of it).
+    the surface it hit (at 10, 25, 50, 70, 85 % of the way and ``near_m`` short of it).
 
     ``points``: (H, W, 3) back-projected pixels; ``valid``: (H, W) pixels with a depth.
     """
@@ -216,7 +218,7 @@ def free_space_points(points: np.ndarray, valid: np.ndarray, eye: Sequence[float
     hit = points[::stride, ::stride][valid[::stride, ::stride]]  # (P, 3)
     ray = hit - eye
     length = np.linalg.norm(ray, axis=1, keepdims=True)
-    fractions = [np.full_like(length, f) for f in (0.25, 0.5, 0.7, 0.85)]
+    fractions = [np.full_like(length, f) for f in (0.1, 0.25, 0.5, 0.7, 0.85)]
     fractions.append(np.clip(1.0 - near_m / np.maximum(length, 1e-9), 0.0, None))
     return np.concatenate([eye + ray * f for f in fractions])
 
@@ -315,7 +317,10 @@ def complete_hidden_sides(box: np.ndarray, angle_bin: int, typical_size: Sequenc
             if free_local is not None:
                 _carve(lo, hi, seen_lo, seen_hi, free_local, (box[2], box[5]), axis, margin)
     if cut_by_frame and free_local is not None:
-        for axis in range(2):
+        # only along the local axis that points most at the eye: the view's border cuts an
+        # object in depth (a bed's foot below the view), and beside the eye, sideways growth
+        # would fill space too close to the camera for the free-space samples to carve
+        for axis in (int(np.argmax(np.abs(eye_local))),):
             short = typical[axis] - (hi[axis] - lo[axis])
             if short <= 0:
                 continue
