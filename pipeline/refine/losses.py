@@ -185,9 +185,10 @@ def refinement_loss(cand_depth, cand_semantics, sizes, initial_sizes, target_dep
                     settings: RefineSettings, cand_labels=None, point_term=None,
                     physics: dict | None = None) -> LossTerms:
     """``alpha * size L1 + beta * class-conditioned depth L2 + delta * per-pixel depth L2 +
-    gamma * semantic CE`` (defaults: beta 0, delta 1; ``+ point_weight * point_term`` when a 3D point term is given, ``+ relation_weight *
-    relation + penetration_weight * penetration + outside_weight * outside`` when the physical
-    hinges of :func:`pipeline.refine.physics.physical_terms` are given).
+    gamma * semantic CE`` (defaults: beta 0, delta 1), ``+ point_weight * point_term`` when a
+    3D point term is given, ``+ relation_weight * relation + penetration_weight * penetration
+    + outside_weight * outside`` when the physical hinges of
+    :func:`pipeline.refine.physics.physical_terms` are given.
 
     Shapes: cand_depth (H, W); cand_semantics (C, H, W); sizes, initial_sizes (O, 3);
     target_depth (H, W); target_labels (H, W); cand_labels (H, W) (needed unless

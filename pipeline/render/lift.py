@@ -41,9 +41,8 @@ refinement (:mod:`pipeline.refine`).
    still shorter than typical, grows on the camera's side as well, carved the same way and
    stopped at the walls (start IoU 0.408 -> 0.411 on those targets, semantic CE 0.94 -> 0.97,
    collisions 0.187 either way; test rooms 100-129 after refinement 0.417 -> 0.426). For
-   relations alone
-   it gains nothing (pair agreement 0.886 with it, 0.891 without, 8 procedural rooms), so the
-   exemplar path keeps the boxes as seen.
+   relations alone it gains nothing (pair agreement 0.886 with it, 0.891 without, 8
+   procedural rooms), so the exemplar path keeps the boxes as seen.
 
 Measured (``python -m bench.exemplar_roundtrip``): over 8 procedural rooms rendered at
 128 x 128 (spp 16), the fitted layouts of the visible objects give the same predicate as the
@@ -92,8 +91,9 @@ class FitSettings:
         carve_free_space: a completed side stops short of space the camera saw through
             (:func:`free_space_points`), so it never covers what the target shows behind it.
         complete_cut_by_frame: an object whose pixels touch the image border may go on
-            outside the view towards the camera: its short sides also grow on the camera's
-            side, up to the typical size, carved and kept inside the room
+            outside the view towards the camera: its side along the axis facing the camera
+            also grows on the camera's side, up to the typical size, carved and kept inside
+            the room
             (``complete_hidden_sides(cut_by_frame=True)``).
     """
 
@@ -246,18 +246,30 @@ def _carve(lo: np.ndarray, hi: np.ndarray, seen_lo: np.ndarray, seen_hi: np.ndar
             lo[axis] = min(seen_lo[axis], max(lo[axis], float(behind.max()) + margin))
 
 
-def _inside_room(lo, hi, grown_lo, grown_hi, centre, c, s, room_size):
+def _box_from_local(centre: np.ndarray, lo: np.ndarray, hi: np.ndarray, angle_bin: int,
+                    z_range: tuple[float, float]) -> np.ndarray:
+    """(6,) box of the local plan extents ``lo``, ``hi`` (2,) around ``centre`` (2,), in the
+    frame of ``angle_bin``, between heights ``z_range``."""
+    yaw = angle_bin * math.pi / 12
+    c, s = math.cos(yaw), math.sin(yaw)
+    mid = (lo + hi) / 2
+    new_centre = centre + np.array([c * mid[0] - s * mid[1], s * mid[0] + c * mid[1]])
+    half = (hi - lo) / 2
+    return np.array([new_centre[0] - half[0], new_centre[1] - half[1], z_range[0],
+                     new_centre[0] + half[0], new_centre[1] + half[1], z_range[1]])
+
+
+def _inside_room(lo, hi, grown_lo, grown_hi, centre, angle_bin, room_size):
     """The part of a growth from ``lo, hi`` to ``grown_lo, grown_hi`` (local plan extents
-    around ``centre``, turned by cos ``c`` / sin ``s``) that keeps the footprint inside the
-    room: the largest share of it (bisection) whose corners stay within the walls."""
+    around ``centre`` in the frame of ``angle_bin``) that keeps the footprint inside the room:
+    the largest share of it (bisection) whose footprint stays within the walls."""
     room = np.asarray(room_size, np.float64)[:2]
-    rot = np.array([[c, -s], [s, c]])
 
     def fits(t):
-        a, b = lo + t * (grown_lo - lo), hi + t * (grown_hi - hi)
-        corners = np.array([[a[0], a[1]], [a[0], b[1]], [b[0], a[1]], [b[0], b[1]]]) @ rot.T
-        corners = corners + centre
-        return bool(np.all(corners >= -1e-9) and np.all(corners <= room + 1e-9))
+        box = _box_from_local(centre, lo + t * (grown_lo - lo), hi + t * (grown_hi - hi),
+                              angle_bin, (0.0, 0.0))
+        flo, fhi = footprint_bounds(box[None], np.array([angle_bin]))
+        return bool(np.all(flo >= -1e-9) and np.all(fhi <= room + 1e-9))
 
     if fits(1.0):
         return grown_lo, grown_hi
@@ -332,14 +344,10 @@ def complete_hidden_sides(box: np.ndarray, angle_bin: int, typical_size: Sequenc
             _carve(grown_lo, grown_hi, np.minimum(seen_lo, lo), np.maximum(seen_hi, hi),
                    free_local, (box[2], box[5]), axis, margin)
             if room_size is not None:
-                grown_lo, grown_hi = _inside_room(lo, hi, grown_lo, grown_hi, centre, c, s,
-                                                  room_size)
+                grown_lo, grown_hi = _inside_room(lo, hi, grown_lo, grown_hi, centre,
+                                                  angle_bin, room_size)
             lo, hi = grown_lo, grown_hi
-    mid = (lo + hi) / 2
-    new_centre = centre + np.array([c * mid[0] - s * mid[1], s * mid[0] + c * mid[1]])
-    half = (hi - lo) / 2
-    return np.array([new_centre[0] - half[0], new_centre[1] - half[1], box[2],
-                     new_centre[0] + half[0], new_centre[1] + half[1], box[5]])
+    return _box_from_local(centre, lo, hi, angle_bin, (box[2], box[5]))
 
 
 def _complete_best_turn(box: np.ndarray, angle_bin: int, typical_size: Sequence[float],
@@ -488,11 +496,7 @@ def _grow_supports(fitted: list, s: FitSettings) -> None:
         half = (fb[3:5] - fb[:2]) / 2
         lo = np.minimum(-half, local.min(0) - 0.01)
         hi = np.maximum(half, local.max(0) + 0.01)
-        mid = (lo + hi) / 2
-        new_centre = centre + np.array([c * mid[0] - sn * mid[1], sn * mid[0] + c * mid[1]])
-        size = hi - lo
-        f[1] = np.array([new_centre[0] - size[0] / 2, new_centre[1] - size[1] / 2, fb[2],
-                         new_centre[0] + size[0] / 2, new_centre[1] + size[1] / 2, fb[5]])
+        f[1] = _box_from_local(centre, lo, hi, f[2], (fb[2], fb[5]))
 
 
 def _merge_split_objects(fitted: list, notes: list[str]) -> list:
