@@ -242,3 +242,60 @@ def test_typical_sizes_recover_a_wardrobe_seen_from_the_front(mitsuba_variant):
     assert iou(done, 4) > iou(seen, 4) + 0.2  # its hidden back is completed
     assert np.mean([iou(done, k) for k in range(layout.num_objects)]) > \
         np.mean([iou(seen, k) for k in range(layout.num_objects)])
+
+
+def test_fitted_sizes_are_brought_inside_the_class_range():
+    from pipeline.render.lift import clamp_to_size_range
+
+    eye = (2.0, 0.0, 1.4)
+    rug_low, rug_high = (0.9, 1.1, 0.009), (3.5, 2.6, 0.022)
+    # a rug fitted 0.36 m tall from outline pixels that mixed in the bed behind it: the foot
+    # stays on the floor, the top comes down to the class's tallest rug
+    rug = np.array([1.0, 1.5, 0.0, 2.6, 2.7, 0.36])
+    np.testing.assert_allclose(clamp_to_size_range(rug, 0, "rug", rug_low, rug_high, eye),
+                               [1.0, 1.5, 0.0, 2.6, 2.7, 0.022])
+    # a box inside its range comes back unchanged, a plan side longer than the range too
+    np.testing.assert_allclose(clamp_to_size_range(rug, 0, "rug", rug_low, (4.0, 2.6, 0.5), eye),
+                               rug)
+    # a hanging lamp keeps its top (the ceiling) and loses height at the bottom
+    lamp = np.array([1.0, 1.0, 2.0, 1.5, 1.5, 2.7])
+    np.testing.assert_allclose(
+        clamp_to_size_range(lamp, 0, "ceiling_lamp", (0.3, 0.3, 0.07), (0.9, 0.9, 0.33), eye),
+        [1.0, 1.0, 2.37, 1.5, 1.5, 2.7])
+    # a night stand seen as a 10 cm sliver (eye at -Y): its depth grows away from the eye to
+    # the smallest night stand, the seen front face stays
+    stand = np.array([1.0, 2.0, 0.0, 1.5, 2.1, 0.55])
+    low, high = (0.37, 0.32, 0.41), (0.66, 0.55, 0.71)
+    np.testing.assert_allclose(clamp_to_size_range(stand, 0, "nightstand", low, high, eye),
+                               [1.0, 2.0, 0.0, 1.5, 2.32, 0.55])
+    # ... and stops 2 cm short of floor the camera saw behind it
+    free = np.array([[1.25, 2.2, 0.3]])
+    np.testing.assert_allclose(
+        clamp_to_size_range(stand, 0, "nightstand", low, high, eye, free_points=free),
+        [1.0, 2.0, 0.0, 1.5, 2.18, 0.55])
+    # the eye behind it (+Y): the sliver grows towards -Y instead
+    np.testing.assert_allclose(
+        clamp_to_size_range(stand, 0, "nightstand", low, high, (1.25, 4.0, 1.4)),
+        [1.0, 1.78, 0.0, 1.5, 2.1, 0.55])
+
+
+def test_fit_views_clamps_only_with_size_ranges(mitsuba_variant):
+    from pipeline.render.lift import FitSettings
+    from pipeline.render.renderer import RenderSettings, render_layout
+
+    layout = bedroom()
+    cam = Camera.for_room(layout.room_size, 48)
+    views = render_layout(layout, cam, RenderSettings(spp=4))
+    depth, labels = views.depth.numpy(), np.asarray(views.labels)
+    plain = fit_views(depth, labels, cam, layout.room_size)
+    # a range whose only bound that binds is a height of exactly 0.2 m: every box keeps its
+    # plan and its foot and becomes 0.2 m tall
+    ranges = {c: ((0.01, 0.01, 0.2), (9.0, 9.0, 0.2)) for c in plain.layout.classes}
+    clamped = fit_views(depth, labels, cam, layout.room_size, size_ranges=ranges)
+    np.testing.assert_allclose(clamped.layout.boxes[:, [0, 1, 2, 3, 4]],
+                               plain.layout.boxes[:, [0, 1, 2, 3, 4]], atol=1e-9)
+    np.testing.assert_allclose(clamped.layout.boxes[:, 5] - clamped.layout.boxes[:, 2], 0.2,
+                               atol=1e-9)
+    unclamped = fit_views(depth, labels, cam, layout.room_size, size_ranges=ranges,
+                          settings=FitSettings(clamp_to_size_range=False))
+    np.testing.assert_allclose(unclamped.layout.boxes, plain.layout.boxes)

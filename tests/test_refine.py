@@ -726,8 +726,9 @@ def test_fit_start_places_the_seen_objects_where_the_target_shows_them(
     from pipeline.generator.sampling import LayoutGenerator
 
     truth = read_target(small_target).layout
-    typical = LayoutGenerator.load(checkpoint).typical_sizes()  # what the run completes with
-    fit = fitted_target(load_inputs(small_target, resolution=32), typical)
+    generator = LayoutGenerator.load(checkpoint)  # what the run completes and clamps with
+    fit = fitted_target(load_inputs(small_target, resolution=32), generator.typical_sizes(),
+                        generator.size_ranges())
     seen = [i for i in fit.source if i >= 0]
     assert seen
 
@@ -748,6 +749,43 @@ def test_fit_start_places_the_seen_objects_where_the_target_shows_them(
             np.testing.assert_allclose(a.initial.boxes[i, [0, 1, 3, 4, 5]],
                                        fit.layout.boxes[f, [0, 1, 3, 4, 5]], atol=2e-3)
             assert a.initial.boxes[i, 2] <= fit.layout.boxes[f, 2] + 2e-3
+
+
+def test_unseen_objects_are_placed_around_the_fitted_ones():
+    """fit start: an object the target does not show is moved until the graph's relations with
+    the shown ones hold; the shown ones stay exactly on their fits."""
+    from types import SimpleNamespace
+
+    from pipeline.data.layout import Layout
+    from pipeline.data.relations import relation_satisfied
+    from pipeline.graph.scene_graph import SceneGraph
+    from pipeline.refine.decoding import fitted_start_layouts
+
+    room = (4.0, 4.0, 2.6)
+    graph = SceneGraph.from_json({"objects": ["double_bed", "nightstand", "table_lamp"],
+                                  "relations": [["nightstand", "right touching", "double_bed"],
+                                                ["table_lamp", "on", "nightstand"]]})
+    # the prior's sample: its bed at the left wall, the night stand beside it, the lamp on it
+    prior = Layout.from_arrays(room, ["double_bed", "nightstand", "table_lamp"],
+                               np.array([[0.5, 1.0, 0.0, 2.1, 3.0, 0.6],
+                                         [0.0, 2.5, 0.0, 0.5, 2.9, 0.5],
+                                         [0.1, 2.6, 0.5, 0.4, 2.8, 0.9]]), np.zeros(3, int))
+    fake = SimpleNamespace(to_layout=lambda g, b, a, r: prior)
+    # the target shows only the bed, 1.5 m further right
+    fit_layout = Layout.from_arrays(room, ["double_bed"],
+                                    np.array([[2.0, 1.0, 0.0, 3.6, 3.0, 0.62]]), np.zeros(1, int))
+    fitted = SimpleNamespace(layout=fit_layout, source=(0,))
+    boxes, logits = torch.zeros(1, 3, 6), torch.zeros(1, 3, 24)
+    kept, placed = (fitted_start_layouts(fake, graph, boxes, logits, fitted, ground=True,
+                                         place_unseen=p)[0] for p in (False, True))
+    np.testing.assert_allclose(kept.boxes[1:], prior.boxes[1:])  # where the prior put them
+    assert not relation_satisfied(kept, graph)[0]
+    np.testing.assert_allclose(placed.boxes[0], fit_layout.boxes[0])
+    assert relation_satisfied(placed, graph).all()
+    assert placed.boxes[1, 3] == pytest.approx(2.0, abs=0.011)  # flush with the fitted bed
+    # the lamp moved with its night stand and still stands on it
+    np.testing.assert_allclose(placed.boxes[2] - placed.boxes[1],
+                               prior.boxes[2] - prior.boxes[1], atol=1e-9)
 
 
 def test_physical_terms_hand_cases():

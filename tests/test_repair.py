@@ -282,3 +282,35 @@ def test_a_support_group_stops_where_its_overhanging_member_meets_the_wall():
     s = RepairSettings()
     gap = s.relations.touch_margin_m + s.gap_margin_m
     assert out[0, 0] - hi[1, 0] == pytest.approx(gap, abs=1e-9)  # ... as far as the rule needs
+
+
+def test_pinned_objects_stay_and_their_partners_take_the_whole_move():
+    # the night stand should touch the bed's left side; pinned, the bed stays exactly where
+    # it is and the night stand alone closes the 20 cm gap
+    graph = _graph(["double_bed", "nightstand", "wardrobe"], [(1, "right touching", 0)])
+    boxes = np.array([[1.0, 1.0, 0.0, 2.6, 3.0, 0.6],
+                      [0.3, 2.5, 0.0, 0.8, 2.9, 0.5],
+                      [2.0, 3.2, 0.0, 3.0, 3.8, 2.0]])
+    bins = np.zeros(3, int)
+    pinned = np.array([True, False, True])
+    out = repair_relations(boxes, bins, graph, ROOM, pinned=pinned)
+    np.testing.assert_array_equal(out[pinned], boxes[pinned])
+    assert _holds(out, bins, graph).all()
+    assert out[1, 3] == pytest.approx(1.0, abs=0.011)  # flush with the bed's left side
+    # without pins the bed moves a little too
+    free = repair_relations(boxes, bins, graph, ROOM)
+    assert abs(free[0, 0] - boxes[0, 0]) > 1e-4
+    # a collision of an unpinned object with a pinned one: only the unpinned one moves
+    crash = np.array([[1.0, 1.0, 0.0, 2.6, 3.0, 0.6],
+                      [2.4, 2.0, 0.0, 2.9, 2.4, 0.5],
+                      [0.2, 3.4, 0.0, 1.0, 3.9, 2.0]])
+    graph2 = _graph(["double_bed", "nightstand", "wardrobe"], [])
+    out2 = repair_relations(crash, bins, graph2, ROOM, pinned=np.array([True, False, False]))
+    np.testing.assert_array_equal(out2[0], crash[0])
+    lo, hi = footprint_bounds(out2, bins)
+    assert lo[1, 0] >= hi[0, 0] - 1e-9 or hi[1, 1] <= lo[0, 1] + 1e-9 or lo[1, 1] >= hi[0, 1] - 1e-9
+    # two pinned objects in collision stay as they are
+    both = repair_relations(crash, bins, graph2, ROOM, pinned=np.array([True, True, True]))
+    np.testing.assert_array_equal(both, crash)
+    with pytest.raises(ValueError, match="pinned"):
+        repair_relations(boxes, bins, graph, ROOM, pinned=np.array([True, False]))

@@ -131,6 +131,17 @@ class LayoutGenerator:
         return {cls: tuple(float(v) for v in median[k])
                 for k, cls in enumerate(vocab.OBJECT_CLASSES)}
 
+    def size_ranges(self) -> dict[str, tuple[tuple[float, ...], tuple[float, ...]]]:
+        """Per class seen in training, its plausible ``(low, high)`` local (width, depth,
+        height) in metres (the training range, :func:`pipeline.data.sizes.class_size_ranges`);
+        empty for a checkpoint with room-normalized boxes."""
+        if not self.model.metric:
+            return {}
+        low = self.model.size_log_low.detach().double().exp().cpu().numpy()  # (C, 3)
+        high = self.model.size_log_high.detach().double().exp().cpu().numpy()
+        return {cls: (tuple(float(v) for v in low[k]), tuple(float(v) for v in high[k]))
+                for k, cls in enumerate(vocab.OBJECT_CLASSES) if k > 0 and high[k].max() < 10}
+
     # ------------------------------------------------------------------------- helpers
     def _room_sizes(self, n: int, seed: int, room_size) -> list[tuple[float, float, float]]:
         if room_size is not None:

@@ -179,10 +179,15 @@ class _Groups:
     Args:
         centre: (O, 2) footprint centres; half: (O, 2) footprint half extents (fixed).
         plan: the graph's :class:`_GraphPlan`. room: (2,) room size in plan.
+        pinned: optional (O,) bool: objects that must not move; a support group with a pinned
+            member stays where it is, and the other object of a pair takes the whole move.
     """
 
-    def __init__(self, centre: np.ndarray, half: np.ndarray, plan: _GraphPlan, room: np.ndarray):
+    def __init__(self, centre: np.ndarray, half: np.ndarray, plan: _GraphPlan, room: np.ndarray,
+                 pinned: np.ndarray | None = None):
         self.root, self.members = plan.root_list, plan.members
+        self.pinned_roots = frozenset() if pinned is None else frozenset(
+            self.root[i] for i in np.flatnonzero(pinned).tolist())
         self.c = centre.tolist()  # [[x, y], ...], the state
         self.c0 = centre.tolist()  # the input's centres, for the group bounds
         self.half = half.tolist()
@@ -196,7 +201,9 @@ class _Groups:
         return self.moves > 0
 
     def mobility(self, r: int) -> float:
-        """How readily r's group moves: big furniture moves less."""
+        """How readily r's group moves: big furniture moves less; a pinned group not at all."""
+        if r in self.pinned_roots:
+            return 0.0
         h = self.half[r]
         return 1.0 / (4 * h[0] * h[1] + 0.1)
 
@@ -204,6 +211,8 @@ class _Groups:
         """Room bounds ``([lo x, lo y], [hi x, hi y])`` of root r's centre such that every
         member's footprint stays inside: the max (min) over members of half - offset (room -
         half - offset), offsets taken in the input (a group moves rigidly)."""
+        if r not in self.bounds and r in self.pinned_roots:
+            self.bounds[r] = (list(self.c0[r]), list(self.c0[r]))
         if r not in self.bounds:
             h, c0, room = self.half, self.c0, self.room
             lo, hi = [], []
@@ -238,7 +247,7 @@ class _Groups:
         keeps one of them from taking, the other takes."""
         c, ri, rj = self.c, self.root[i], self.root[j]
         mi, mj = self.mobility(ri), self.mobility(rj)
-        share = mi / (mi + mj)
+        share = mi / (mi + mj) if mi + mj > 0 else 0.5
         bx, by = c[ri][0] - c[rj][0], c[ri][1] - c[rj][1]
         self.move(i, share * cx, share * cy)
         rest = -(1 - share)
@@ -328,13 +337,16 @@ class _Job:
     """
 
     def __init__(self, boxes: np.ndarray, angle_bins: np.ndarray, graph: SceneGraph, room_size,
-                 s: RepairSettings):
+                 s: RepairSettings, pinned: np.ndarray | None = None):
         self.start = np.array(boxes, dtype=np.float64)  # (O, 6)
+        self.pinned = None if pinned is None else np.asarray(pinned, bool)
         self.bins = np.asarray(angle_bins)  # (O,)
         n = graph.num_objects
         if self.start.shape != (n, 6) or self.bins.shape != (n,):
             raise ValueError(f"boxes must be ({n}, 6) and angle_bins ({n},) for this graph of "
                              f"{n} objects, got {self.start.shape} and {self.bins.shape}")
+        if self.pinned is not None and self.pinned.shape != (n,):
+            raise ValueError(f"pinned must be ({n},) for this graph, got {self.pinned.shape}")
         self.graph, self.room_size, self.s = graph, room_size, s
         self.plan = plan = _graph_plan(graph)
         self.collide = s.resolve_collisions and graph.num_objects > 1
@@ -346,7 +358,7 @@ class _Job:
         centre = (self.lo + self.hi) / 2  # (O, 2) footprint centres: what the rules compare
         self.half = (self.hi - self.lo) / 2  # (O, 2) fixed: rotations do not change
         self.groups = _Groups(centre, self.half, plan,
-                              np.asarray(room_size, dtype=np.float64)[:2])
+                              np.asarray(room_size, dtype=np.float64)[:2], self.pinned)
         self.near = plan.near[:0]
         if self.collide:
             z_lo, z_hi = self.start[:, 2], self.start[:, 5]
@@ -410,7 +422,8 @@ def _judge(jobs: Sequence[_Job], boxes: Sequence[np.ndarray]) -> list[np.ndarray
 
 
 def repair_relations(boxes: np.ndarray, angle_bins: np.ndarray, graph: SceneGraph,
-                     room_size, settings: RepairSettings | None = None) -> np.ndarray:
+                     room_size, settings: RepairSettings | None = None, *,
+                     pinned: np.ndarray | None = None) -> np.ndarray:
     """Boxes (O, 6) in metres translated in plan so that more of ``graph``'s relations hold.
 
     Args:
@@ -418,6 +431,9 @@ def repair_relations(boxes: np.ndarray, angle_bins: np.ndarray, graph: SceneGrap
         angle_bins: (O,) yaw bins (fixed).
         graph: the scene graph the boxes were generated for (O objects).
         room_size: (3,) metres; every support group stays inside ``[0, X] x [0, Y]``.
+        pinned: optional (O,) bool: objects that stay where they are (with their support
+            groups); their partners take the whole of each move (the fitted start of
+            refinement pins what the target shows and places the rest around it).
     Returns:
         A new (O, 6) array; the input is not modified. Relations that already hold are only
         disturbed when repairing a neighbouring one needs it; the result never has fewer
@@ -425,18 +441,22 @@ def repair_relations(boxes: np.ndarray, angle_bins: np.ndarray, graph: SceneGrap
         returned unchanged). A layout whose relations hold and whose boxes do not collide
         comes back as it is after one judgement and one collision test.
     """
-    return repair_relations_batch([boxes], [angle_bins], [graph], [room_size], settings)[0]
+    return repair_relations_batch([boxes], [angle_bins], [graph], [room_size], settings,
+                                  pinned=None if pinned is None else [pinned])[0]
 
 
 def repair_relations_batch(boxes: Sequence[np.ndarray], angle_bins: Sequence[np.ndarray],
                            graphs: Sequence[SceneGraph], room_sizes,
-                           settings: RepairSettings | None = None) -> list[np.ndarray]:
+                           settings: RepairSettings | None = None, *,
+                           pinned: Sequence[np.ndarray | None] | None = None) -> list[np.ndarray]:
     """:func:`repair_relations` of many layouts (``boxes[k] (O_k, 6)``, ``angle_bins[k]
-    (O_k,)``, ``graphs[k]``, ``room_sizes[k] (3,)``), the same arrays as one call each; the
-    relation rules are judged for all layouts together, once per sweep."""
+    (O_k,)``, ``graphs[k]``, ``room_sizes[k] (3,)``, ``pinned[k] (O_k,)`` or None), the same
+    arrays as one call each; the relation rules are judged for all layouts together, once per
+    sweep."""
     s = settings or RepairSettings()
-    jobs = [_Job(b, a, g, r, s) for b, a, g, r in zip(boxes, angle_bins, graphs, room_sizes,
-                                                        strict=True)]
+    pins = [None] * len(boxes) if pinned is None else list(pinned)
+    jobs = [_Job(b, a, g, r, s, p) for b, a, g, r, p in zip(boxes, angle_bins, graphs,
+                                                             room_sizes, pins, strict=True)]
     active = [j for j in jobs if not j.trivial]
     # Sweeps: judge with the exact rules on the current boxes, fix what fails. At the first
     # sweep the boxes are the input's (translated by zero), so the input's predicates serve.
@@ -478,7 +498,8 @@ def repair_relations_batch(boxes: Sequence[np.ndarray], angle_bins: Sequence[np.
                                       [jobs[k].bins for k in fallback],
                                       [jobs[k].graph for k in fallback],
                                       [jobs[k].room_size for k in fallback],
-                                      dataclasses.replace(s, resolve_collisions=False))
+                                      dataclasses.replace(s, resolve_collisions=False),
+                                      pinned=[jobs[k].pinned for k in fallback])
         for k, b in zip(fallback, redo):
             out[k] = b
     return out

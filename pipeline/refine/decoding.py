@@ -18,6 +18,7 @@ from ..data.layout import Layout, footprint_bounds, yaw_to_bin
 from ..errors import InputError
 from ..graph import vocab
 from ..graph.scene_graph import SceneGraph
+from ..render.lift import HANGING_CLASSES  # their height is left to the optimization
 from .losses import circular_soft_argmax, size_l1
 from .points import TargetPoints, point_box_terms
 from .settings import RefineSettings
@@ -98,7 +99,8 @@ def initial_latents(generator, graph: SceneGraph, settings: RefineSettings,
         with torch.no_grad():
             boxes, logits = generator.decode(graph, z_prior, fitted.layout.room_size)
         layouts = fitted_start_layouts(generator, graph, boxes, logits, fitted,
-                                       ground=settings.ground_objects)
+                                       ground=settings.ground_objects,
+                                       place_unseen=settings.fit_place_unseen)
         if return_layouts:
             return layouts
         out = []
@@ -120,8 +122,8 @@ def initial_latents(generator, graph: SceneGraph, settings: RefineSettings,
 
 
 def fitted_start_layouts(generator, graph: SceneGraph, boxes_norm: torch.Tensor,
-                         angle_logits: torch.Tensor, fitted, *, ground: bool = False
-                         ) -> list[Layout]:
+                         angle_logits: torch.Tensor, fitted, *, ground: bool = False,
+                         place_unseen: bool = False) -> list[Layout]:
     """One start layout per prior sample: its boxes, with each object the target shows replaced
     by the box fitted to its pixels.
 
@@ -134,6 +136,11 @@ def fitted_start_layouts(generator, graph: SceneGraph, boxes_norm: torch.Tensor,
         ground: extend each fitted box of a standing object down to what it stands on
             (:func:`height_plan`; the camera rarely sees a plant's pot or a stand's feet), its
             top kept, as refinement with ``ground_objects`` will hold it.
+        place_unseen: move the objects the target does not show so that the graph's relations
+            with the shown ones hold and they do not interpenetrate them
+            (:func:`pipeline.post.repair.repair_relations` with the fitted objects pinned, then
+            an unseen object that stands on another is settled onto it): the prior put them
+            beside its own sample of the seen objects, which the fitted boxes replaced.
     """
     from scipy.optimize import linear_sum_assignment
 
@@ -172,9 +179,26 @@ def fitted_start_layouts(generator, graph: SceneGraph, boxes_norm: torch.Tensor,
             for i, bottom in bottoms.items():
                 if taken[i]:
                     boxes[i, 2] = min(bottom, boxes[i, 5] - 0.02)
+        if place_unseen and taken.any() and not taken.all():
+            boxes = _place_unseen(boxes, bins, graph, room, taken)
         out.append(Layout.from_arrays(room, classes, boxes, bins,
                                       [o.attribute for o in graph.objects], clip_to_room=True))
     return out
+
+
+def _place_unseen(boxes: np.ndarray, bins: np.ndarray, graph: SceneGraph, room,
+                  seen: np.ndarray) -> np.ndarray:
+    """(O, 6) boxes with the unseen objects (``seen`` (O,) False) moved in plan around the seen
+    ones, which stay exactly where they are (see :func:`fitted_start_layouts`)."""
+    from ..data.layout import clip_boxes_to_room
+    from ..post.repair import repair_relations
+    from ..post.settle import settle_supported_objects
+
+    clipped = clip_boxes_to_room(boxes, bins, room)
+    clipped[seen] = boxes[seen]
+    placed = repair_relations(clipped, bins, graph, room, pinned=seen)
+    settled = settle_supported_objects(placed, bins, graph)
+    return np.where(seen[:, None], boxes, settled)
 
 
 def apply_offsets(centers: torch.Tensor, sizes: torch.Tensor, yaw: torch.Tensor,
@@ -188,10 +212,6 @@ def apply_offsets(centers: torch.Tensor, sizes: torch.Tensor, yaw: torch.Tensor,
         return centers, sizes, yaw
     return (centers + offsets[..., :3], sizes * torch.exp(offsets[..., 3:6]),
             yaw + offsets[..., 6])
-
-
-# Classes that hang from the ceiling: their height is left to the optimization.
-HANGING_CLASSES = frozenset({"ceiling_lamp", "pendant_lamp"})
 
 
 def height_plan(graph: SceneGraph) -> tuple[tuple[int, ...], tuple[tuple[int, int], ...]]:

@@ -211,7 +211,8 @@ def refine_inputs(inputs: RefineInputs, generator, settings: RefineSettings
         points = target_points(inputs.depth, inputs.labels, inputs.camera, seed=settings.seed)
     if settings.init == "fit":
         fitted = fitted_target(inputs, generator.typical_sizes()
-                               if settings.fit_hidden_sides else None)
+                               if settings.fit_hidden_sides else None,
+                               generator.size_ranges() if settings.fit_size_ranges else None)
     result = refine(generator, inputs.graph, inputs.depth, inputs.labels, make_renderer,
                     LayoutParams, settings, room_size=inputs.room_size,
                     ground_truth=inputs.ground_truth, points=points, fitted=fitted)
@@ -219,11 +220,12 @@ def refine_inputs(inputs: RefineInputs, generator, settings: RefineSettings
                                inputs.ground_truth)
 
 
-def fitted_target(inputs: RefineInputs, typical_sizes=None):
+def fitted_target(inputs: RefineInputs, typical_sizes=None, size_ranges=None):
     """Boxes fitted to the target's pixels (:func:`pipeline.render.lift.fit_views`, at the
     target's own resolution, with its instance image when it has one): ``init="fit"``'s start.
     With ``typical_sizes`` (the generator's class medians) sides the camera could not see are
-    completed to the class's typical size."""
+    completed to the class's typical size; with ``size_ranges`` (the generator's plausible
+    ranges) every fitted size is brought inside its class's range."""
     from ..render.lift import fit_views
 
     target = inputs.target
@@ -232,7 +234,8 @@ def fitted_target(inputs: RefineInputs, typical_sizes=None):
         instances = None
     try:
         return fit_views(np.asarray(target.depth), np.asarray(target.labels), target.camera,
-                         inputs.room_size, instances=instances, typical_sizes=typical_sizes)
+                         inputs.room_size, instances=instances, typical_sizes=typical_sizes,
+                         size_ranges=size_ranges)
     except InputError:  # no object big enough to fit: the starts stay prior samples
         return False
 

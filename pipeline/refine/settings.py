@@ -156,6 +156,12 @@ class RefineSettings:
         fit_hidden_sides: with ``init="fit"``, complete the plan sides the camera could not
             see to the generator's typical size of the class
             (:func:`pipeline.render.lift.complete_hidden_sides`); False keeps the boxes as seen.
+        fit_size_ranges: with ``init="fit"``, bring every fitted width, depth and height
+            inside the generator's plausible range of its class
+            (:func:`pipeline.render.lift.clamp_to_size_range`).
+        fit_place_unseen: with ``init="fit"``, move the objects the target does not show so
+            the graph's relations with the shown ones hold
+            (:func:`pipeline.refine.decoding.fitted_start_layouts`, ``place_unseen``).
         seed: seeds prior samples and render noise; same seed, same result (0 .. 2^32 - 1).
         progress: show a tqdm bar (step, attempt, loss).
     """
@@ -203,6 +209,8 @@ class RefineSettings:
     fit_refines: str = "offsets"
     fit_posterior_scale: float = 1.0
     fit_hidden_sides: bool = True
+    fit_size_ranges: bool = True
+    fit_place_unseen: bool = True
     ground_objects: bool = True
     seed: int = 0
     progress: bool = True
