@@ -299,3 +299,47 @@ def test_fit_views_clamps_only_with_size_ranges(mitsuba_variant):
     unclamped = fit_views(depth, labels, cam, layout.room_size, size_ranges=ranges,
                           settings=FitSettings(clamp_to_size_range=False))
     np.testing.assert_allclose(unclamped.layout.boxes, plain.layout.boxes)
+
+
+def test_free_space_counts_points_inside_boxes():
+    from pipeline.render.lift import FreeSpace
+
+    pts = np.array([[1.02, 1.02, 0.52], [1.52, 1.02, 0.52], [1.52, 1.02, 1.52],
+                    [3.97, 3.97, 2.47]])
+    space = FreeSpace(pts, (4.0, 4.0, 2.5), cell=0.05, margin=0.02)
+    lo = np.array([[0.9, 0.9, 0.0], [0.9, 0.9, 0.0], [3.0, 3.0, 0.0], [0.0, 0.0, 0.0],
+                   [1.0, 1.0, 0.5]])
+    hi = np.array([[1.1, 1.1, 1.0], [1.6, 1.1, 1.0], [3.5, 3.5, 2.0], [4.0, 4.0, 2.5],
+                   [1.05, 1.05, 0.55]])
+    # one point; two (the third is above); none; the whole room: three (the fourth lies in a
+    # voxel that reaches within the margin of the room's corner); a box around one point but
+    # no wider than the margins: none
+    np.testing.assert_array_equal(space.count(lo, hi), [1, 2, 0, 3, 0])
+
+
+def test_hidden_shift_moves_a_group_out_of_seen_space_by_the_least_shift():
+    from pipeline.render.lift import FreeSpace, hidden_shift
+
+    room = (4.0, 4.0, 2.5)
+    # the camera saw through a slab of floor x 0..2, y 0..4, 0.1..0.3 m up
+    g = np.mgrid[0.025:2.0:0.05, 0.025:4.0:0.05, 0.125:0.3:0.05].reshape(3, -1).T
+    space = FreeSpace(g, room)
+    stand = np.array([[1.5, 2.0, 0.0, 2.0, 2.4, 0.5]])
+    shift = hidden_shift(stand, np.zeros(1, int), space, np.zeros((0, 6)), room)
+    # out of the slab along +x: its left side at x >= 2 - margin, a 5 cm grid of shifts
+    assert shift[1] == pytest.approx(0.0)
+    assert 0.45 <= shift[0] <= 0.55
+    # already hidden: no shift
+    hidden = stand + np.array([2.0, 0, 0, 2.0, 0, 0])
+    np.testing.assert_array_equal(hidden_shift(hidden, np.zeros(1, int), space,
+                                               np.zeros((0, 6)), room), [0.0, 0.0])
+    # a wardrobe filling the hidden half's near part blocks those places: the stand goes past
+    # it (seen space is resolved to the 5 cm voxel: a box reaching into it by less than one
+    # voxel plus the margin counts as hidden)
+    wardrobe = np.array([[2.0, 1.5, 0.0, 4.0, 2.9, 2.0]])
+    s2 = hidden_shift(stand, np.zeros(1, int), space, wardrobe, room)
+    moved = stand[0] + np.array([s2[0], s2[1], 0, s2[0], s2[1], 0])
+    assert moved[0] >= 1.95 - 1e-9 and (moved[1] >= 2.89 or moved[4] <= 1.51), moved
+    # no hidden place in the room at all: None
+    full = FreeSpace(np.mgrid[0.025:4.0:0.05, 0.025:4.0:0.05, 0.125:0.3:0.05].reshape(3, -1).T, room)
+    assert hidden_shift(stand, np.zeros(1, int), full, np.zeros((0, 6)), room) is None

@@ -786,6 +786,24 @@ def test_unseen_objects_are_placed_around_the_fitted_ones():
     # the lamp moved with its night stand and still stands on it
     np.testing.assert_allclose(placed.boxes[2] - placed.boxes[1],
                                prior.boxes[2] - prior.boxes[1], atol=1e-9)
+    # the camera (at +y) saw through the floor beside the bed, where the night stand now
+    # stands: it and its lamp move, together, to the nearest place the camera could not see
+    # into, overlapping nothing
+    floor = np.mgrid[1.0:2.0:0.05, 1.0:4.0:0.05, 0.1:1.2:0.05].reshape(3, -1).T
+    seen_floor = SimpleNamespace(layout=fit_layout, source=(0,), free_points=floor)
+    hidden = fitted_start_layouts(fake, graph, boxes, logits, seen_floor, ground=True,
+                                  place_unseen=True)[0]
+    np.testing.assert_allclose(hidden.boxes[0], fit_layout.boxes[0])
+    from pipeline.render.lift import FreeSpace
+
+    space = FreeSpace(floor, room)
+    assert space.count(hidden.boxes[1:, :3], hidden.boxes[1:, 3:]).sum() == 0
+    assert space.count(placed.boxes[1:2, :3], placed.boxes[1:2, 3:]).sum() > 0
+    np.testing.assert_allclose(hidden.boxes[2] - hidden.boxes[1],
+                               placed.boxes[2] - placed.boxes[1], atol=1e-9)
+    # the nearest such place: behind the bed's corner (0.67 m away; left of the seen floor,
+    # x <= 1, would be 1 m), and not in the bed
+    np.testing.assert_allclose(hidden.boxes[1], [1.95, 3.0, 0.0, 2.45, 3.4, 0.5], atol=1e-9)
 
 
 def test_physical_terms_hand_cases():

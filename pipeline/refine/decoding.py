@@ -140,7 +140,10 @@ def fitted_start_layouts(generator, graph: SceneGraph, boxes_norm: torch.Tensor,
             with the shown ones hold and they do not interpenetrate them
             (:func:`pipeline.post.repair.repair_relations` with the fitted objects pinned, then
             an unseen object that stands on another is settled onto it): the prior put them
-            beside its own sample of the seen objects, which the fitted boxes replaced.
+            beside its own sample of the seen objects, which the fitted boxes replaced. Then
+            each unseen support group that stands where the camera saw through (the fit's
+            ``free_points``) takes the nearest place out of sight that overlaps nothing
+            (:func:`pipeline.render.lift.hidden_shift`).
     """
     from scipy.optimize import linear_sum_assignment
 
@@ -148,6 +151,12 @@ def fitted_start_layouts(generator, graph: SceneGraph, boxes_norm: torch.Tensor,
     room = fitted.layout.room_size
     fit_boxes = np.asarray(fitted.layout.boxes, np.float64)  # (F, 6)
     fit_bins = np.asarray(fitted.layout.angle_bins, np.int64)
+    space = None
+    free = getattr(fitted, "free_points", None)
+    if place_unseen and free is not None and len(free):
+        from ..render.lift import FreeSpace
+
+        space = FreeSpace(free, room)
     out = []
     for a in range(boxes_norm.shape[0]):
         start = generator.to_layout(graph, boxes_norm[a], angle_logits[a], room)
@@ -181,6 +190,8 @@ def fitted_start_layouts(generator, graph: SceneGraph, boxes_norm: torch.Tensor,
                     boxes[i, 2] = min(bottom, boxes[i, 5] - 0.02)
         if place_unseen and taken.any() and not taken.all():
             boxes = _place_unseen(boxes, bins, graph, room, taken)
+            if space is not None:
+                boxes = _hide_unseen(boxes, bins, graph, room, taken, space)
         out.append(Layout.from_arrays(room, classes, boxes, bins,
                                       [o.attribute for o in graph.objects], clip_to_room=True))
     return out
@@ -199,6 +210,35 @@ def _place_unseen(boxes: np.ndarray, bins: np.ndarray, graph: SceneGraph, room,
     placed = repair_relations(clipped, bins, graph, room, pinned=seen)
     settled = settle_supported_objects(placed, bins, graph)
     return np.where(seen[:, None], boxes, settled)
+
+
+def _hide_unseen(boxes: np.ndarray, bins: np.ndarray, graph: SceneGraph, room, seen: np.ndarray,
+                 space) -> np.ndarray:
+    """(O, 6) boxes with every wholly unseen support group moved out of the seen free space
+    (``space``, a :class:`pipeline.render.lift.FreeSpace`), nearest place first; a group with
+    no hidden place left stays."""
+    from ..post.settle import support_edges
+    from ..render.lift import hidden_shift
+
+    out = np.array(boxes, np.float64)
+    root = list(range(graph.num_objects))
+    for s, o in support_edges(graph):  # supports first: o's root is final
+        root[s] = root[o]
+    groups: dict[int, list[int]] = {}
+    for i, r in enumerate(root):
+        groups.setdefault(r, []).append(i)
+    flat = np.array([o.cls == "rug" for o in graph.objects])  # rugs may lie under anything
+    for r, members in groups.items():
+        if seen[members].any() or flat[members].all():
+            continue
+        others = [i for i in range(graph.num_objects) if root[i] != r and not flat[i]]
+        lo, hi = footprint_bounds(out[others], bins[others])
+        blockers = np.column_stack([lo, out[others, 2], hi, out[others, 5]])
+        shift = hidden_shift(out[members], bins[members], space, blockers, room)
+        if shift is not None:
+            out[members, 0:2] += shift
+            out[members, 3:5] += shift
+    return out
 
 
 def apply_offsets(centers: torch.Tensor, sizes: torch.Tensor, yaw: torch.Tensor,

@@ -134,6 +134,8 @@ class ExemplarFit:
         notes: what was dropped or merged.
         source: per object, its instance id - 1 (the object index in the rendered layout), or
             -1 when fitted from labels alone.
+        free_points: (N, 3) points the camera saw through (:func:`free_space_points`), or
+            None when the fit did not need them.
     """
 
     layout: Layout
@@ -141,6 +143,7 @@ class ExemplarFit:
     pixels: tuple[int, ...]
     notes: tuple[str, ...] = field(default_factory=tuple)
     source: tuple[int, ...] = field(default_factory=tuple)
+    free_points: np.ndarray | None = field(default=None, repr=False, compare=False)
 
 
 def _clean_outline(depth: np.ndarray, mask: np.ndarray, tolerance: float = 0.0) -> np.ndarray:
@@ -227,6 +230,83 @@ def free_space_points(points: np.ndarray, valid: np.ndarray, eye: Sequence[float
     fractions = [np.full_like(length, f) for f in (0.1, 0.25, 0.5, 0.7, 0.85)]
     fractions.append(np.clip(1.0 - near_m / np.maximum(length, 1e-9), 0.0, None))
     return np.concatenate([eye + ray * f for f in fractions])
+
+
+class FreeSpace:
+    """Counts of free-space points (:func:`free_space_points`) in axis-aligned boxes, for many
+    boxes at once: the points binned into ``cell``-metre voxels, with a summed-volume table.
+
+    ``count(lo, hi)``: lo, hi (K, 3) corners -> (K,) points in voxels wholly inside
+    ``[lo + margin, hi - margin]`` (a box touching seen space by less than the margin is free).
+    """
+
+    def __init__(self, points: np.ndarray, room_size: Sequence[float], cell: float = 0.05,
+                 margin: float = 0.02):
+        self.cell, self.margin = float(cell), float(margin)
+        room = np.asarray(room_size, np.float64)
+        self.shape = np.maximum(np.ceil(room / self.cell).astype(int), 1)  # (3,) voxels
+        pts = np.asarray(points, np.float64).reshape(-1, 3)
+        idx = np.floor(pts / self.cell).astype(int)
+        keep = ((idx >= 0) & (idx < self.shape)).all(1)
+        grid = np.zeros(self.shape, np.int64)
+        np.add.at(grid, tuple(idx[keep].T), 1)
+        table = np.zeros(self.shape + 1, np.int64)
+        table[1:, 1:, 1:] = grid.cumsum(0).cumsum(1).cumsum(2)
+        self.table = table
+
+    def count(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        lo = np.clip(np.ceil((np.asarray(lo, np.float64) + self.margin) / self.cell - 1e-9), 0,
+                     self.shape).astype(int)  # (K, 3) first voxel inside
+        hi = np.clip(np.floor((np.asarray(hi, np.float64) - self.margin) / self.cell + 1e-9), 0,
+                     self.shape).astype(int)  # (K, 3) one past the last
+        hi = np.maximum(hi, lo)
+        t = self.table
+        x0, y0, z0 = lo.T
+        x1, y1, z1 = hi.T
+        return (t[x1, y1, z1] - t[x0, y1, z1] - t[x1, y0, z1] - t[x1, y1, z0]
+                + t[x0, y0, z1] + t[x0, y1, z0] + t[x1, y0, z0] - t[x0, y0, z0])
+
+
+def hidden_shift(boxes: np.ndarray, angle_bins: np.ndarray, space: FreeSpace,
+                 blockers: np.ndarray, room_size: Sequence[float], step: float = 0.05
+                 ) -> np.ndarray | None:
+    """The smallest plan shift (2,) that moves a rigid group of boxes out of seen space.
+
+    An object the target does not show is either outside the view or behind what it shows;
+    a start that puts it where the camera saw empty floor contradicts the image. The group's
+    boxes (G, 6) with their yaw bins (G,) (bounding boxes of their rotated footprints are
+    tested) may not hold free-space points of ``space``, stay inside the room and do not
+    overlap the ``blockers`` (B, 6) (axis-aligned, in plan and height, by more than 1 cm).
+    Candidates lie on a ``step``-metre grid. Returns (0, 0) when the group is already
+    hidden, None when no hidden place exists.
+    """
+    boxes = np.asarray(boxes, np.float64).reshape(-1, 6)
+    lo2, hi2 = footprint_bounds(boxes, np.asarray(angle_bins))  # (G, 2) each
+    lo = np.column_stack([lo2, boxes[:, 2]])
+    hi = np.column_stack([hi2, boxes[:, 5]])
+    room = np.asarray(room_size, np.float64)
+    if space.count(lo, hi).sum() == 0:
+        return np.zeros(2)
+    # every shift that keeps the group inside the room
+    xs = np.arange(-lo[:, 0].min(), room[0] - hi[:, 0].max() + 1e-9, step)
+    ys = np.arange(-lo[:, 1].min(), room[1] - hi[:, 1].max() + 1e-9, step)
+    if not len(xs) or not len(ys):
+        return None
+    shifts = np.stack(np.meshgrid(xs, ys, indexing="ij"), -1).reshape(-1, 2)  # (K, 2)
+    shift3 = np.column_stack([shifts, np.zeros(len(shifts))])
+    ok = np.ones(len(shifts), bool)
+    blockers = np.asarray(blockers, np.float64).reshape(-1, 6)
+    for g in range(len(boxes)):
+        glo, ghi = lo[g] + shift3, hi[g] + shift3  # (K, 3)
+        ok &= space.count(glo, ghi) == 0
+        if len(blockers):
+            over = (np.minimum(ghi[:, None], blockers[None, :, 3:])
+                    - np.maximum(glo[:, None], blockers[None, :, :3]))  # (K, B, 3)
+            ok &= ~(over > 0.01).all(2).any(1)
+    if not ok.any():
+        return None
+    best = np.flatnonzero(ok)[np.argmin((shifts[ok] ** 2).sum(1))]
+    return shifts[best]
 
 
 def _carve(lo: np.ndarray, hi: np.ndarray, seen_lo: np.ndarray, seen_hi: np.ndarray,
@@ -515,8 +595,9 @@ def fit_views(depth: np.ndarray, labels: np.ndarray, camera: Camera,
     if inst is None:
         fitted = _merge_split_objects(fitted, notes)
     free = None
+    if s.carve_free_space and (typical_sizes or size_ranges):
+        free = free_space_points(points, valid, camera.origin)
     if typical_sizes:
-        free = free_space_points(points, valid, camera.origin) if s.carve_free_space else None
         for f in fitted:
             if f[0] in typical_sizes:
                 f[1], f[2] = _complete_best_turn(f[1], f[2], typical_sizes[f[0]], camera.origin,
@@ -524,8 +605,6 @@ def fit_views(depth: np.ndarray, labels: np.ndarray, camera: Camera,
                                                  cut_by_frame=f[5] and s.complete_cut_by_frame)
     _grow_supports(fitted, s)
     if size_ranges and s.clamp_to_size_range:
-        if free is None and s.carve_free_space:
-            free = free_space_points(points, valid, camera.origin)
         for f in fitted:
             if f[0] in size_ranges:
                 f[1] = clamp_to_size_range(f[1], f[2], f[0], *size_ranges[f[0]], camera.origin,
@@ -538,7 +617,7 @@ def fit_views(depth: np.ndarray, labels: np.ndarray, camera: Camera,
     boxes = clip_boxes_to_room(boxes, bins, room_size)
     layout = Layout.from_arrays(room_size, [f[0] for f in fitted], boxes, bins)
     return ExemplarFit(layout, full_scene_graph(layout), tuple(f[3] for f in fitted), tuple(notes),
-                       tuple(f[4] for f in fitted))
+                       tuple(f[4] for f in fitted), free)
 
 
 def _grow_supports(fitted: list, s: FitSettings) -> None:
