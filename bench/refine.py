@@ -57,7 +57,8 @@ VARIANTS = {
                   "ours with the paper's loss only (class-conditioned depth, no 3D point term "
                   "or warm-up)"),
     "latent": ({"optimize": "latent"}, "ours, latent codes only"),
-    "sil1": ({"silhouette_spp": 1}, "ours, 1 edge sample per pixel in the silhouette pass"),
+    "sil4": ({"silhouette_spp": None},
+             "ours with spp (4) edge samples per pixel in the silhouette pass, not 1"),
     "paper": ({"init": "posterior"}, "paper protocol: start from the GT layout's posterior"),
     "bothdepth": ({"beta": 1.0}, "ours + the class-conditioned depth term (weight 1)"),
     "sequential": ({"batched": False}, "ours, attempts one after another (one renderer and "
@@ -402,7 +403,9 @@ def _overrides(text: str) -> dict:
                              f"({', '.join(sorted(fields))})")
         default = getattr(RefineSettings(), key)
         try:
-            if isinstance(default, bool):
+            if default is None:  # an optional field (silhouette_spp): an integer or "none"
+                out[key] = None if value.strip().lower() == "none" else int(value)
+            elif isinstance(default, bool):
                 if value.strip().lower() not in ("true", "false", "1", "0"):
                     raise ValueError(value)
                 out[key] = value.strip().lower() in ("true", "1")
@@ -413,7 +416,8 @@ def _overrides(text: str) -> dict:
             else:
                 out[key] = value.strip()
         except ValueError:
-            raise InputError(f"--set: {key}={value!r} is not a {type(default).__name__}") from None
+            kind = "an integer or none" if default is None else f"a {type(default).__name__}"
+            raise InputError(f"--set: {key}={value!r} is not {kind}") from None
     return out
 
 

@@ -30,7 +30,10 @@ class RefineSettings:
             on rooms 20-39), so the cheaper 4 stays.
         silhouette_spp: edge samples per pixel of the projective gradient pass
             (``RenderSettings.silhouette_spp``); None = ``spp``. The edge pass is most of a
-            step's cost (bench/render.py).
+            step's cost (bench/render.py). One sample per pixel: on the 30 validation targets
+            (60 x 6 at 128^2) the prior start reached 3D IoU 0.300 against 0.301 with ``spp``
+            (4) in 11.7 against 15.2 s a scene, the fit start 0.439 either way in 8.3 against
+            10.5 s.
         integrator: ``"projective"`` (silhouette-correct gradients) or ``"aov"`` (interior-only
             gradients; the benchmark's baseline).
         lr_latent: Adam learning rate of the latent codes.
@@ -158,10 +161,13 @@ class RefineSettings:
             (:func:`pipeline.render.lift.complete_hidden_sides`); False keeps the boxes as seen.
         fit_size_ranges: with ``init="fit"``, bring every fitted width, depth and height
             inside the generator's plausible range of its class
-            (:func:`pipeline.render.lift.clamp_to_size_range`).
+            (:func:`pipeline.render.lift.clamp_to_size_range`; validation starts, one attempt:
+            3D IoU 0.412 -> 0.425).
         fit_place_unseen: with ``init="fit"``, move the objects the target does not show so
-            the graph's relations with the shown ones hold
-            (:func:`pipeline.refine.decoding.fitted_start_layouts`, ``place_unseen``).
+            the graph's relations with the shown ones hold, then out of the space the camera
+            saw through (:func:`pipeline.refine.decoding.fitted_start_layouts`,
+            ``place_unseen``; validation starts: 3D IoU 0.425 -> 0.432, objects in collision
+            0.191 -> 0.127, semantic CE 1.11 -> 0.92).
         seed: seeds prior samples and render noise; same seed, same result (0 .. 2^32 - 1).
         progress: show a tqdm bar (step, attempt, loss).
     """
@@ -170,7 +176,7 @@ class RefineSettings:
     attempts: int = 6
     resolution: int = 128
     spp: int = 4
-    silhouette_spp: int | None = None
+    silhouette_spp: int | None = 1
     integrator: str = "projective"
     lr_latent: float = 0.02
     lr_decoder: float = 3e-5

@@ -43,6 +43,14 @@ refinement (:mod:`pipeline.refine`).
    collisions 0.187 either way; test rooms 100-129 after refinement 0.417 -> 0.426). For
    relations alone it gains nothing (pair agreement 0.886 with it, 0.891 without, 8
    procedural rooms), so the exemplar path keeps the boxes as seen.
+5. **Plausible sizes (optional).** Given per-class size ranges (``fit_views(size_ranges=...)``;
+   the refinement's ``fit`` start passes the generator's training ranges), every fitted box is
+   brought inside its class's range (:func:`clamp_to_size_range`): the height is clamped (a rug
+   fitted 0.36 m tall from outline pixels that mix in the bed behind it comes down to 2 cm) and
+   a plan side shorter than the class's smallest grows to it away from the camera, carved like
+   the completions. On the 30 validation targets, one attempt's start, 3D IoU 0.412 -> 0.425
+   (0.420 with heights alone, 0.428 uncarved at semantic CE 1.19 against 1.11; shrinking sides
+   longer than the range as well lowered it).
 
 Measured (``python -m bench.exemplar_roundtrip``): over 8 procedural rooms rendered at
 128 x 128 (spp 16), the fitted layouts of the visible objects give the same predicate as the
