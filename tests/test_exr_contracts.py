@@ -504,8 +504,21 @@ def test_missing_channel_lists_the_present_ones(tmp_path, name, present):
 
 def test_subsampled_channel_is_refused(tmp_path):
     def edit(header, ch):
-        ch["R"] = OpenEXR.Channel("R", ch["R"], 2, 1)  # every 2nd column, every row
-    bad = _rewritten(tmp_path, edit)
+        # every 2nd column, every row, as the subsampled array itself
+        ch["R"] = OpenEXR.Channel("R", ch["R"][:, ::2].copy(), 2, 1)
+
+    def edit_full(header, ch):  # what OpenEXR releases before 3.5.5 take
+        ch["R"] = OpenEXR.Channel("R", ch["R"], 2, 1)
+
+    try:
+        bad = _rewritten(tmp_path, edit_full)
+    except ValueError:
+        try:
+            bad = _rewritten(tmp_path, edit)
+        except ValueError as exc:  # 3.5.5 wants R at 2 x 2 but also every channel's shape equal
+            # (an optional check: the reason must not read as a missing library, see conftest)
+            pytest.skip(f"the EXR bindings {OpenEXR.__version__} cannot write a subsampled "
+                        f"channel ({exc})")
     _raises(InputError, f"{_where(bad)}: channel 'R' is subsampled (2x1); use full resolution",
             read_target, bad)
 

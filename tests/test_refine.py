@@ -929,3 +929,30 @@ def test_image_metrics_of_a_perfect_and_a_wrong_render():
     mm = image_metrics(mixed, tdepth.numpy(), tlabels.numpy())
     assert mm["semantic_ce"] == pytest.approx(m["semantic_ce"])
     assert mm["semantic_ce_optim"] == pytest.approx(mb["semantic_ce"])
+
+
+def test_an_unseen_object_beside_only_a_seen_rug_is_hidden_without_blockers():
+    """The only seen object is a rug (never a blocker): the unseen night stand still moves out
+    of the seen space, with nothing to avoid."""
+    from types import SimpleNamespace
+
+    from pipeline.data.layout import Layout
+    from pipeline.graph.scene_graph import SceneGraph
+    from pipeline.refine.decoding import fitted_start_layouts
+    from pipeline.render.lift import FreeSpace
+
+    room = (4.0, 4.0, 2.6)
+    graph = SceneGraph.from_json({"objects": ["rug", "nightstand"], "relations": []})
+    prior = Layout.from_arrays(room, ["rug", "nightstand"],
+                               np.array([[1.0, 1.0, 0.0, 3.0, 3.0, 0.015],
+                                         [1.5, 1.5, 0.0, 2.0, 1.9, 0.5]]), np.zeros(2, int))
+    fake = SimpleNamespace(to_layout=lambda g, b, a, r: prior)
+    floor = np.mgrid[0.0:4.0:0.05, 0.0:2.5:0.05, 0.1:0.6:0.05].reshape(3, -1).T
+    fitted = SimpleNamespace(layout=Layout.from_arrays(room, ["rug"], prior.boxes[:1],
+                                                       np.zeros(1, int)),
+                             source=(0,), free_points=floor)
+    out = fitted_start_layouts(fake, graph, torch.zeros(1, 2, 6), torch.zeros(1, 2, 24), fitted,
+                               place_unseen=True)[0]
+    np.testing.assert_allclose(out.boxes[0], prior.boxes[0])
+    assert FreeSpace(floor, room).count(out.boxes[1:, :3], out.boxes[1:, 3:]).sum() == 0
+    assert out.boxes[1, 1] >= 2.45 - 1e-9  # beyond the seen floor (voxel-resolved)

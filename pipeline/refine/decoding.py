@@ -232,8 +232,10 @@ def _hide_unseen(boxes: np.ndarray, bins: np.ndarray, graph: SceneGraph, room, s
         if seen[members].any() or flat[members].all():
             continue
         others = [i for i in range(graph.num_objects) if root[i] != r and not flat[i]]
-        lo, hi = footprint_bounds(out[others], bins[others])
-        blockers = np.column_stack([lo, out[others, 2], hi, out[others, 5]])
+        blockers = np.zeros((0, 6))
+        if others:
+            lo, hi = footprint_bounds(out[others], bins[others])
+            blockers = np.column_stack([lo, out[others, 2], hi, out[others, 5]])
         shift = hidden_shift(out[members], bins[members], space, blockers, room)
         if shift is not None:
             out[members, 0:2] += shift
