@@ -317,6 +317,24 @@ def hidden_shift(boxes: np.ndarray, angle_bins: np.ndarray, space: FreeSpace,
     return shifts[best]
 
 
+def _object_frame(box: np.ndarray, angle_bin: int, eye: Sequence[float],
+                  free_points: np.ndarray | None):
+    """A box's footprint centre (2,), the eye's plan position in the box's frame (2,), and the
+    free points in that frame (N, 3: local x, y, world z; None without points)."""
+    yaw = angle_bin * math.pi / 12
+    c, s = math.cos(yaw), math.sin(yaw)
+    centre = (box[:2] + box[3:5]) / 2
+    rel = np.asarray(eye, np.float64)[:2] - centre
+    eye_local = np.array([c * rel[0] + s * rel[1], -s * rel[0] + c * rel[1]])
+    free_local = None
+    if free_points is not None and len(free_points):
+        pts = np.asarray(free_points, np.float64)
+        d = pts[:, :2] - centre
+        free_local = np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1],
+                                      pts[:, 2]])
+    return centre, eye_local, free_local
+
+
 def _carve(lo: np.ndarray, hi: np.ndarray, seen_lo: np.ndarray, seen_hi: np.ndarray,
            free_local: np.ndarray, z_range: tuple[float, float], axis: int,
            margin: float) -> None:
@@ -400,19 +418,10 @@ def complete_hidden_sides(box: np.ndarray, angle_bin: int, typical_size: Sequenc
     """
     box = np.asarray(box, np.float64)
     typical = np.asarray(typical_size, np.float64)
-    yaw = angle_bin * math.pi / 12
-    c, s = math.cos(yaw), math.sin(yaw)
     size = box[3:5] - box[:2]
-    centre = (box[:2] + box[3:5]) / 2
-    rel = np.asarray(eye, np.float64)[:2] - centre
-    eye_local = np.array([c * rel[0] + s * rel[1], -s * rel[0] + c * rel[1]])  # object frame
+    centre, eye_local, free_local = _object_frame(box, angle_bin, eye, free_points)
     lo, hi = -size / 2, size / 2
     seen_lo, seen_hi = lo.copy(), hi.copy()
-    free_local = None
-    if free_points is not None and len(free_points):
-        d = np.asarray(free_points, np.float64)[:, :2] - centre
-        free_local = np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1],
-                                      np.asarray(free_points, np.float64)[:, 2]])
     for axis in range(2):
         if size[axis] < fraction * typical[axis]:
             grow = typical[axis] - size[axis]
@@ -476,19 +485,10 @@ def clamp_to_size_range(box: np.ndarray, angle_bin: int, cls: str, low: Sequence
         zlo = zhi - height
     else:
         zhi = zlo + height
-    yaw = angle_bin * math.pi / 12
-    c, s = math.cos(yaw), math.sin(yaw)
-    centre = (box[:2] + box[3:5]) / 2
-    rel = np.asarray(eye, np.float64)[:2] - centre
-    eye_local = np.array([c * rel[0] + s * rel[1], -s * rel[0] + c * rel[1]])  # object frame
+    centre, eye_local, free_local = _object_frame(box, angle_bin, eye, free_points)
     half = (box[3:5] - box[:2]) / 2
     lo, hi = -half, half.copy()
     seen_lo, seen_hi = lo.copy(), hi.copy()
-    free_local = None
-    if free_points is not None and len(free_points):
-        d = np.asarray(free_points, np.float64)[:, :2] - centre
-        free_local = np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1],
-                                      np.asarray(free_points, np.float64)[:, 2]])
     for axis in range(2):
         short = low[axis] - (hi[axis] - lo[axis])
         if short <= 0:
