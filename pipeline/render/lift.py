@@ -15,7 +15,7 @@ refinement (:mod:`pipeline.refine`).
    interior pixel take that pixel's depth.
 3. **Box fit on the floor plane.** The yaw is the 15-degree bin (0..75 degrees) whose rotated
    frame gives the smallest footprint area of the points' 1st..99th percentile extents (a
-   turned bin must beat the wall-aligned one by 15 %, see ``turn_area_ratio``); the
+   turned bin must beat the wall-aligned one by 30 %, see ``turn_area_ratio``); the
    box is those extents; furniture stands on the floor (its foot is often hidden), while
    lamps, televisions and plants start at their lowest visible point (snapped to the floor
    within 8 cm). A raised object standing on another grows its support's footprint to hold it
@@ -85,7 +85,10 @@ class FitSettings:
         trim_percent: the box spans the trim..(100 - trim) percentiles of the points per axis.
         floor_snap_m: an object whose lowest point is this close to the floor stands on it.
         turn_area_ratio: a yaw off the room axes is kept only when its footprint area is below
-            this share of the axis-aligned one.
+            this share of the axis-aligned one. 0.7 (was 0.85): on the 30 validation targets,
+            one attempt's fitted start, 3D IoU 0.432 at 0.85, 0.434 at 0.8, 0.437 at 0.75,
+            0.438 at 0.7, 0.438 at 0.6, 0.436 at 0.5 (stools and night stands seen from a few
+            pixels came out turned 30-45 degrees).
         clean_min_pixels: masks with at least this many pixels take their outline's depth from
             the nearest interior pixel where the outline is more than ``clean_tolerance_m``
             farther (see :func:`_clean_outline`).
@@ -115,7 +118,7 @@ class FitSettings:
     floor_snap_m: float = 0.08
     clean_min_pixels: int = 20
     clean_tolerance_m: float = 0.5
-    turn_area_ratio: float = 0.85
+    turn_area_ratio: float = 0.7
     support_gap_m: float = 0.08
     hidden_side_fraction: float = 0.5
     carve_free_space: bool = True
