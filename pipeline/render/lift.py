@@ -54,7 +54,8 @@ refinement (:mod:`pipeline.refine`).
 
 Measured (``python -m bench.exemplar_roundtrip``): over 8 procedural rooms rendered at
 128 x 128 (spp 16), the fitted layouts of the visible objects give the same predicate as the
-rendered layout for 93.5 % of object pairs (92.5 % at 256 x 256); most misses are "touching"
+rendered layout for 94.2 % of object pairs (93.4 % with the earlier 15 % turn rule; 92.5 % at
+256 x 256 before it); most misses are "touching"
 vs "left of"-style calls within a few centimetres, and objects the camera sees only in part.
 """
 from __future__ import annotations
