@@ -403,8 +403,10 @@ def _overrides(text: str) -> dict:
                              f"({', '.join(sorted(fields))})")
         default = getattr(RefineSettings(), key)
         try:
-            if default is None:  # an optional field (silhouette_spp): an integer or "none"
-                out[key] = None if value.strip().lower() == "none" else int(value)
+            if default is None:  # an optional field: "none", a boolean or an integer
+                v = value.strip().lower()
+                out[key] = None if v == "none" else (v == "true") if v in ("true", "false") \
+                    else int(value)
             elif isinstance(default, bool):
                 if value.strip().lower() not in ("true", "false", "1", "0"):
                     raise ValueError(value)
@@ -416,7 +418,8 @@ def _overrides(text: str) -> dict:
             else:
                 out[key] = value.strip()
         except ValueError:
-            kind = "an integer or none" if default is None else f"a {type(default).__name__}"
+            kind = "none, true, false or an integer" if default is None \
+                else f"a {type(default).__name__}"
             raise InputError(f"--set: {key}={value!r} is not {kind}") from None
     return out
 

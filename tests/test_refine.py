@@ -956,3 +956,12 @@ def test_an_unseen_object_beside_only_a_seen_rug_is_hidden_without_blockers():
     np.testing.assert_allclose(out.boxes[0], prior.boxes[0])
     assert FreeSpace(floor, room).count(out.boxes[1:, :3], out.boxes[1:, 3:]).sum() == 0
     assert out.boxes[1, 1] >= 2.45 - 1e-9  # beyond the seen floor (voxel-resolved)
+
+
+def test_keep_graph_is_on_for_the_fit_start_unless_set():
+    assert RefineSettings(init="fit").keeps_graph
+    assert not RefineSettings(init="prior").keeps_graph
+    assert not RefineSettings(init="fit", keep_graph=False).keeps_graph
+    assert RefineSettings(init="prior", keep_graph=True).keeps_graph
+    with pytest.raises(InputError, match="keep_graph"):
+        RefineSettings(keep_graph="yes")

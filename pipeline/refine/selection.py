@@ -6,7 +6,9 @@ objects into each other even with the physical hinges in the loss. With ``keep_g
 iterate may be the result only when it keeps what the attempt's start had: scene-graph accuracy
 at least the start's, and a share of objects in collision (pairs the graph stacks exempt) at
 most the start's. The lowest-loss such iterate wins; when none qualifies, the lowest-loss
-iterate of all (noted in the record).
+iterate of all (noted in the record). It is on by default for the fitted start, whose result
+should never be a worse room than what the target showed, and off for the prior start, where
+it cost IoU (``RefineSettings.keep_graph`` and ``keeps_graph``).
 """
 from __future__ import annotations
 
@@ -74,5 +76,5 @@ def iterate_choice(start: Layout, graph: SceneGraph, settings) -> BestIterate:
     from ..eval.metrics import graph_overlap_exempt
 
     exempt = graph_overlap_exempt(graph)
-    keep = graph_and_collisions(start, graph, exempt) if settings.keep_graph else None
+    keep = graph_and_collisions(start, graph, exempt) if settings.keeps_graph else None
     return BestIterate(graph, exempt, keep)

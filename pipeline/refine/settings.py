@@ -75,6 +75,10 @@ class RefineSettings:
         keep_graph: an iterate may be an attempt's result only when its scene-graph accuracy
             is at least, and its share of objects in collision at most, the attempt's start's
             (:mod:`pipeline.refine.selection`); the lowest-loss iterate of all when none is.
+            None (the default): on for ``init="fit"``, off otherwise. From the fitted start it
+            costs almost nothing (30 validation targets, 60 x 6: 3D IoU 0.4448 free, 0.4443
+            kept; scene-graph accuracy kept in 100 % of the scenes instead of 90 %, mean 0.914
+            -> 0.920); from the prior it cost 15 % of the IoU (0.247 -> 0.209, an earlier loss).
         candidate_mask: class weights of the candidate's class-conditioned depth maps:
             ``"hard"`` (the one-hot of its own labels: the paper's definition on both images;
             depth gradients, silhouettes included, move the objects, the semantic term moves the
@@ -194,7 +198,7 @@ class RefineSettings:
     warmup_steps: int = 5
     delta: float = 1.0
     keep_best_step: bool = True
-    keep_graph: bool = False
+    keep_graph: bool | None = None
     candidate_mask: str = "hard"
     repair_relations: bool = False
     metric_semantic_temperature: float = 0.1
@@ -225,6 +229,11 @@ class RefineSettings:
     def refines_latents(self) -> bool:
         """Whether the latent codes (and the decoder copies) are optimized."""
         return not (self.init == "fit" and self.box_offsets and self.fit_refines == "offsets")
+
+    @property
+    def keeps_graph(self) -> bool:
+        """Whether the result must keep the start's graph accuracy and collisions."""
+        return self.init == "fit" if self.keep_graph is None else bool(self.keep_graph)
 
     @property
     def trains_decoder(self) -> bool:
@@ -260,6 +269,9 @@ class RefineSettings:
         self.validate()
 
     def validate(self) -> None:
+        if self.keep_graph is not None and not isinstance(self.keep_graph, (bool, np.bool_)):
+            raise InputError(f"refine settings: keep_graph must be None, True or False, got "
+                             f"{self.keep_graph!r}")
         if self.silhouette_spp is not None and (not isinstance(self.silhouette_spp, (int, np.integer))
                                                 or self.silhouette_spp < 1):
             raise InputError(f"refine settings: silhouette_spp must be None or an integer >= 1, "
