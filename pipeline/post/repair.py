@@ -41,7 +41,7 @@ from ..data.layout import Layout, clip_boxes_to_room, footprint_bounds
 from ..data.relations import RelationSettings, pair_predicates
 from ..errors import InputError
 from ..graph.scene_graph import SceneGraph
-from .settle import support_edges
+from .settle import support_roots
 
 # Sector axis (unit vector from the object's centre to the subject's) of each predicate, and
 # whether the predicate needs the pair to touch.
@@ -107,14 +107,6 @@ class RepairSettings:
                              f"{self.resolve_collisions!r}")
 
 
-def _support_roots(graph: SceneGraph) -> np.ndarray:
-    """(O,) index of the object at the bottom of each object's support chain (itself if none)."""
-    root = np.arange(graph.num_objects)
-    for s, o in support_edges(graph):  # supports come before what stands on them
-        root[s] = root[o]
-    return root
-
-
 @dataclass(frozen=True)
 class _GraphPlan:
     """What :func:`repair_relations` needs of a graph alone, computed once per graph (sampling
@@ -156,7 +148,7 @@ def _graph_plan(graph: SceneGraph) -> _GraphPlan:
             edges.append((a, b, (ax, ay), (-ay, ax), touching))
         else:
             edges.append(None)
-    root = _support_roots(graph)
+    root = support_roots(graph)
     members = tuple(np.nonzero(root == r)[0].tolist() for r in range(graph.num_objects))
     iu, ju = np.triu_indices(graph.num_objects, 1)
     keep = ~_may_overlap(graph, root)[iu, ju]

@@ -69,6 +69,14 @@ def _bounds(box: list[float], angle_bin) -> tuple[float, float, float, float]:
     return cx - ex, cy - ey, cx + ex, cy + ey
 
 
+def support_roots(graph: SceneGraph) -> np.ndarray:
+    """(O,) index of the object at the bottom of each object's support chain (itself if none)."""
+    root = np.arange(graph.num_objects)
+    for s, o in support_edges(graph):  # supports come before what stands on them
+        root[s] = root[o]
+    return root
+
+
 def settle_supported_objects(boxes: np.ndarray, angle_bins: np.ndarray,
                              graph: SceneGraph) -> np.ndarray:
     """Boxes (O, 6) in metres with every ``on`` edge of ``graph`` made true; a new array.

@@ -217,13 +217,11 @@ def _hide_unseen(boxes: np.ndarray, bins: np.ndarray, graph: SceneGraph, room, s
     """(O, 6) boxes with every wholly unseen support group moved out of the seen free space
     (``space``, a :class:`pipeline.render.lift.FreeSpace`), nearest place first; a group with
     no hidden place left stays."""
-    from ..post.settle import support_edges
+    from ..post.settle import support_roots
     from ..render.lift import hidden_shift
 
     out = np.array(boxes, np.float64)
-    root = list(range(graph.num_objects))
-    for s, o in support_edges(graph):  # supports first: o's root is final
-        root[s] = root[o]
+    root = support_roots(graph).tolist()
     groups: dict[int, list[int]] = {}
     for i, r in enumerate(root):
         groups.setdefault(r, []).append(i)

@@ -339,6 +339,21 @@ def _object_frame(box: np.ndarray, angle_bin: int, eye: Sequence[float],
     return centre, eye_local, free_local
 
 
+def _grow_hidden_side(lo: np.ndarray, hi: np.ndarray, seen_lo: np.ndarray, seen_hi: np.ndarray,
+                      axis: int, amount: float, eye_local: np.ndarray,
+                      free_local: np.ndarray | None, z_range: tuple[float, float],
+                      margin: float) -> None:
+    """Grow the local plan extents ``lo``, ``hi`` (2,) (in place) by ``amount`` along ``axis``
+    on the side away from the eye (``eye_local``, the object frame), then carve the growth by
+    the free points (:func:`_carve`; ``seen_lo``/``seen_hi`` are never cut)."""
+    if eye_local[axis] < 0:  # the eye is on the low side: the high side was hidden
+        hi[axis] += amount
+    else:
+        lo[axis] -= amount
+    if free_local is not None:
+        _carve(lo, hi, seen_lo, seen_hi, free_local, z_range, axis, margin)
+
+
 def _carve(lo: np.ndarray, hi: np.ndarray, seen_lo: np.ndarray, seen_hi: np.ndarray,
            free_local: np.ndarray, z_range: tuple[float, float], axis: int,
            margin: float) -> None:
@@ -428,13 +443,8 @@ def complete_hidden_sides(box: np.ndarray, angle_bin: int, typical_size: Sequenc
     seen_lo, seen_hi = lo.copy(), hi.copy()
     for axis in range(2):
         if size[axis] < fraction * typical[axis]:
-            grow = typical[axis] - size[axis]
-            if eye_local[axis] < 0:  # the eye is on the low side: the high side was hidden
-                hi[axis] += grow
-            else:
-                lo[axis] -= grow
-            if free_local is not None:
-                _carve(lo, hi, seen_lo, seen_hi, free_local, (box[2], box[5]), axis, margin)
+            _grow_hidden_side(lo, hi, seen_lo, seen_hi, axis, typical[axis] - size[axis],
+                              eye_local, free_local, (box[2], box[5]), margin)
     if cut_by_frame and free_local is not None:
         # only along the local axis that points most at the eye: the view's border cuts an
         # object in depth (a bed's foot below the view), and beside the eye, sideways growth
@@ -495,14 +505,9 @@ def clamp_to_size_range(box: np.ndarray, angle_bin: int, cls: str, low: Sequence
     seen_lo, seen_hi = lo.copy(), hi.copy()
     for axis in range(2):
         short = low[axis] - (hi[axis] - lo[axis])
-        if short <= 0:
-            continue
-        if eye_local[axis] < 0:  # the eye is on the low side: the high side was hidden
-            hi[axis] += short
-        else:
-            lo[axis] -= short
-        if free_local is not None:
-            _carve(lo, hi, seen_lo, seen_hi, free_local, (zlo, zhi), axis, margin)
+        if short > 0:
+            _grow_hidden_side(lo, hi, seen_lo, seen_hi, axis, short, eye_local, free_local,
+                              (zlo, zhi), margin)
     return _box_from_local(centre, lo, hi, angle_bin, (zlo, zhi))
 
 
