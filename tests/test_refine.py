@@ -196,6 +196,35 @@ def test_point_box_terms_zero_at_cover_and_gradient_matches_finite_differences()
     assert torch.allclose(x.grad, fd, atol=1e-6, rtol=1e-4)
 
 
+def test_point_box_terms_of_stacked_layouts_are_each_ones_alone():
+    """(A, O, 3) inputs give A values, each the term of that layout alone; a class without
+    boxes (4) and boxes without points (9) add nothing; no matching pair at all gives 0."""
+    from pipeline.refine.points import TargetPoints, point_box_terms
+
+    gen = torch.Generator().manual_seed(3)
+    pts = TargetPoints(torch.rand(60, 3, generator=gen) * 3,
+                       torch.tensor([5, 7, 4] * 20))
+    classes = torch.tensor([5, 7, 5, 9])
+    centers = torch.rand(3, 4, 3, generator=gen, dtype=torch.float64) * 3
+    sizes = torch.rand(3, 4, 3, generator=gen, dtype=torch.float64) + 0.1
+    yaw = torch.rand(3, 4, generator=gen, dtype=torch.float64) * 3
+    stacked = point_box_terms(pts, centers, sizes, yaw, classes)
+    assert stacked.shape == (3,)
+    for a in range(3):
+        alone = point_box_terms(pts, centers[a], sizes[a], yaw[a], classes)
+        assert alone.shape == () and float(alone) == pytest.approx(float(stacked[a]), rel=1e-12)
+        # by hand: per class the mean nearest squared distance, and per box its nearest point
+        from pipeline.refine.points import point_box_distance2
+
+        d = point_box_distance2(pts.points.double(), centers[a], sizes[a], yaw[a])  # (N, O)
+        cover = np.mean([float(d[pts.classes == k][:, classes == k].min(1).values.mean())
+                         for k in (5, 7)])
+        reach = np.mean([float(d[pts.classes == classes[o]][:, o].min()) for o in range(3)])
+        assert float(alone) == pytest.approx(cover + 0.1 * reach, rel=1e-9)
+    none = point_box_terms(pts, centers[:, 3:], sizes[:, 3:], yaw[:, 3:], classes[3:])
+    assert torch.equal(none, torch.zeros(3, dtype=torch.float64))
+
+
 def test_target_points_lie_on_their_objects(mitsuba_variant):
     """A rendered room's object pixels, lifted back to 3D, lie on (within a few mm of) the boxes
     of their class; outline pixels are dropped."""
@@ -336,9 +365,11 @@ def _fake_refine(settings, gen=None, **kw):
 
 @pytest.mark.parametrize("batched", [True, False])
 def test_refine_loop_mechanics(monkeypatch, batched):
+    import pipeline.refine.decoding as decoding
+
     made = []
-    real_adam = torch.optim.Adam
-    monkeypatch.setattr(torch.optim, "Adam", lambda *a, **k: made.append(1) or real_adam(*a, **k))
+    real_adam = decoding.Adam
+    monkeypatch.setattr(decoding, "Adam", lambda *a, **k: made.append(1) or real_adam(*a, **k))
     settings = RefineSettings(steps=20, attempts=3, resolution=16, pool_scales=(1, 2),
                               lr_latent=0.1, lr_decoder=1e-2, progress=False, point_weight=0.0,
                               point_warmup_steps=0, batched=batched, coarse_fraction=0.0,
@@ -449,6 +480,55 @@ def test_coarse_phase_and_dropping():
     for a, rec in enumerate(res.attempts):
         assert rec.best_step == 0 or rec.best_step >= 4  # full-resolution iterates only
         assert np.isfinite(rec.best_loss) == bool(live[a])
+
+
+@pytest.mark.parametrize("optimize", ["latent+decoder", "latent"])
+def test_dropped_attempts_leave_the_survivor_as_it_was(optimize, float64_default):
+    """Dropping cuts the stacked latents, offsets, decoder copies and their Adam state to the
+    attempts that go on; the survivor then moves exactly as it does when nobody is dropped."""
+    points, base = _lockstep_case(optimize)
+    base.update(steps=8)
+    full, _, _ = _fake_refine(RefineSettings(**base), points=points)
+    cut, _, _ = _fake_refine(RefineSettings(**{**base, "keep_attempts": 1,
+                                               "drop_fraction": 0.5}), points=points)
+    live = np.nonzero(~np.isnan(cut.losses[:, -1]))[0]
+    assert len(live) == 1
+    a = int(live[0])
+    assert a == int(np.argmin(full.losses[:, 3]))  # the best one after step 3 went on
+    np.testing.assert_allclose(cut.losses[a], full.losses[a], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(cut.attempts[a].refined.boxes, full.attempts[a].refined.boxes,
+                               rtol=1e-9, atol=1e-12)
+    assert np.all(np.isnan(np.delete(cut.losses, a, 0)[:, 4:]))
+
+
+def test_keep_optimizer_rows_slices_parameters_and_adam_state():
+    from pipeline.refine.decoding import adam, keep_optimizer_rows
+
+    torch.manual_seed(0)
+    w = torch.nn.Parameter(torch.randn(4, 3, 2))
+    opt = adam([{"params": [w], "lr": 0.1}])
+    for _ in range(3):
+        opt.zero_grad()
+        (w ** 2 * torch.arange(1.0, 5.0)[:, None, None]).sum().backward()
+        opt.step()
+    state = {k: v.clone() for k, v in opt.state[w].items()}
+    replaced = keep_optimizer_rows(opt, [1, 3])
+    new = replaced[w]
+    assert new.shape == (2, 3, 2) and isinstance(new, torch.nn.Parameter)
+    assert torch.equal(new.detach(), w.detach()[[1, 3]])
+    assert opt.param_groups[0]["params"] == [new] and w not in opt.state
+    assert torch.equal(opt.state[new]["exp_avg"], state["exp_avg"][[1, 3]])
+    assert torch.equal(opt.state[new]["exp_avg_sq"], state["exp_avg_sq"][[1, 3]])
+    assert torch.equal(opt.state[new]["step"], state["step"])
+    # one more step moves the kept rows as it moves them in the full stack
+    ref = w.detach().clone().requires_grad_(True)
+    ref_opt = adam([{"params": [ref], "lr": 0.1}])
+    ref_opt.state[ref] = {k: v.clone() for k, v in state.items()}
+    for p, o, scale in ((ref, ref_opt, torch.arange(1.0, 5.0)), (new, opt, torch.tensor([2.0, 4.0]))):
+        o.zero_grad()
+        (p ** 2 * scale[:, None, None]).sum().backward()
+        o.step()
+    torch.testing.assert_close(new.detach(), ref.detach()[[1, 3]], rtol=0, atol=0)
 
 
 def test_refine_latent_only_and_posterior_protocol():

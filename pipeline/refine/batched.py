@@ -32,7 +32,7 @@ import torch.nn.functional as F
 
 from ..graph.scene_graph import SceneGraph
 from .decoding import (AttemptDecoders, adam, apply_offsets, ground_objects, height_plan,
-                       layout_from_tensors)
+                       keep_optimizer_rows, layout_from_tensors)
 from .losses import PHYSICS_TERMS, refinement_loss
 from .physics import GraphGeometry, physical_terms
 from .points import TargetPoints, point_box_terms
@@ -81,13 +81,12 @@ class StepClock:
         self._t = now
 
 
-def optimizer_step(optimizer, schedule, total: torch.Tensor, clock: StepClock) -> None:
+def optimizer_step(optimizer, total: torch.Tensor, clock: StepClock) -> None:
     """Back-propagate ``total`` (one render per backward) and take one scheduled Adam step."""
     optimizer.zero_grad(set_to_none=True)
     total.backward()
     clock.lap("backward")
-    optimizer.step()
-    schedule.step()
+    optimizer.step()  # and the schedule's next learning rates
     clock.lap("optimizer")
 
 
@@ -123,8 +122,7 @@ def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: 
     if decoders.train:
         groups.append({"params": decoders.parameters(),
                        "lr": settings.lr_decoder * settings.lr_scale})
-    optimizer = adam(groups)
-    schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda t: lr_factor(settings, t))
+    optimizer = adam(groups, lambda t: lr_factor(settings, t))
     plan = height_plan(graph) if settings.ground_objects else ((), ())
     frozen_decode = None
     if not settings.refines_latents and not decoders.train:
@@ -155,6 +153,18 @@ def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: 
     step_seconds = []
     clock = StepClock()
     drop_step = settings.drop_step
+    def keep_rows(rows: list[int]):
+        """Cut the latents, offsets, decoder copies, their Adam state and the frozen decode
+        to the given rows (the attempts that go on): the stopped ones cost nothing after."""
+        replaced = keep_optimizer_rows(optimizer, rows)
+        decoders.replace_parameters(replaced)
+        new_z = replaced.get(z)
+        if new_z is None:  # not optimized: cut it all the same
+            new_z = torch.nn.Parameter(z.detach()[rows].clone(), requires_grad=False)
+        new_offsets = None if offsets is None else replaced[offsets]
+        new_frozen = None if frozen_decode is None else tuple(t[rows] for t in frozen_decode)
+        return new_z, new_offsets, new_frozen
+
     def evaluate(res: int, step: int, grad: bool):
         """Decode the live attempts and render them at ``res``; their (A',) loss terms."""
         if res not in renderers:
@@ -162,16 +172,13 @@ def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: 
             renderers[res] = _attempt_renderers(make_renderer, sizes_np, res, fine, coarse, shared)
         elif shared:
             shared[0].use_resolution(res)
-        idx = torch.tensor(live)
-        everyone = len(live) == a_count
+        # every stacked tensor holds the rows of the live attempts only (keep_rows)
         with torch.set_grad_enabled(grad):
             if frozen_decode is not None:  # only the offsets move: the decode never changes
-                decoded = tuple(t if everyone else t[idx] for t in frozen_decode)
+                decoded = frozen_decode
             else:
-                decoded = decoders(graph, z if everyone else z[idx], room_size, settings,
-                                   active=None if everyone else idx)
-            centers, sizes, yaw = apply_offsets(
-                *decoded, None if offsets is None else offsets if everyone else offsets[idx])
+                decoded = decoders(graph, z, room_size, settings)
+            centers, sizes, yaw = apply_offsets(*decoded, offsets)
             centers = ground_objects(centers, sizes, plan)
             clock.lap("decode")
             views = [renderers[res][a](params_type(centers=centers[k], sizes=sizes[k],
@@ -181,15 +188,13 @@ def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: 
             clock.lap("render")
             point_term = None
             if settings.point_weight > 0:
-                point_term = torch.stack([point_box_terms(points, centers[k], sizes[k], yaw[k],
-                                                          object_classes)
-                                          for k in range(len(live))])
+                point_term = point_box_terms(points, centers, sizes, yaw, object_classes)
             physics = physical_terms(geometry, centers, sizes, yaw) if geometry is not None \
                 else None
             td, tl = targets[res]
             lt = refinement_loss(torch.stack([v.depth for v in views]),
                                  torch.stack([v.semantics for v in views]),
-                                 sizes, initial_sizes[idx], td, tl, settings,
+                                 sizes, initial_sizes[live], td, tl, settings,
                                  cand_labels=torch.stack([torch.as_tensor(v.labels)
                                                           for v in views]),
                                  point_term=point_term, physics=physics)
@@ -233,8 +238,9 @@ def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: 
         res = coarse if step < settings.coarse_steps else fine
         if drop_step is not None and step == drop_step and len(live) > settings.keep_attempts:
             last = losses[live, step - 1]
-            live = [live[k] for k in np.argsort(last, kind="stable")[:settings.keep_attempts]]
-            live.sort()
+            rows = sorted(np.argsort(last, kind="stable")[:settings.keep_attempts].tolist())
+            live = [live[k] for k in rows]
+            z, offsets, frozen_decode = keep_rows(rows)
         centers, sizes, yaw, views, lt = evaluate(res, step, grad=not final)
         values = lt.per_candidate()
         if not (step == 0 and start_scored):  # step 0 keeps the start's full-resolution loss
@@ -251,7 +257,7 @@ def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: 
         clock.lap("bookkeeping")
         if not final:
             # attempts are independent: the sum's gradient is each one's
-            optimizer_step(optimizer, schedule, lt.total.sum(), clock)
+            optimizer_step(optimizer, lt.total.sum(), clock)
             step_seconds.append(time.perf_counter() - t0)
             if bar is not None:
                 bar.update(len(live))

@@ -19,6 +19,7 @@ from ..errors import InputError
 from ..graph import vocab
 from ..graph.scene_graph import SceneGraph
 from ..render.lift import HANGING_CLASSES  # their height is left to the optimization
+from .adam import Adam
 from .losses import circular_soft_argmax, size_l1
 from .points import TargetPoints, point_box_terms
 from .settings import RefineSettings
@@ -341,6 +342,11 @@ class AttemptDecoders:
         """The stacked (A, ...) decoder weights (empty with ``train=False``)."""
         return list(self._stacked.values())
 
+    def replace_parameters(self, replacements: dict) -> None:
+        """Swap stacked weights for others (``{old: new}``, e.g. their rows of the attempts
+        still running, :func:`keep_optimizer_rows`)."""
+        self._stacked = {k: replacements.get(v, v) for k, v in self._stacked.items()}
+
     def __call__(self, graph: SceneGraph, z: torch.Tensor, room_size: Sequence[float],
                  settings: RefineSettings, active: torch.Tensor | None = None):
         """Decode ``z`` (A', O, 64), attempt ``active[k]``'s copy for row k (default: all, in
@@ -352,7 +358,12 @@ class AttemptDecoders:
         params = self._stacked if active is None else {
             k: v[active] for k, v in self._stacked.items()}
         self._wrapper.bind(graph, room_size)
-        boxes, logits = vmap(lambda p, zz: functional_call(self._wrapper, p, (zz,)))(params, z)
+        if z.shape[0] == 1:  # one copy: a plain call (vmap's per-op overhead doubles its cost)
+            boxes, logits = functional_call(self._wrapper, {k: v[0] for k, v in params.items()},
+                                            (z[0],))
+            boxes, logits = boxes[None], logits[None]
+        else:
+            boxes, logits = vmap(lambda p, zz: functional_call(self._wrapper, p, (zz,)))(params, z)
         centers, sizes = boxes_to_metric(boxes.to(torch.float32), room_size, settings.min_size_m)
         return centers, sizes, circular_soft_argmax(logits.to(torch.float32),
                                                     settings.yaw_temperature)
@@ -414,18 +425,45 @@ def point_warmup(generator, graph: SceneGraph, z: torch.Tensor, points: TargetPo
     optimizer = adam([{"params": [latents], "lr": settings.point_warmup_lr}])
     for _ in range(settings.point_warmup_steps):
         centers, sizes, yaw = decoded_params(frozen, graph, latents, room_size, settings)
-        loss = sum(settings.alpha * size_l1(s, s0) + point_box_terms(points, c, s, y, object_classes)
-                   for c, s, y, s0 in zip(centers, sizes, yaw, start_sizes))
+        loss = (settings.alpha * size_l1(sizes, start_sizes)  # (A,) each
+                + point_box_terms(points, centers, sizes, yaw, object_classes)).sum()
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
     return latents.detach()
 
 
-def adam(groups) -> torch.optim.Optimizer:
+def keep_optimizer_rows(optimizer: Adam, rows: Sequence[int]) -> dict:
+    """Cut every parameter of ``optimizer`` (each stacked over attempts, (A, ...)) and its
+    Adam state to the given attempt rows, in place; returns ``{old parameter: new}``.
+
+    Adam is elementwise, so the kept rows then move exactly as before, while the backward
+    pass and the optimizer step no longer touch the rows of attempts that stopped (with them
+    kept, every step spent a full-size zero gradient and an Adam update on each)."""
+    index = torch.as_tensor(list(rows), dtype=torch.long)
+    replaced = {}
+    for group in optimizer.param_groups:
+        kept = []
+        for old in group["params"]:
+            new = old.detach()[index].clone().requires_grad_(old.requires_grad)
+            if isinstance(old, torch.nn.Parameter):
+                new = torch.nn.Parameter(new, requires_grad=old.requires_grad)
+            state = optimizer.state.pop(old, None)
+            if state:
+                optimizer.state[new] = {k: v[index].clone() if torch.is_tensor(v) and v.dim()
+                                        and v.shape[:1] == old.shape[:1] else v
+                                        for k, v in state.items()}
+            replaced[old] = new
+            kept.append(new)
+        group["params"] = kept
+    return replaced
+
+
+def adam(groups, lr_factor=None) -> Adam:
     """Adam with the fused kernel (one pass over all 1.4 M decoder weights: 1.5 ms a step on a
-    CPU core instead of 6.5 ms for the per-tensor loop)."""
-    return torch.optim.Adam(groups, fused=True)
+    CPU core instead of 6.5 ms for the per-tensor loop) and the schedule ``lr_factor(t)``
+    (:class:`pipeline.refine.adam.Adam`)."""
+    return Adam(groups, lr_factor=lr_factor)
 
 
 def decoder_parameters(generator) -> list[torch.nn.Parameter]:

@@ -151,8 +151,7 @@ def refine_sequential(generator, graph: SceneGraph, tdepth, tlabels, make_render
         else:
             for p in decoder_parameters(gen):  # gradients only to z
                 p.requires_grad_(False)
-        optimizer = adam(groups)  # once per attempt, kept across its steps
-        schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda t: lr_factor(settings, t))
+        optimizer = adam(groups, lambda t: lr_factor(settings, t))  # once per attempt
         with torch.no_grad():  # the attempt's start: the prior sample (before any warm-up)
             c0, s0, y0 = apply_offsets(*decoded_params(gen, graph, z_prior[a], room_size,
                                                        settings), offsets)
@@ -197,7 +196,7 @@ def refine_sequential(generator, graph: SceneGraph, tdepth, tlabels, make_render
                 choice.take(values["total"], step, make)
             clock.lap("bookkeeping")
             if not final:
-                optimizer_step(optimizer, schedule, lt.total, clock)
+                optimizer_step(optimizer, lt.total, clock)
                 step_seconds.append(time.perf_counter() - t0)
                 if bar is not None:
                     bar.update(1)

@@ -62,7 +62,8 @@ def point_box_distance2(points: torch.Tensor, centers: torch.Tensor, sizes: torc
 
 def point_box_terms(points: TargetPoints, centers, sizes, yaw, object_classes: torch.Tensor
                     ) -> torch.Tensor:
-    """The 3D point term: ``cover + REACH_WEIGHT * reach`` (m^2), a scalar tensor.
+    """The 3D point term: ``cover + REACH_WEIGHT * reach`` (m^2); a scalar tensor for one
+    layout, (A,) for A stacked ones.
 
     * cover: for each class the target shows, the mean over its points of the squared distance
       to the nearest box of that class; averaged over those classes (small objects count as
@@ -71,22 +72,53 @@ def point_box_terms(points: TargetPoints, centers, sizes, yaw, object_classes: t
       point of its class; averaged over those boxes (a second night stand must not hide in a
       corner because the first covers all the points).
 
-    object_classes: (O,) class index of each box. Classes the target does not show add nothing
+    Shapes: centers, sizes (O, 3) or (A, O, 3) metres; yaw (O,) or (A, O) radians;
+    object_classes (O,) class index of each box. Classes the target does not show add nothing
     (the object may be hidden or out of view: the image terms judge that).
+
+    Only (point, box) pairs of the same class are measured (about one box per point, instead
+    of all O), all attempts in one pass.
     """
-    if points.points.shape[0] == 0:
-        return centers.sum() * 0.0
-    dist = point_box_distance2(points.points.to(centers), centers, sizes, yaw)  # (N, O)
-    same = points.classes.to(centers.device)[:, None] == object_classes.to(centers.device)[None]
-    inf = torch.tensor(float("inf"), dtype=dist.dtype, device=dist.device)
-    masked = torch.where(same, dist, inf)
-    has_box = same.any(1)  # (N,) points whose class has a box (all, for a matching graph)
-    nearest = masked.min(1).values[has_box]  # (N',)
-    cls = points.classes.to(centers.device)[has_box]
-    shown, inverse = torch.unique(cls, return_inverse=True)
-    per_class = torch.zeros(len(shown), dtype=dist.dtype, device=dist.device).index_add(
-        0, inverse, nearest) / torch.bincount(inverse, minlength=len(shown)).to(dist.dtype)
-    cover = per_class.mean() if len(shown) else centers.sum() * 0.0
-    reached = same.any(0)  # (O,) boxes whose class has points
-    reach = masked.min(0).values[reached].mean() if bool(reached.any()) else centers.sum() * 0.0
-    return cover + REACH_WEIGHT * reach
+    single = centers.dim() == 2
+    if single:
+        centers, sizes, yaw = centers[None], sizes[None], yaw[None]
+    a_count = centers.shape[0]
+    pairs = _class_pairs(points, object_classes.to(centers.device), centers.device)
+    if pairs is None:  # no point has a box of its class (or there are no points)
+        zero = centers.sum((1, 2)) * 0.0
+        return zero[0] if single else zero
+    pn, po, has_box, shown_of_point, n_shown, reached = pairs
+    pts = points.points.to(centers)[pn]  # (P, 3)
+    d = pts - centers[:, po]  # (A, P, 3)
+    c, s = torch.cos(yaw[:, po]), torch.sin(yaw[:, po])  # into each box's frame: rotate by -yaw
+    x = c * d[..., 0] + s * d[..., 1]
+    y = -s * d[..., 0] + c * d[..., 1]
+    q = torch.stack([x, y, d[..., 2]], -1).abs() - sizes[:, po] / 2
+    dist = (q.clamp(min=0) ** 2).sum(-1)  # (A, P)
+    n_points, n_objects = points.points.shape[0], centers.shape[1]
+    big = torch.full((a_count, n_points), float("inf"), dtype=dist.dtype, device=dist.device)
+    nearest = big.scatter_reduce(1, pn.expand(a_count, -1), dist, "amin")  # (A, N)
+    per_class_sum = torch.zeros(a_count, n_shown, dtype=dist.dtype, device=dist.device).index_add(
+        1, shown_of_point, nearest[:, has_box])
+    counts = torch.bincount(shown_of_point, minlength=n_shown).to(dist.dtype)
+    cover = (per_class_sum / counts).mean(1)  # (A,)
+    big = torch.full((a_count, n_objects), float("inf"), dtype=dist.dtype, device=dist.device)
+    per_box = big.scatter_reduce(1, po.expand(a_count, -1), dist, "amin")  # (A, O)
+    reach = per_box[:, reached].mean(1)
+    total = cover + REACH_WEIGHT * reach
+    return total[0] if single else total
+
+
+def _class_pairs(points: TargetPoints, object_classes: torch.Tensor, device):
+    """The same-class (point, box) pairs: their point and box indices (P,); the points that
+    have a box of their class (N,) bool and, for those, the index of their class among the
+    classes shown; how many such classes; the boxes that have points of their class (O,) bool.
+    None when no point has a box of its class."""
+    classes = points.classes.to(device)
+    same = classes[:, None] == object_classes[None]  # (N, O)
+    pn, po = same.nonzero(as_tuple=True)
+    if len(pn) == 0:
+        return None
+    has_box = same.any(1)
+    shown, shown_of_point = torch.unique(classes[has_box], return_inverse=True)
+    return pn, po, has_box, shown_of_point, len(shown), same.any(0)
