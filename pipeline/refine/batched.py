@@ -14,7 +14,10 @@ Lock step also lets the run spend its steps where they pay:
   coarse_factor``, where a render costs about a quarter, against the target resampled to that
   size; the 3D point term and the hinges do not depend on the resolution;
 * early dropping (``keep_attempts``, ``drop_fraction``): from that step on only the attempts
-  with the lowest loss go on rendering.
+  with the lowest loss go on rendering; the stacked latents, offsets, decoder copies and their
+  Adam state are cut to those rows (:func:`pipeline.refine.decoding.keep_optimizer_rows`), so
+  the stopped attempts cost nothing in the backward pass or the optimizer either, and a single
+  survivor decodes without ``vmap``.
 
 An attempt's result is its lowest-loss full-resolution iterate (losses at two resolutions are
 not comparable; the start is scored at full resolution too, and ``losses[:, 0]`` holds that

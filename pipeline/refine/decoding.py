@@ -348,15 +348,14 @@ class AttemptDecoders:
         self._stacked = {k: replacements.get(v, v) for k, v in self._stacked.items()}
 
     def __call__(self, graph: SceneGraph, z: torch.Tensor, room_size: Sequence[float],
-                 settings: RefineSettings, active: torch.Tensor | None = None):
-        """Decode ``z`` (A', O, 64), attempt ``active[k]``'s copy for row k (default: all, in
-        order): centres, sizes (A', O, 3) metres and yaw (A', O) (:func:`decoded_params`)."""
+                 settings: RefineSettings):
+        """Decode ``z`` (A, O, 64), row a with copy a: centres, sizes (A, O, 3) metres and yaw
+        (A, O) (:func:`decoded_params`)."""
         if not self.train:
             return decoded_params(self._gen, graph, z, room_size, settings)
         from torch.func import functional_call, vmap
 
-        params = self._stacked if active is None else {
-            k: v[active] for k, v in self._stacked.items()}
+        params = self._stacked
         self._wrapper.bind(graph, room_size)
         if z.shape[0] == 1:  # one copy: a plain call (vmap's per-op overhead doubles its cost)
             boxes, logits = functional_call(self._wrapper, {k: v[0] for k, v in params.items()},
