@@ -59,7 +59,7 @@ def bench_sampling(gen, graphs, layouts, repeats: int) -> dict:
             out[f"decode_{precision}_ms"] = _median_ms(lambda: gen.decode_batch(graphs, z, sizes),
                                                        repeats)
         out[f"sample_{precision}_ms"] = _median_ms(lambda: gen.sample_batch(graphs, z, sizes),
-                                                   max(3, repeats // 4))
+                                                   repeats)
     gen.precision = "float32"
     return out
 

@@ -145,6 +145,58 @@ def test_graph_conv_matches_loop_reference(training):
         assert_close(g, r, 1e-8, f"gradient {i}")
 
 
+def test_graph_conv_inference_path_is_the_same_function():
+    """Eval mode without autograd takes the folded, per-node path: the loop reference's values
+    (in float64 to rounding), with or without the new predicates."""
+    torch.manual_seed(4)
+    conv = TripleGraphConv(node_dim=8, pred_dim=6, hidden_dim=16).double()
+    with torch.no_grad():
+        for m in conv.modules():  # non-trivial batch-norm statistics and affine parameters
+            if isinstance(m, torch.nn.BatchNorm1d):
+                m.running_mean.uniform_(-1, 1)
+                m.running_var.uniform_(0.5, 2.0)
+                m.weight.uniform_(0.5, 1.5)
+                m.bias.uniform_(-0.5, 0.5)
+    conv.eval()
+    triples = torch.tensor([[0, 1, 1], [1, 2, 0], [2, 0, 3], [3, 4, 4], [4, 1, 0], [5, 3, 0],
+                            [0, 2, 1], [2, 1, 5]])
+    nodes = torch.randn(7, 8, dtype=torch.double)
+    preds = torch.randn(len(triples), 6, dtype=torch.double)
+    ref_n, ref_p = reference_graph_conv(conv, nodes, preds, triples)
+    with torch.no_grad():
+        out_n, out_p = conv(nodes, preds, triples)
+        last_n, none = conv(nodes, preds, triples, need_preds=False)
+    assert_close(out_n, ref_n, 1e-12, "node outputs")
+    assert_close(out_p, ref_p, 1e-12, "predicate outputs")
+    assert_close(last_n, ref_n, 1e-12, "node outputs without predicates")
+    assert none is None
+    with torch.enable_grad():  # with autograd: the plain path, predicates always computed
+        grad_n, grad_p = conv(nodes, preds, triples, need_preds=False)
+    assert grad_p is not None
+    assert_close(grad_n, ref_n, 1e-12, "autograd path")
+
+
+def test_model_encodes_and_decodes_the_same_with_and_without_autograd():
+    torch.manual_seed(5)
+    model = LayoutModel(SLNConfig()).eval()
+    with torch.no_grad():
+        for m in model.modules():
+            if isinstance(m, torch.nn.BatchNorm1d):
+                m.running_mean.uniform_(-0.2, 0.2)
+                m.running_var.uniform_(0.5, 2.0)
+    lay = [bedroom_layout(np.random.default_rng(i)) for i in range(2)]
+    graphs = [SceneGraph(tuple(GraphObject(o.cls) for o in l.objects), ((1, "left of", 0),))
+              for l in lay]
+    batch = collate(graphs, [l.room_size for l in lay], lay)
+    z = torch.randn(batch.classes.shape[0], 64)
+    with torch.no_grad():
+        fast = model.decode(batch, z) + model.encode(batch)
+    plain = model.decode(batch, z) + model.encode(batch)  # autograd on: the per-triple path
+    for what, a, b in zip(("boxes", "angle log-probabilities", "posterior means",
+                           "posterior log-variances"), fast, plain):
+        assert_close(a, b, 1e-5, what)
+
+
 def test_batched_graphs_decode_like_single_graphs():
     """Concatenating graphs with offsets must not mix them (eval-mode BatchNorm)."""
     torch.manual_seed(2)

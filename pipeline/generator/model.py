@@ -277,11 +277,21 @@ def mlp(dims: Sequence[int]) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
+def _folded(linear: nn.Linear, norm: nn.BatchNorm1d) -> tuple[torch.Tensor, torch.Tensor]:
+    """An eval-mode ``Linear -> BatchNorm1d`` pair as one affine map: weight (out, in), bias."""
+    scale = norm.weight * torch.rsqrt(norm.running_var + norm.eps)  # (out,)
+    return linear.weight * scale[:, None], (linear.bias - norm.running_mean) * scale + norm.bias
+
+
 class TripleGraphConv(nn.Module):
     """One sg2im-style graph convolution over ``(subject, predicate, object)`` triples.
 
     ``forward(nodes (N, D), preds (T, P), triples (T, 3)) -> (nodes' (N, D), preds' (T, P))``.
     The predicate column of ``triples`` is not used here (the predicate vectors carry it).
+
+    In eval mode without autograd (sampling, evaluation) the same function is computed with
+    fewer operations (:meth:`_forward_inference`); ``need_preds=False`` there also skips the
+    new predicates (None is returned for them), which the last layer's callers discard.
     """
 
     def __init__(self, node_dim: int, pred_dim: int, hidden_dim: int):
@@ -298,15 +308,44 @@ class TripleGraphConv(nn.Module):
         # zero-filling a full (T, 2D + P) buffer per slice, which dominated CPU training time.
         return torch.split(out, [self.node_dim, self.pred_dim, self.node_dim], dim=1)
 
-    def forward(self, nodes: torch.Tensor, preds: torch.Tensor, triples: torch.Tensor):
-        n = nodes.shape[0]
+    def forward(self, nodes: torch.Tensor, preds: torch.Tensor, triples: torch.Tensor,
+                need_preds: bool = True):
+        if not self.training and not torch.is_grad_enabled():
+            return self._forward_inference(nodes, preds, triples, need_preds)
         new_s, new_p, new_o = self.messages(nodes, preds, triples)
+        return self.net2(self._pool(nodes.shape[0], triples, new_s, new_o)), new_p
+
+    def _pool(self, n: int, triples: torch.Tensor, new_s: torch.Tensor, new_o: torch.Tensor):
+        """(N, D) mean of the messages each node received as subject or object."""
         s, o = triples[:, 0], triples[:, 2]
-        pooled = torch.zeros(n, self.node_dim, dtype=new_s.dtype, device=nodes.device)
+        pooled = torch.zeros(n, self.node_dim, dtype=new_s.dtype, device=new_s.device)
         pooled = pooled.index_add(0, s, new_s).index_add(0, o, new_o)  # (N, D)
         counts = torch.bincount(torch.cat([s, o]), minlength=n).clamp(min=1)  # (N,)
-        pooled = pooled / counts.to(pooled.dtype)[:, None]
-        return self.net2(pooled), new_p
+        return pooled / counts.to(pooled.dtype)[:, None]
+
+    def _forward_inference(self, nodes, preds, triples, need_preds: bool):
+        """:meth:`forward` in eval mode without autograd, with fewer FLOPs and passes: the
+        batch norms folded into their linears; the first linear's subject and object thirds
+        applied once per node (N rows) instead of once per triple (T, about 2N); with
+        ``need_preds=False`` the predicate columns of the second linear skipped. The same
+        function to float rounding (tests/test_model.py); 128 graphs decode about 16 % faster
+        (in-process A/B on the 2-core CPU: 137 -> 116 ms)."""
+        d, p = self.node_dim, self.pred_dim
+        (w1, b1), (w2, b2) = _folded(self.net1[0], self.net1[1]), _folded(self.net1[3], self.net1[4])
+        hidden = w1.shape[0]
+        s, o = triples[:, 0], triples[:, 2]
+        per_node = nodes @ torch.cat([w1[:, :d], w1[:, d + p:]], 0).T  # (N, 2 hidden)
+        h = torch.addmm(b1, preds, w1[:, d:d + p].T) + per_node[s, :hidden] + per_node[o, hidden:]
+        h = h.relu_()  # (T, hidden)
+        if need_preds:
+            new_s, new_p, new_o = torch.addmm(b2, h, w2.T).relu_().split([d, p, d], 1)
+        else:
+            w_so, b_so = torch.cat([w2[:d], w2[d + p:]], 0), torch.cat([b2[:d], b2[d + p:]])
+            new_s, new_o = torch.addmm(b_so, h, w_so.T).relu_().split([d, d], 1)
+            new_p = None
+        (w3, b3), (w4, b4) = _folded(self.net2[0], self.net2[1]), _folded(self.net2[3], self.net2[4])
+        x = torch.addmm(b3, self._pool(nodes.shape[0], triples, new_s, new_o), w3.T).relu_()
+        return torch.addmm(b4, x, w4.T).relu_(), new_p
 
 
 class GraphConvStack(nn.Module):
@@ -319,9 +358,12 @@ class GraphConvStack(nn.Module):
             for _ in range(cfg.num_layers)
         )
 
-    def forward(self, nodes, preds, triples):
-        for layer in self.layers:
-            nodes, preds = layer(nodes, preds, triples)
+    def forward(self, nodes, preds, triples, need_preds: bool = True):
+        """``need_preds=False``: the caller discards the last layer's predicates (then None in
+        inference mode, see :class:`TripleGraphConv`)."""
+        last = len(self.layers) - 1
+        for i, layer in enumerate(self.layers):
+            nodes, preds = layer(nodes, preds, triples, need_preds=need_preds or i < last)
         return nodes, preds
 
 
@@ -389,7 +431,7 @@ class Encoder(nn.Module):
         slot = torch.cat([self.box(box_input), self.angle(batch.angles)], 1)  # (N, 64)
         nodes = self.embed.nodes(batch, slot)  # (N, 128)
         preds = self.embed.pred(batch.triples[:, 1])  # (T, 128)
-        nodes, _ = self.gconv(nodes, preds, batch.triples)
+        nodes, _ = self.gconv(nodes, preds, batch.triples, need_preds=False)
         return self.mu(nodes), self.logvar(nodes)
 
 
@@ -410,7 +452,7 @@ class Decoder(nn.Module):
     def forward(self, batch: GraphBatch, z: torch.Tensor):
         nodes = self.embed.nodes(batch, z)  # (N, 128); z rows of room nodes are ignored
         preds = self.embed.pred(batch.triples[:, 1])  # (T, 128)
-        nodes, _ = self.gconv(nodes, preds, batch.triples)
+        nodes, _ = self.gconv(nodes, preds, batch.triples, need_preds=False)
         return self.box(nodes), F.log_softmax(self.angle(nodes), dim=1)
 
 
