@@ -14,6 +14,9 @@ from __future__ import annotations
 
 ROOM_CLASS = "__room__"
 IN_ROOM = "__in_room__"
+# Classes that hang from the ceiling: their top is where they are fixed; every other class
+# stands on the floor or on a support.
+HANGING_CLASSES = frozenset({"ceiling_lamp", "pendant_lamp"})
 
 # The 21 bedroom classes of 3D-FRONT-based systems (ATISS, DiffuScene, ...), then the small and
 # support classes the paper's relations need ("a lamp on the night stand", "a TV on the stand").

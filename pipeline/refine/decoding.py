@@ -18,7 +18,6 @@ from ..data.layout import Layout, footprint_bounds, yaw_to_bin
 from ..errors import InputError
 from ..graph import vocab
 from ..graph.scene_graph import SceneGraph
-from ..render.lift import HANGING_CLASSES  # their height is left to the optimization
 from .adam import Adam
 from .losses import circular_soft_argmax, size_l1
 from .points import TargetPoints, point_box_terms
@@ -272,7 +271,7 @@ def height_plan(graph: SceneGraph) -> tuple[tuple[int, ...], tuple[tuple[int, in
             stacked.append((s, o))
             seen.add(s)
     floor = tuple(i for i, c in enumerate(classes)
-                  if i not in seen and c not in HANGING_CLASSES)
+                  if i not in seen and c not in vocab.HANGING_CLASSES)  # free to move
     return floor, tuple(stacked)
 
 
@@ -448,9 +447,8 @@ def keep_optimizer_rows(optimizer: Adam, rows: Sequence[int]) -> dict:
             if isinstance(old, torch.nn.Parameter):
                 new = torch.nn.Parameter(new, requires_grad=old.requires_grad)
             state = optimizer.state.pop(old, None)
-            if state:
-                optimizer.state[new] = {k: v[index].clone() if torch.is_tensor(v) and v.dim()
-                                        and v.shape[:1] == old.shape[:1] else v
+            if state:  # per-weight moments are cut too; the scalar step count is shared
+                optimizer.state[new] = {k: v[index].clone() if torch.is_tensor(v) and v.dim() else v
                                         for k, v in state.items()}
             replaced[old] = new
             kept.append(new)

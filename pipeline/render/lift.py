@@ -75,8 +75,6 @@ from .camera import Camera, backproject
 
 # Classes that may stand on other objects or hang; every other class stands on the floor.
 RAISED_CLASSES = frozenset({"table_lamp", "television", "plant", "ceiling_lamp", "pendant_lamp"})
-# Classes that hang from the ceiling: their top is where they are fixed.
-HANGING_CLASSES = frozenset({"ceiling_lamp", "pendant_lamp"})
 
 
 @dataclass(frozen=True)
@@ -495,7 +493,7 @@ def clamp_to_size_range(box: np.ndarray, angle_bin: int, cls: str, low: Sequence
     low, high = np.asarray(low, np.float64), np.asarray(high, np.float64)
     zlo, zhi = float(box[2]), float(box[5])
     height = float(np.clip(zhi - zlo, low[2], high[2]))
-    if cls in HANGING_CLASSES:
+    if cls in vocab.HANGING_CLASSES:
         zlo = zhi - height
     else:
         zhi = zlo + height

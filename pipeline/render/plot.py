@@ -26,7 +26,7 @@ from .palette import CLASS_COLOURS
 from ..data.layout import Layout, footprint_corners
 
 
-_HANGING = {"ceiling_lamp", "pendant_lamp"}
+_HANGING = vocab.HANGING_CLASSES
 
 
 def _draw_rank(layout: Layout, i: int) -> int:

@@ -64,7 +64,7 @@ _SMALL_PLANT = ((0.12, 0.25), (0.20, 0.45))  # width, height of a plant on furni
 # Classes a rug may lie under (they stand on the floor on top of it), see the module docstring.
 _RUG_OK = frozenset({"double_bed", "single_bed", "kids_bed", "nightstand", "chair", "armchair",
                      "sofa", "coffee_table", "table", "stool", "dressing_chair", "plant"})
-_HANGING = frozenset({"ceiling_lamp", "pendant_lamp"})
+_HANGING = vocab.HANGING_CLASSES
 _ZONE = "__zone__"
 
 
