@@ -173,3 +173,40 @@ def test_diversity_hinge_hand_computed_and_gradient():
     assert float(box_losses.diversity_hinge(a[:0].detach(), b[:0], 0.15)) == 0.0
     with pytest.raises(ValueError, match="must both be"):
         box_losses.diversity_hinge(a, b[:2], 0.15)
+
+
+def test_floor_pairs_separate_only_in_plan():
+    # A bed (0..2 x 0..1.6, 0.6 tall) over a night stand overlapping it by 0.1 in x:
+    # in 3D the cheapest move is 0.1 in x; the pair of floor objects must not get the
+    # cheaper-looking lift either when the overlap in height is smaller than in plan.
+    b = _boxes([0, 0, 0, 2, 1.6, 0.6], [1.9, 0.2, 0.0, 2.5, 0.7, 0.55])
+    bins = torch.zeros(2, dtype=torch.long)
+    pairs = torch.tensor([[0, 1]])
+    assert box_losses.penetration(b, bins, pairs).tolist() == pytest.approx([0.1])
+    lifted = b.clone()
+    lifted[0, 2], lifted[0, 5] = 0.5, 1.1  # the bed raised to 0.5 m: z overlap 0.05
+    assert box_losses.penetration(lifted, bins, pairs).tolist() == pytest.approx([0.05])
+    plan = torch.tensor([True])
+    assert box_losses.penetration(lifted, bins, pairs, plan).tolist() == pytest.approx([0.1])
+    lifted[0, 2], lifted[0, 5] = 0.6, 1.2  # clear above: apart in any case
+    assert box_losses.penetration(lifted, bins, pairs, plan).tolist() == pytest.approx([0.0])
+
+
+def test_floor_term_hand_computed_and_pulls_bottoms_down():
+    b = _boxes([0, 0, 0.3, 1, 1, 1], [2, 2, -0.1, 3, 3, 0.5], [0, 2, 1.2, 1, 3, 1.5])
+    b.requires_grad_(True)
+    bins = torch.zeros(3, dtype=torch.long)
+    objects = torch.ones(3, dtype=torch.bool)
+    on_floor = torch.tensor([True, True, False])  # the third hangs: free in height
+    room = torch.full((3, 3), 4.0, dtype=torch.float64)
+    pairs = box_losses.same_graph_pairs([3])
+    triples = torch.zeros(0, 3, dtype=torch.long)
+    *_, floor = box_losses.plausibility_terms(b, bins, triples, room, pairs,
+                                              torch.zeros(3, dtype=torch.bool), objects,
+                                              on_floor=on_floor)
+    assert float(floor.detach()) == pytest.approx((0.3 + 0.1) / 3)
+    floor.backward()
+    assert b.grad[:, 2].tolist() == pytest.approx([1 / 3, -1 / 3, 0.0])
+    *_, off = box_losses.plausibility_terms(b, bins, triples, room, pairs,
+                                            torch.zeros(3, dtype=torch.bool), objects)
+    assert float(off) == 0.0

@@ -311,3 +311,28 @@ def test_settings_of_the_wrong_type_are_refused_by_name(changes, message):
     a TypeError from a comparison (and True is not taken for ddof 1)."""
     _raises(ValueError, message, metrics.MetricSettings, **changes)
     assert metrics.MetricSettings(room_tolerance_m=np.float64(0.1), std_ddof=1).std_ddof == 1
+
+
+def test_unsupported_objects_hand_computed():
+    """Floating: not hanging, bottom > 5 cm up, no top within 5 cm under >= 10 % of the
+    footprint. A lamp on a stand rests; a bed 1.5 m up floats; a lamp whose stand is 0.2 m
+    lower floats; a pendant lamp hangs; a lamp 5 % over its stand's edge does not rest."""
+    boxes = np.array([
+        [0.0, 0.0, 0.0, 0.5, 0.5, 0.6],     # 0 night stand on the floor
+        [0.1, 0.1, 0.62, 0.3, 0.3, 0.9],    # 1 lamp on it (2 cm gap: rests)
+        [1.0, 0.0, 1.5, 3.0, 1.6, 2.1],     # 2 bed in the air
+        [0.1, 0.1, 0.8, 0.3, 0.3, 1.0],     # 3 lamp 0.2 m above the stand's top: floats
+        [2.0, 2.0, 2.0, 2.3, 2.3, 2.4],     # 4 pendant lamp: hangs
+        [0.49, 0.2, 0.6, 0.69, 0.4, 0.8],   # 5 lamp overlapping the stand by 0.01 x 0.2 of 0.04
+    ])
+    classes = ["nightstand", "table_lamp", "double_bed", "table_lamp", "pendant_lamp",
+               "table_lamp"]
+    got = metrics.unsupported_objects(boxes, np.zeros(6, dtype=int), classes)
+    assert got.tolist() == [False, False, True, True, False, True]
+    # Rotated a quarter turn, a 1 x 0.2 lamp still rests over the middle of its stand.
+    stand = [0.0, 0.0, 0.0, 1.0, 1.0, 0.5]
+    lamp = [0.0, 0.4, 0.5, 1.0, 0.6, 0.7]
+    assert not metrics.unsupported_objects(np.array([stand, lamp]), np.array([0, 6]),
+                                           ["nightstand", "table_lamp"]).any()
+    with pytest.raises(ValueError, match="classes"):
+        metrics.unsupported_objects(boxes, np.zeros(6, dtype=int), classes[:2])

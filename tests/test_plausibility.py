@@ -94,3 +94,19 @@ def test_class_size_ranges_quantiles_and_widening():
     k = vocab.CLASS_INDEX["nightstand"]
     assert median[k].tolist() == pytest.approx(r["median"])
     assert low[vocab.CLASS_INDEX["sofa"]].tolist() == [0.01] * 3  # never seen: wide open
+
+
+def test_plausibility_tally_counts_floating_objects():
+    from pipeline.eval.plausibility import PlausibilityTally
+
+    tally = PlausibilityTally()
+    stand, bed_up = [0, 0, 0, 0.5, 0.5, 0.6], [1, 0, 1.5, 3, 1.6, 2.1]
+    on_floor = [1, 0, 0, 3, 1.6, 0.6]
+    none = np.zeros((2, 2), dtype=bool)
+    tally.add(np.array([stand, bed_up], float), np.zeros(2, int), ["nightstand", "double_bed"],
+              none, None, 0.05)
+    tally.add(np.array([stand, on_floor], float), np.zeros(2, int), ["nightstand", "double_bed"],
+              none, None, 0.05)
+    summary = tally.summary({}, with_sizes=False)
+    assert summary["floating"] == pytest.approx(1 / 4)
+    assert summary["col_obj"] == 0.0

@@ -1,8 +1,9 @@
 """The shipped 3D-SLN checkpoint makes real rooms: a regression in the model cannot land unseen.
 
 Samples the README's example graph and a sparse graph with the shipped checkpoint (fixed seeds)
-and fails when any object's size leaves its class's training range (raw or delivered) or any two
-objects interpenetrate in a delivered layout (pairs the graph stacks, and rugs, excepted).
+and fails when any object's size leaves its class's training range (raw or delivered), any
+object floats (rests on nothing: raw or delivered), or any two objects interpenetrate in a
+delivered layout (pairs the graph stacks, and rugs, excepted).
 """
 import numpy as np
 import pytest
@@ -36,6 +37,9 @@ def test_shipped_samples_are_plausible(shipped, which):
             bad = [f"{c} {np.round(lay.boxes[k, 3:] - lay.boxes[k, :3], 2).tolist()}"
                    for k, c in enumerate(classes) if not ok[k]]
             assert not bad, f"{'raw' if raw else 'delivered'} sizes outside their range: {bad}"
+            floating = metrics.unsupported_objects(lay.boxes, lay.angle_bins, classes)
+            up = [f"{c} at {lay.boxes[k, 2]:.2f} m" for k, c in enumerate(classes) if floating[k]]
+            assert not up, f"{'raw' if raw else 'delivered'} objects resting on nothing: {up}"
             if not raw:
                 hit = metrics.collisions(lay.boxes, lay.angle_bins,
                                          exempt=metrics.graph_overlap_exempt(graph))

@@ -121,8 +121,10 @@ class MethodScores:
             delivered (post-processed) layouts, for comparison with the raw-proposal columns.
         plausibility: ``{"raw": {...}, "delivered": {...}}`` over all proposals, each with
             ``col_obj`` (share of objects in a colliding pair, PhyScene's Col_obj),
-            ``col_scene`` (share of layouts with any), ``size_plausible`` (share of objects
-            whose three sizes lie in the class's training range, 0.5-99.5 % widened 10 %),
+            ``col_scene`` (share of layouts with any), ``floating`` (share of objects resting
+            on nothing, :func:`pipeline.eval.metrics.unsupported_objects`),
+            ``size_plausible`` (share of objects whose three sizes lie in the class's
+            training range, 0.5-99.5 % widened 10 %),
             ``size_distance`` (per-class Wasserstein distance of log sizes to the references),
             ``accuracy_by_size`` (first proposal; graphs of 2-4 / 5-8 / 9-14 / 15-20 objects);
             plus ``active_dims`` (3D-SLN: latent dimensions with KL > 0.01 nats on the graphs).

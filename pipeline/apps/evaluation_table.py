@@ -97,6 +97,8 @@ def evaluation_markdown(result) -> str:
             "Over all proposals. *Col_obj*: share of objects in a pair whose boxes "
             "interpenetrate (PhyScene's measure; pairs stacked or nested by the ground truth "
             "or the graph, and rugs, exempt); *Col_scene*: share of layouts with any such pair; "
+            "*floating*: share of objects that do not hang from the ceiling yet rest on "
+            "nothing (bottom over 5 cm above the floor and over no other object's top); "
             "*size plausible*: share of objects whose width, depth and height all lie in "
             "their class's training range (0.5-99.5 %, widened 10 %); *size dist.*: per-class "
             "Wasserstein distance of log sizes to the reference rooms; accuracy by graph "
@@ -104,9 +106,10 @@ def evaluation_markdown(result) -> str:
             "latent dimensions with KL > 0.01 nats.",
             "",
             "| Method | Col_obj raw / delivered (%) | Col_scene raw / delivered (%) | "
+            "floating raw / delivered (%) | "
             "size plausible raw / delivered (%) | size dist. raw / delivered | "
             "acc. by size, raw (%) | acc. by size, delivered (%) | active dims |",
-            "|---|---:|---:|---:|---:|---:|---:|---:|",
+            "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
         ]
         pct = lambda v: "-" if v is None or not math.isfinite(v) else f"{100 * v:.1f}"  # noqa: E731
         num = lambda v: "-" if v is None or not math.isfinite(v) else f"{v:.3f}"  # noqa: E731
@@ -120,6 +123,7 @@ def evaluation_markdown(result) -> str:
             lines.append(
                 f"| {r.name} | {pct(raw['col_obj'])} / {pct(dl['col_obj'])} | "
                 f"{pct(raw['col_scene'])} / {pct(dl['col_scene'])} | "
+                f"{pct(raw.get('floating'))} / {pct(dl.get('floating'))} | "
                 f"{pct(raw['size_plausible'])} / {pct(dl['size_plausible'])} | "
                 f"{num(raw['size_distance'])} / {num(dl['size_distance'])} | "
                 f"{by_size(raw['accuracy_by_size'])} | {by_size(dl['accuracy_by_size'])} | "

@@ -17,6 +17,8 @@ and the **delivered** layout (after the post-processing of
 * ``col_obj`` / ``col_scene``: share of objects in a colliding pair / of layouts with any
   (:func:`pipeline.eval.metrics.objects_in_collision`; pairs the ground truth or the graph stacks,
   and rugs, are exempt);
+* ``floating``: share of objects resting on nothing (not hanging, bottom above the floor and
+  over no other object's top; :func:`pipeline.eval.metrics.unsupported_objects`);
 * ``size_plausible``: share of objects whose width, depth and height all lie in the class's
   training range (0.5-99.5 percentile widened 10 %, :func:`pipeline.data.sizes.class_size_ranges`);
 * ``size_distance``: per-class Wasserstein distance of log sizes to the reference split's;
@@ -127,6 +129,7 @@ class _Tally:
             "col_obj": _nan(phys["col_obj"]),
             "col_scene": _nan(phys["col_scene"]),
             "collision_free": 1 - _nan(phys["col_scene"]),
+            "floating": _nan(phys["floating"]),
             "size_plausible": _nan(phys["size_plausible"]),
             "out_of_room": frac(self.outside, objects),
             "num_relations": self.total,
@@ -211,13 +214,15 @@ def format_quality(name: str, q: dict) -> str:
                            for lo, hi in SIZE_BUCKETS)
         return (f"| {name} | {kind} | {100 * r['accuracy']:.1f} | {100 * r['touching']:.1f} | "
                 f"{100 * r['on']:.1f} | {sizes} | {100 * r['col_obj']:.1f} | "
-                f"{100 * r['collision_free']:.1f} | {100 * r['size_plausible']:.1f} | "
+                f"{100 * r['collision_free']:.1f} | {100 * r['floating']:.1f} | "
+                f"{100 * r['size_plausible']:.1f} | "
                 f"{r.get('size_distance', float('nan')):.3f} | {100 * r['out_of_room']:.1f} |")
     return "\n".join([row("raw"), row("delivered")])
 
 
 QUALITY_HEADER = (
     "| generator | output | acc. | touching | on | acc. by size 2-4 / 5-8 / 9-14 / 15-20 | "
-    "Col_obj % | collision-free % | size plausible % | size dist. | out of room % |\n"
-    "|---|---|---|---|---|---|---|---|---|---|---|"
+    "Col_obj % | collision-free % | floating % | size plausible % | size dist. | "
+    "out of room % |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|"
 )

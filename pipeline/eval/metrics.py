@@ -491,6 +491,43 @@ def objects_in_collision(boxes: np.ndarray, angle_bins: np.ndarray, *,
     return out
 
 
+SUPPORT_TOLERANCE_M = 0.05  # a bottom this close to the floor or to a top rests on it
+
+
+def unsupported_objects(boxes: np.ndarray, angle_bins: np.ndarray, classes: Sequence[str], *,
+                        tolerance: float = SUPPORT_TOLERANCE_M,
+                        min_overlap: float = 0.1) -> np.ndarray:
+    """(O,) bool: objects that float, resting on nothing.
+
+    An object floats when its class does not hang from the ceiling
+    (:data:`pipeline.graph.vocab.HANGING_CLASSES`), its bottom is more than ``tolerance``
+    above the floor, and no other object's top lies within ``tolerance`` of its bottom
+    under at least ``min_overlap`` of its footprint area (rotated footprints). The test needs
+    no scene graph, so layouts of other systems are scored alike; a bed 1.5 m in the air is
+    implausible whatever the graph said.
+
+    Args:
+        boxes: (O, 6) metric boxes (unrotated extents, ``min xyz, max xyz``).
+        angle_bins: (O,) yaw bins. classes: O class names.
+    """
+    b = np.asarray(boxes, dtype=np.float64).reshape(-1, 6)
+    n = len(b)
+    if len(classes) != n:
+        raise ValueError(f"unsupported_objects: {n} boxes but {len(classes)} classes")
+    hangs = np.array([c in vocab.HANGING_CLASSES for c in classes], dtype=bool)
+    out = ~hangs & (b[:, 2] > tolerance)
+    if not out.any():
+        return out
+    feet = _footprints(b, np.asarray(angle_bins, dtype=np.float64).reshape(-1) * BIN_RADIANS)
+    area = shapely.area(feet)
+    for i in np.flatnonzero(out):
+        near = np.flatnonzero((np.abs(b[:, 5] - b[i, 2]) <= tolerance) & (np.arange(n) != i))
+        if len(near):
+            shared = shapely.area(shapely.intersection(feet[i], feet[near]))
+            out[i] = not np.any(shared >= min_overlap * max(area[i], 1e-12))
+    return out
+
+
 def graph_overlap_exempt(graph, free_classes: Sequence[str] = MetricSettings.collision_free_classes
                          ) -> np.ndarray:
     """(O, O) bool: pairs a scene graph allows to overlap (related by on / inside /

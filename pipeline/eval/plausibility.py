@@ -1,5 +1,6 @@
-"""Running tallies of physical plausibility: Col_obj, Col_scene, size plausibility, the size
-distribution distance and accuracy by graph size (see :mod:`pipeline.eval.metrics`)."""
+"""Running tallies of physical plausibility: Col_obj, Col_scene, floating objects, size
+plausibility, the size distribution distance and accuracy by graph size (see
+:mod:`pipeline.eval.metrics`)."""
 from __future__ import annotations
 
 import numpy as np
@@ -16,7 +17,7 @@ class PlausibilityTally:
     def __init__(self, buckets=((2, 4), (5, 8), (9, 14), (15, 20))):
         self.buckets = tuple(buckets)
         self.objects = self.colliding = self.scenes = self.colliding_scenes = 0
-        self.plausible = 0
+        self.plausible = self.floating = 0
         self.sizes: dict[str, list] = {}
         self.by_size: dict[str, list[int]] = {}
 
@@ -26,6 +27,7 @@ class PlausibilityTally:
         self.colliding += int(hit.sum())
         self.scenes += 1
         self.colliding_scenes += int(hit.any())
+        self.floating += int(metrics.unsupported_objects(boxes, bins, classes).sum())
         if ranges is not None:
             self.plausible += int(metrics.sizes_plausible(classes, boxes, ranges).sum())
         for cls, size in zip(classes, boxes[:, 3:] - boxes[:, :3]):
@@ -47,6 +49,7 @@ class PlausibilityTally:
         return {
             "col_obj": frac(self.colliding, self.objects),
             "col_scene": frac(self.colliding_scenes, self.scenes),
+            "floating": frac(self.floating, self.objects),
             "size_plausible": frac(self.plausible, self.objects) if with_sizes else None,
             "size_distance": None if not np.isfinite(distance) else distance,
             "accuracy_by_size": {k: frac(*v) for k, v in sorted(self.by_size.items())},

@@ -112,18 +112,27 @@ def relation_violation(boxes: torch.Tensor, angle_bins: torch.Tensor, triples: t
     return out
 
 
-def penetration(boxes: torch.Tensor, angle_bins: torch.Tensor, pairs: torch.Tensor) -> torch.Tensor:
+def penetration(boxes: torch.Tensor, angle_bins: torch.Tensor, pairs: torch.Tensor,
+                plan_only: torch.Tensor | None = None) -> torch.Tensor:
     """(P,) metres two boxes would have to move apart to stop overlapping (0: apart).
 
     The smallest overlap over x, y (rotated-footprint bounds) and z: the cheapest separating
     move, so its gradient pushes each pair apart along the axis that costs least.
+    ``plan_only``: (P,) bool, pairs that may only separate in plan (x or y). Two objects that
+    both stand on the floor cannot resolve a collision by one of them rising over the other;
+    with z allowed, a network learns exactly that (beds and sofas lifted over the night stands).
     """
     lo, hi = footprint_bounds(boxes, angle_bins)
     lo3 = torch.cat([lo, boxes[:, 2:3]], 1)
     hi3 = torch.cat([hi, boxes[:, 5:6]], 1)
     i, j = pairs[:, 0], pairs[:, 1]
-    overlap = torch.minimum(hi3[i], hi3[j]) - torch.maximum(lo3[i], lo3[j])  # (P, 3)
-    return torch.relu(overlap).min(1).values
+    overlap = torch.relu(torch.minimum(hi3[i], hi3[j]) - torch.maximum(lo3[i], lo3[j]))  # (P, 3)
+    plan = overlap[:, :2].min(1).values
+    if plan_only is None:
+        return torch.minimum(plan, overlap[:, 2])
+    # A pair that does not overlap in height is apart, whatever the plan says.
+    vertical_gap = torch.where(plan_only, (overlap[:, 2] > 0).to(plan.dtype), overlap[:, 2])
+    return torch.where(plan_only, plan * vertical_gap, torch.minimum(plan, overlap[:, 2]))
 
 
 def outside_room(boxes: torch.Tensor, angle_bins: torch.Tensor, room_size: torch.Tensor) -> torch.Tensor:
@@ -167,6 +176,14 @@ class GeometryWeights:
             truth (so a lamp on a night stand or a bed on a rug stays allowed).
         room: mean distance by which boxes leave the room.
         size: mean distance (in log size) outside the class's training size range.
+        floor: distance of the bottoms of objects that stand on the floor in the ground truth
+            from z = 0 (summed, per object). Such pairs also separate only in plan, so a
+            collision is never resolved by lifting a bed over its night stand.
+        overlap_tolerance: penetration (metres) that the collision term lets pass. A pair the
+            graph wants touching must end within 2 cm in plan without overlapping; with no
+            tolerance that is a 1.5 cm band which a regression keeps missing, mostly by being
+            pushed too far apart. The collision metric ignores overlaps under 5 % of the
+            smaller box's volume (2.5 cm into a night stand's side), so 1 cm costs nothing there.
         prior_samples: also decode a prior sample per step and apply the terms to it.
         contact: factor on the hinges of the contact predicates (the touching ones, "on",
             "inside", "surrounding") inside the relation mean. They are a few percent of the
@@ -185,6 +202,8 @@ class GeometryWeights:
     collision: float = 1.0
     room: float = 1.0
     size: float = 1.0
+    floor: float = 1.0
+    overlap_tolerance: float = 0.01
     prior_samples: bool = True
     contact: float = 1.0
     diversity: float = 0.0
@@ -192,7 +211,8 @@ class GeometryWeights:
 
     @property
     def enabled(self) -> bool:
-        return any(w > 0 for w in (self.relation, self.collision, self.room, self.size))
+        return any(w > 0 for w in (self.relation, self.collision, self.room, self.size,
+                                   self.floor))
 
 
 _CONTACT = torch.tensor([("touching" in name or name in ("on", "inside", "surrounding"))
@@ -201,8 +221,9 @@ _CONTACT = torch.tensor([("touching" in name or name in ("on", "inside", "surrou
 
 def plausibility_terms(boxes: torch.Tensor, angle_bins: torch.Tensor, triples: torch.Tensor,
                        room_size: torch.Tensor, pairs: torch.Tensor, allowed: torch.Tensor,
-                       objects: torch.Tensor, log_sizes=None, contact_weight: float = 1.0):
-    """The four training terms of :class:`GeometryWeights` for one decode.
+                       objects: torch.Tensor, log_sizes=None, contact_weight: float = 1.0,
+                       on_floor: torch.Tensor | None = None, overlap_tolerance: float = 0.0):
+    """The five training terms of :class:`GeometryWeights` for one decode.
 
     Args:
         boxes: (N, 6) metric boxes; angle_bins: (N,); room_size: (N, 3) each box's room.
@@ -212,10 +233,16 @@ def plausibility_terms(boxes: torch.Tensor, angle_bins: torch.Tensor, triples: t
         log_sizes: ``(log size, log low, log high)`` each (N, 3) for the size-range term, or
             None (term 0).
         contact_weight: factor on the contact predicates' hinges (:attr:`GeometryWeights.contact`).
+        on_floor: (N,) bool, objects that must stand on the floor (their bottom at z = 0), or
+            None (floor term 0, and every pair may separate in height). Pairs of two such
+            objects may only separate in plan (:func:`penetration`'s ``plan_only``).
+        overlap_tolerance: metres of penetration that cost nothing
+            (:attr:`GeometryWeights.overlap_tolerance`).
     Returns:
         relation (mean hinge over triples, a contact triple's hinge times ``contact_weight``),
         collision (penetration summed over pairs, per object), room (mean over objects), size
-        (mean over objects), all in metres.
+        (mean over objects), floor (height of floor objects' bottoms above or below z = 0,
+        summed, per object), all in metres.
     """
     zero = boxes.sum() * 0
     rel_t = triples[triples[:, 1] != _P[vocab.IN_ROOM]]
@@ -226,14 +253,21 @@ def plausibility_terms(boxes: torch.Tensor, angle_bins: torch.Tensor, triples: t
             contact = _CONTACT.to(rel_t.device)[rel_t[:, 1]]
             hinge = torch.where(contact, hinge * contact_weight, hinge)
         relation = hinge.mean()
-    pen = penetration(boxes, angle_bins, pairs)
-    collision = (pen * ~allowed).sum() / max(1, int(objects.sum()))
+    plan_only = None if on_floor is None else on_floor[pairs[:, 0]] & on_floor[pairs[:, 1]]
+    pen = penetration(boxes, angle_bins, pairs, plan_only)
+    if overlap_tolerance > 0:
+        pen = torch.relu(pen - overlap_tolerance)
+    num_objects = max(1, int(objects.sum()))
+    collision = (pen * ~allowed).sum() / num_objects
+    floor = zero
+    if on_floor is not None:
+        floor = boxes[on_floor & objects, 2].abs().sum() / num_objects
     room = outside_room(boxes, angle_bins, room_size)[objects].mean()
     size = zero
     if log_sizes is not None:
         logsize, low, high = log_sizes
         size = (torch.relu(low - logsize) + torch.relu(logsize - high)).sum(1)[objects].mean()
-    return relation, collision, room, size
+    return relation, collision, room, size, floor
 
 
 def diversity_hinge(centres_a: torch.Tensor, centres_b: torch.Tensor, margin: float) -> torch.Tensor:

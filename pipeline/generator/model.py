@@ -461,9 +461,9 @@ class LossTerms:
     """Training losses (scalars): ``total = box + angle + kl_weight * KL' + geometry``.
 
     ``kl`` is the plain KL (summed over latent dimensions, averaged over objects); the total
-    uses its free-bits form when free bits are on. ``relation``, ``collision``, ``room`` and
-    ``size`` are the (unweighted) plausibility terms (0 when off), summed over the posterior
-    and prior decodes.
+    uses its free-bits form when free bits are on. ``relation``, ``collision``, ``room``,
+    ``size`` and ``floor`` are the (unweighted) plausibility terms (0 when off), summed over
+    the posterior and prior decodes.
     """
 
     total: torch.Tensor
@@ -475,10 +475,11 @@ class LossTerms:
     room: torch.Tensor | None = None
     size: torch.Tensor | None = None
     diversity: torch.Tensor | None = None
+    floor: torch.Tensor | None = None
 
     def as_floats(self) -> dict[str, float]:
         names = ("total", "box", "angle", "kl", "relation", "collision", "room", "size",
-                 "diversity")
+                 "diversity", "floor")
         return {k: float(getattr(self, k).detach()) for k in names if getattr(self, k) is not None}
 
 
@@ -550,8 +551,9 @@ class LayoutModel(nn.Module):
         return self.params_to_boxes(batch, params), logp
 
     def _geometry(self, batch: GraphBatch, params: torch.Tensor, angle_logp: torch.Tensor,
-                  pairs: torch.Tensor, allowed: torch.Tensor, contact_weight: float = 1.0):
-        """Plausibility terms of decoded parameters: (relation, collision, room, size)."""
+                  pairs: torch.Tensor, allowed: torch.Tensor, contact_weight: float = 1.0,
+                  on_floor: torch.Tensor | None = None, overlap_tolerance: float = 0.0):
+        """Plausibility terms of decoded parameters: (relation, collision, room, size, floor)."""
         obj = batch.object_mask
         room = self._node_rooms(batch)
         params = params.float()
@@ -572,7 +574,8 @@ class LayoutModel(nn.Module):
                      self.size_log_high[c])
         return box_losses.plausibility_terms(boxes_m, angle_logp.detach().argmax(1),
                                              batch.triples, room, pairs, allowed, obj, sizes,
-                                             contact_weight=contact_weight)
+                                             contact_weight=contact_weight, on_floor=on_floor,
+                                             overlap_tolerance=overlap_tolerance)
 
     def loss(self, batch: GraphBatch, kl_weight: float = 0.1,
              generator: torch.Generator | None = None, *, free_bits: float = 0.0,
@@ -615,16 +618,19 @@ class LayoutModel(nn.Module):
             allowed = box_losses.penetration(gt_m, batch.angles, pairs) > 0.01
             rug = vocab.CLASS_INDEX.get("rug", -1)
             allowed |= (batch.classes[pairs[:, 0]] == rug) | (batch.classes[pairs[:, 1]] == rug)
-        cw = geometry.contact
-        terms = list(self._geometry(batch, params, angle_logp, pairs, allowed, cw))
+            # Objects standing on the floor in the ground truth (rugs included) stay there.
+            on_floor = obj & (gt_m[:, 2] < 0.01) if geometry.floor > 0 else None
+        cw, tol = geometry.contact, geometry.overlap_tolerance
+        terms = list(self._geometry(batch, params, angle_logp, pairs, allowed, cw, on_floor, tol))
         if geometry.prior_samples:
             z_prior = torch.randn(n, self.cfg.latent_dim, generator=generator, device=eps.device)
             p_params, p_logp = self.decoder(batch, z_prior)
             terms = [a + b for a, b in zip(terms, self._geometry(batch, p_params, p_logp, pairs,
-                                                                 allowed, cw))]
-        relation, collision, room_t, size = terms
+                                                                 allowed, cw, on_floor,
+                                                                 tol))]
+        relation, collision, room_t, size, floor = terms
         total = (total + geometry.relation * relation + geometry.collision * collision
-                 + geometry.room * room_t + geometry.size * size)
+                 + geometry.room * room_t + geometry.size * size + geometry.floor * floor)
         diversity = None
         if geometry.prior_samples and geometry.diversity > 0:
             # A second prior sample of the same graphs; only the pair's distance is trained
@@ -637,7 +643,8 @@ class LayoutModel(nn.Module):
             diversity = box_losses.diversity_hinge(centre(first), centre(other),
                                                    geometry.diversity_margin)
             total = total + geometry.diversity * diversity
-        return LossTerms(total, box, angle, kl, relation, collision, room_t, size, diversity)
+        return LossTerms(total, box, angle, kl, relation, collision, room_t, size, diversity,
+                         floor)
 
 
 def _graph_offsets(batch: GraphBatch) -> list[int]:

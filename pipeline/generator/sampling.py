@@ -73,11 +73,12 @@ class LayoutGenerator:
         meta: the checkpoint's other entries (``iterations``, ``validation``, ...).
         precision: ``"float32"`` or ``"bfloat16"`` for the graph convolutions of ``sample``
             (``decode`` always runs float32 so that refinement gradients are exact).
-        settle_supports: set objects that the graph puts ``on`` another onto it in the Layouts
-            that ``sample``/``sample_batch``/``to_layout`` return (:mod:`pipeline.settle`);
-            ``decode`` is never affected.
+        settle_supports: set objects down in the Layouts that ``sample``/``sample_batch``/
+            ``to_layout`` return: standing objects on the floor (before the repair) and
+            objects that the graph puts ``on`` another onto it (after it;
+            :mod:`pipeline.post.settle`); ``decode`` is never affected.
         repair_relations: before settling, nudge boxes in plan until near-miss relations of
-            the graph hold (:mod:`pipeline.repair`); ``decode`` is never affected.
+            the graph hold (:mod:`pipeline.post.repair`); ``decode`` is never affected.
     """
 
     def __init__(self, model: LayoutModel, *, prior_mean: torch.Tensor, prior_cov: torch.Tensor,

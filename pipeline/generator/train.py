@@ -99,8 +99,8 @@ class TrainSettings:
             partners per object (1 with probability 1/2).
         max_partners: most random partners per object in the non-dense graphs.
         free_bits: nats per latent dimension below which the KL term stops pushing (0: off).
-        geometry_weight: weight of the differentiable relation, non-penetration, in-room and
-            size-range hinges (:class:`pipeline.generator.model.GeometryWeights`; 0: off).
+        geometry_weight: weight of the differentiable relation, non-penetration, in-room,
+            size-range and floor hinges (:class:`pipeline.generator.model.GeometryWeights`; 0: off).
         geometry_prior_samples: apply those hinges also to a decode of ``z ~ N(0, I)``.
         contact_weight: factor on the touching / on / inside / surrounding hinges within the
             relation term (:attr:`pipeline.generator.box_losses.GeometryWeights.contact`);
@@ -419,7 +419,7 @@ def train(
     if model.metric:
         model.set_size_statistics(*size_range_arrays(size_ranges))
     model = model.to(device)
-    geometry = GeometryWeights(*(4 * [settings.geometry_weight]),
+    geometry = GeometryWeights(*(4 * [settings.geometry_weight]), floor=settings.geometry_weight,
                                prior_samples=settings.geometry_prior_samples,
                                contact=settings.contact_weight,
                                diversity=settings.diversity_weight,

@@ -520,9 +520,10 @@ def _boxes_at(start: np.ndarray, lo: np.ndarray, hi: np.ndarray, centre: np.ndar
 
 def post_process_boxes(boxes: np.ndarray, angle_bins: np.ndarray, graph: SceneGraph, room_size,
                        *, repair: bool = True, settle: bool = True) -> np.ndarray:
-    """``LayoutGenerator.sample``'s post-processing of metric boxes (O, 6) that fit the room: the
-    relation repair, then objects settled onto their supports (:mod:`pipeline.settle`), each
-    after a clip into the room (supports must be in their final place before objects settle on
+    """``LayoutGenerator.sample``'s post-processing of metric boxes (O, 6) that fit the room:
+    standing objects set down on the floor (with ``settle``), the relation repair, then objects
+    settled onto their supports (:mod:`pipeline.post.settle`), the last two each after a clip
+    into the room (supports must be in their final place before objects settle on
     them: clipping after would move a support without what stands on it). A new array."""
     return post_process_batch(boxes, angle_bins, [graph], [room_size], repair=repair,
                               settle=settle)
@@ -552,6 +553,13 @@ def post_process_batch(boxes: np.ndarray, angle_bins: np.ndarray, graphs: Sequen
         return out
     room = np.repeat(np.asarray(room_sizes, dtype=np.float64).reshape(-1, 3), counts, axis=0)
     spans = [(e - n, e) for n, e in zip(counts, np.cumsum(counts).tolist())]
+    if settle:
+        # Standing objects go down to the floor first: the collisions a lifted bed hides must
+        # be there for the repair to resolve them.
+        from .settle import ground_standing_objects
+
+        for g, (a, e) in zip(graphs, spans):
+            out[a:e] = ground_standing_objects(out[a:e], g)
     if repair:
         out = clip_boxes_to_room(out, bins, room)
         out = np.concatenate(repair_relations_batch([out[a:e] for a, e in spans],

@@ -77,6 +77,43 @@ def support_roots(graph: SceneGraph) -> np.ndarray:
     return root
 
 
+def height_plan(graph: SceneGraph) -> tuple[tuple[int, ...], tuple[tuple[int, int], ...]]:
+    """Who stands on what: ``(floor, stacked)``.
+
+    ``floor``: objects that stand on the floor: every object that is not the subject of an
+    ``on`` edge and does not hang from the ceiling, plus those ``on`` a rug (a rug is a few
+    millimetres of cloth; the training rooms stand them at height 0). ``stacked``:
+    ``(subject, support)`` of the other ``on`` edges, supports first, one per subject.
+    """
+    classes = [o.cls for o in graph.objects]
+    stacked, seen = [], set()
+    for s, o in support_edges(graph):
+        if s not in seen and classes[o] != "rug":
+            stacked.append((s, o))
+            seen.add(s)
+    floor = tuple(i for i, c in enumerate(classes)
+                  if i not in seen and c not in vocab.HANGING_CLASSES)  # free to move
+    return floor, tuple(stacked)
+
+
+def ground_standing_objects(boxes: np.ndarray, graph: SceneGraph) -> np.ndarray:
+    """Boxes (O, 6) in metres with every floor object of :func:`height_plan` moved vertically
+    so its bottom is at z = 0 (heights and plan positions unchanged); a new array.
+
+    A decoder may leave a bed or sofa in the air (it is a regression of six numbers per box);
+    nothing in a graph asks for that, and a lifted object hides collisions in plan, so the
+    delivered layouts set standing objects down before collisions are resolved.
+    """
+    out = np.array(boxes, dtype=np.float64)
+    if out.shape != (graph.num_objects, 6):
+        raise ValueError(f"boxes must be ({graph.num_objects}, 6) for this graph, got {out.shape}")
+    floor = list(height_plan(graph)[0])
+    if floor:
+        out[floor, 5] -= out[floor, 2]
+        out[floor, 2] = 0.0
+    return out
+
+
 def settle_supported_objects(boxes: np.ndarray, angle_bins: np.ndarray,
                              graph: SceneGraph) -> np.ndarray:
     """Boxes (O, 6) in metres with every ``on`` edge of ``graph`` made true; a new array.

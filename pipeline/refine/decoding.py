@@ -18,6 +18,7 @@ from ..data.layout import Layout, footprint_bounds, yaw_to_bin
 from ..errors import InputError
 from ..graph import vocab
 from ..graph.scene_graph import SceneGraph
+from ..post.settle import height_plan
 from .adam import Adam
 from .losses import circular_soft_argmax, size_l1
 from .points import TargetPoints, point_box_terms
@@ -134,8 +135,8 @@ def fitted_start_layouts(generator, graph: SceneGraph, boxes_norm: torch.Tensor,
             rendered from the graph's own layout), else to the nearest unmatched node of its
             class (Hungarian assignment on footprint-centre distance, per class).
         ground: extend each fitted box of a standing object down to what it stands on
-            (:func:`height_plan`; the camera rarely sees a plant's pot or a stand's feet), its
-            top kept, as refinement with ``ground_objects`` will hold it.
+            (:func:`~pipeline.post.settle.height_plan`; the camera rarely sees a plant's pot or a
+            stand's feet), its top kept, as refinement with ``ground_objects`` will hold it.
         place_unseen: move the objects the target does not show so that the graph's relations
             with the shown ones hold and they do not interpenetrate them
             (:func:`pipeline.post.repair.repair_relations` with the fitted objects pinned, then
@@ -254,32 +255,12 @@ def apply_offsets(centers: torch.Tensor, sizes: torch.Tensor, yaw: torch.Tensor,
             yaw + offsets[..., 6])
 
 
-def height_plan(graph: SceneGraph) -> tuple[tuple[int, ...], tuple[tuple[int, int], ...]]:
-    """Who stands on what, for :func:`ground_objects`: ``(floor, stacked)``.
-
-    ``floor``: objects that stand on the floor: every object that is not the subject of an
-    ``on`` edge and does not hang from the ceiling, plus those ``on`` a rug (a rug is a few
-    millimetres of cloth; the training rooms stand them at height 0). ``stacked``:
-    ``(subject, support)`` of the other ``on`` edges, supports first, one per subject.
-    """
-    from ..post.settle import support_edges
-
-    classes = [o.cls for o in graph.objects]
-    stacked, seen = [], set()
-    for s, o in support_edges(graph):
-        if s not in seen and classes[o] != "rug":
-            stacked.append((s, o))
-            seen.add(s)
-    floor = tuple(i for i, c in enumerate(classes)
-                  if i not in seen and c not in vocab.HANGING_CLASSES)  # free to move
-    return floor, tuple(stacked)
-
-
 def ground_objects(centers: torch.Tensor, sizes: torch.Tensor, plan) -> torch.Tensor:
     """Centres (..., O, 3) with every standing object's bottom on what it stands on.
 
-    ``plan`` is :func:`height_plan`'s: floor objects get ``z = height / 2``, a stacked object
-    ``z = top of its support + height / 2``, hanging ones keep theirs. Differentiable in both
+    ``plan`` is :func:`~pipeline.post.settle.height_plan`'s: floor objects get
+    ``z = height / 2``, a stacked object ``z = top of its support + height / 2``, hanging ones
+    keep theirs. Differentiable in both
     inputs; heights still change, only the vertical position is implied. Without it
     refinement lifts night stands and TV stands a few centimetres off the floor to match the
     depth at their outlines (30 validation targets from the fit start at 0.3x rates: 3D IoU
