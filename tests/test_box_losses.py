@@ -209,4 +209,17 @@ def test_floor_term_hand_computed_and_pulls_bottoms_down():
     assert b.grad[:, 2].tolist() == pytest.approx([1 / 3, -1 / 3, 0.0])
     *_, off = box_losses.plausibility_terms(b, bins, triples, room, pairs,
                                             torch.zeros(3, dtype=torch.bool), objects)
-    assert float(off) == 0.0
+    assert float(off.detach()) == 0.0
+
+
+def test_collision_term_lets_the_overlap_tolerance_pass():
+    # Two floor objects overlapping 0.015 m in x: 0.005 m counts with a 1 cm tolerance.
+    b = _boxes([0, 0, 0, 1, 1, 1], [0.985, 0, 0, 2, 1, 1])
+    bins = torch.zeros(2, dtype=torch.long)
+    pairs = box_losses.same_graph_pairs([2])
+    args = (b, bins, torch.zeros(0, 3, dtype=torch.long), torch.full((2, 3), 3.0,
+            dtype=torch.float64), pairs, torch.zeros(1, dtype=torch.bool), torch.ones(2, dtype=torch.bool))
+    _, strict, *_ = box_losses.plausibility_terms(*args)
+    _, tolerant, *_ = box_losses.plausibility_terms(*args, overlap_tolerance=0.01)
+    assert float(strict) == pytest.approx(0.015 / 2)
+    assert float(tolerant) == pytest.approx(0.005 / 2)

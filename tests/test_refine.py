@@ -823,7 +823,8 @@ def test_fit_start_places_the_seen_objects_where_the_target_shows_them(
                     settings=RefineSettings(init=init, point_warmup_steps=0, box_offsets=True))
         starts[init] = np.mean([seen_iou(a.initial) for a in run.result.attempts])
         assert run.metrics["settings"]["init"] == init
-    assert starts["fit"] > starts["prior"] + 0.1, (starts, seen)  # measured 0.58 vs 0.44
+    # measured 0.59 vs 0.50 (0.58 vs 0.44 before the checkpoint stood beds on the floor)
+    assert starts["fit"] > starts["prior"] + 0.05, (starts, seen)
     for a in run.result.attempts:  # every attempt starts with the seen objects on their fits
         for f, i in enumerate(fit.source):  # (bottoms grounded: floor or support, tops kept)
             np.testing.assert_allclose(a.initial.boxes[i, [0, 1, 3, 4, 5]],
