@@ -371,3 +371,14 @@ def test_free_bits_floor_the_kl_of_each_dimension():
     # Every dimension is below 10 nats, so the KL part of the total is exactly 24 * 10.
     assert float((floored.total - floored.box - floored.angle).detach()) == pytest.approx(240.0, rel=1e-4)
     assert float(plain.kl.detach()) == pytest.approx(float(floored.kl.detach()))  # the plain KL
+
+
+def test_collision_factor_scales_the_collision_hinge_in_training():
+    """``TrainSettings.collision_factor`` reaches the loss: the geometry weights of a run."""
+    from pipeline.generator.box_losses import GeometryWeights
+    from pipeline.generator.train import TrainSettings, geometry_weights
+
+    g = geometry_weights(TrainSettings(geometry_weight=0.5, collision_factor=3.0))
+    assert isinstance(g, GeometryWeights)
+    assert (g.relation, g.collision, g.room, g.size, g.floor) == (0.5, 1.5, 0.5, 0.5, 0.5)
+    assert geometry_weights(TrainSettings(geometry_weight=0.0)).enabled is False

@@ -288,6 +288,7 @@ def test_sample_command_with_tiny_checkpoint(tmp_path, tiny_run):
     ("diversity_weight", -0.5), ("diversity_weight", float("nan")), ("diversity_weight", True),
     ("diversity_margin", -1.0), ("diversity_margin", "0.1"),
     ("contact_weight", -1.0), ("free_bits", float("inf")), ("geometry_weight", -2.0),
+    ("collision_factor", -1.0), ("collision_factor", float("nan")), ("collision_factor", True),
 ])
 def test_train_settings_refuse_bad_loss_weights(field, value):
     from pipeline.errors import InputError

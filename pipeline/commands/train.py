@@ -55,6 +55,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="weight of the relation / non-penetration / room / size hinges")
     parser.add_argument("--contact-weight", type=float, default=4.0,
                         help="factor on the touching / on / inside / surrounding hinges")
+    parser.add_argument("--collision-factor", type=float, default=1.0,
+                        help="factor on the non-penetration hinge (1: the geometry weight)")
     parser.add_argument("--diversity-weight", type=float, default=0.0,
                         help="weight of the mode-seeking term on pairs of prior samples (0: off)")
     parser.add_argument("--diversity-margin", type=float, default=0.15,
@@ -92,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
                              free_bits=args.free_bits, geometry_weight=args.geometry_weight,
                              geometry_prior_samples=not args.no_prior_geometry,
                              contact_weight=args.contact_weight,
+                             collision_factor=args.collision_factor,
                              diversity_weight=args.diversity_weight,
                              diversity_margin=args.diversity_margin)
     out = Path(args.out) if args.out else CHECKPOINT_DIR / f"{args.model}.pt"

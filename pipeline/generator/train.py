@@ -105,6 +105,8 @@ class TrainSettings:
         contact_weight: factor on the touching / on / inside / surrounding hinges within the
             relation term (:attr:`pipeline.generator.box_losses.GeometryWeights.contact`);
             4 lifted raw "on" accuracy from 15 % to 39 % in a short ablation (docs/model.md).
+        collision_factor: factor on the non-penetration hinge (its weight is
+            ``geometry_weight * collision_factor``).
         prior_posterior_variance: the fitted prior adds the mean posterior variance to the
             covariance of the encoder means (see :func:`fit_prior`); False: the authors' prior.
         diversity_weight, diversity_margin: the mode-seeking term on pairs of prior samples
@@ -138,6 +140,7 @@ class TrainSettings:
     geometry_weight: float = 1.0
     geometry_prior_samples: bool = True
     contact_weight: float = 4.0
+    collision_factor: float = 1.0
     prior_posterior_variance: bool = True
     diversity_weight: float = 0.0
     diversity_margin: float = 0.15
@@ -151,8 +154,11 @@ class TrainSettings:
             raise InputError(f"--max-partners: must be a positive integer, got {self.max_partners!r}")
         if not (self.free_bits >= 0 and math.isfinite(self.free_bits)):
             raise InputError(f"--free-bits: must be a number >= 0, got {self.free_bits!r}")
-        if not (self.contact_weight >= 0 and math.isfinite(self.contact_weight)):
-            raise InputError(f"--contact-weight: must be a number >= 0, got {self.contact_weight!r}")
+        for name in ("contact_weight", "collision_factor"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v >= 0 \
+                    or not math.isfinite(v):
+                raise InputError(f"--{name.replace('_', '-')}: must be a number >= 0, got {v!r}")
         for name in ("diversity_weight", "diversity_margin"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
@@ -352,6 +358,15 @@ def kl_weight(settings: TrainSettings, iteration: int, elapsed_s: float) -> floa
     return settings.kl_weight * min(1.0, ramp)
 
 
+def geometry_weights(settings: TrainSettings) -> GeometryWeights:
+    """The plausibility terms' weights of a run (:class:`GeometryWeights`)."""
+    w = settings.geometry_weight
+    return GeometryWeights(relation=w, collision=w * settings.collision_factor, room=w, size=w,
+                           floor=w, prior_samples=settings.geometry_prior_samples,
+                           contact=settings.contact_weight, diversity=settings.diversity_weight,
+                           diversity_margin=settings.diversity_margin)
+
+
 def learning_rate(settings: TrainSettings, iteration: int, elapsed_s: float) -> float:
     """Warm-up then cosine decay over the run's progress (see the module docstring)."""
     warm = min(1.0, (iteration + 1) / max(1, settings.warmup_iters))
@@ -419,11 +434,7 @@ def train(
     if model.metric:
         model.set_size_statistics(*size_range_arrays(size_ranges))
     model = model.to(device)
-    geometry = GeometryWeights(*(4 * [settings.geometry_weight]), floor=settings.geometry_weight,
-                               prior_samples=settings.geometry_prior_samples,
-                               contact=settings.contact_weight,
-                               diversity=settings.diversity_weight,
-                               diversity_margin=settings.diversity_margin)
+    geometry = geometry_weights(settings)
     opt = torch.optim.Adam(model.parameters(), lr=settings.lr)
     start_iter, elapsed0, history = 0, 0.0, []
     parent = None
