@@ -128,11 +128,12 @@ def penetration(boxes: torch.Tensor, angle_bins: torch.Tensor, pairs: torch.Tens
     i, j = pairs[:, 0], pairs[:, 1]
     overlap = torch.relu(torch.minimum(hi3[i], hi3[j]) - torch.maximum(lo3[i], lo3[j]))  # (P, 3)
     plan = overlap[:, :2].min(1).values
+    cheapest = torch.minimum(plan, overlap[:, 2])
     if plan_only is None:
-        return torch.minimum(plan, overlap[:, 2])
-    # A pair that does not overlap in height is apart, whatever the plan says.
-    vertical_gap = torch.where(plan_only, (overlap[:, 2] > 0).to(plan.dtype), overlap[:, 2])
-    return torch.where(plan_only, plan * vertical_gap, torch.minimum(plan, overlap[:, 2]))
+        return cheapest
+    # A plan-only pair that overlaps in height must move the plan overlap; one apart in height
+    # is apart (cheapest is 0 there).
+    return torch.where(plan_only & (overlap[:, 2] > 0), plan, cheapest)
 
 
 def outside_room(boxes: torch.Tensor, angle_bins: torch.Tensor, room_size: torch.Tensor) -> torch.Tensor:

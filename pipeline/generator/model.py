@@ -551,9 +551,10 @@ class LayoutModel(nn.Module):
         return self.params_to_boxes(batch, params), logp
 
     def _geometry(self, batch: GraphBatch, params: torch.Tensor, angle_logp: torch.Tensor,
-                  pairs: torch.Tensor, allowed: torch.Tensor, contact_weight: float = 1.0,
-                  on_floor: torch.Tensor | None = None, overlap_tolerance: float = 0.0):
-        """Plausibility terms of decoded parameters: (relation, collision, room, size, floor)."""
+                  pairs: torch.Tensor, allowed: torch.Tensor, on_floor: torch.Tensor | None,
+                  geometry: GeometryWeights):
+        """Plausibility terms of decoded parameters: (relation, collision, room, size, floor),
+        unweighted; ``geometry`` gives the contact factor and the overlap tolerance."""
         obj = batch.object_mask
         room = self._node_rooms(batch)
         params = params.float()
@@ -574,8 +575,8 @@ class LayoutModel(nn.Module):
                      self.size_log_high[c])
         return box_losses.plausibility_terms(boxes_m, angle_logp.detach().argmax(1),
                                              batch.triples, room, pairs, allowed, obj, sizes,
-                                             contact_weight=contact_weight, on_floor=on_floor,
-                                             overlap_tolerance=overlap_tolerance)
+                                             contact_weight=geometry.contact, on_floor=on_floor,
+                                             overlap_tolerance=geometry.overlap_tolerance)
 
     def loss(self, batch: GraphBatch, kl_weight: float = 0.1,
              generator: torch.Generator | None = None, *, free_bits: float = 0.0,
@@ -620,14 +621,12 @@ class LayoutModel(nn.Module):
             allowed |= (batch.classes[pairs[:, 0]] == rug) | (batch.classes[pairs[:, 1]] == rug)
             # Objects standing on the floor in the ground truth (rugs included) stay there.
             on_floor = obj & (gt_m[:, 2] < 0.01) if geometry.floor > 0 else None
-        cw, tol = geometry.contact, geometry.overlap_tolerance
-        terms = list(self._geometry(batch, params, angle_logp, pairs, allowed, cw, on_floor, tol))
+        terms = list(self._geometry(batch, params, angle_logp, pairs, allowed, on_floor, geometry))
         if geometry.prior_samples:
             z_prior = torch.randn(n, self.cfg.latent_dim, generator=generator, device=eps.device)
             p_params, p_logp = self.decoder(batch, z_prior)
             terms = [a + b for a, b in zip(terms, self._geometry(batch, p_params, p_logp, pairs,
-                                                                 allowed, cw, on_floor,
-                                                                 tol))]
+                                                                 allowed, on_floor, geometry))]
         relation, collision, room_t, size, floor = terms
         total = (total + geometry.relation * relation + geometry.collision * collision
                  + geometry.room * room_t + geometry.size * size + geometry.floor * floor)
