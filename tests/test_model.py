@@ -7,8 +7,8 @@ import torch
 
 from pipeline.graph import vocab
 from pipeline.data.layout import Layout, LayoutObject
-from pipeline.generator.model import (LayoutModel, SLNConfig, TripleGraphConv, TripleTopology,
-                                     collate, sanitize_boxes)
+from pipeline.generator.model import (LayoutModel, SLNConfig, TripleGraphConv, collate,
+    sanitize_boxes)
 from pipeline.graph.scene_graph import GraphObject, SceneGraph
 
 
@@ -174,63 +174,6 @@ def test_graph_conv_inference_path_is_the_same_function():
         grad_n, grad_p = conv(nodes, preds, triples, need_preds=False)
     assert grad_p is not None
     assert_close(grad_n, ref_n, 1e-12, "autograd path")
-
-
-def _eval_conv_with_statistics(seed: int) -> TripleGraphConv:
-    torch.manual_seed(seed)
-    conv = TripleGraphConv(node_dim=8, pred_dim=6, hidden_dim=16).double()
-    with torch.no_grad():
-        for m in conv.modules():
-            if isinstance(m, torch.nn.BatchNorm1d):
-                m.running_mean.uniform_(-1, 1)
-                m.running_var.uniform_(0.5, 2.0)
-    return conv.eval()
-
-
-def test_graph_conv_sparse_inference_path_is_the_same_function():
-    """With the triples as sparse matrices (what GraphConvStack passes in inference), the
-    values are the loop reference's, including a node without triples (its pooled message is
-    0) and a triple whose subject is its object."""
-    conv = _eval_conv_with_statistics(6)
-    triples = torch.tensor([[0, 1, 1], [1, 2, 0], [2, 0, 3], [3, 4, 3], [4, 1, 0], [5, 3, 0],
-                            [0, 2, 1], [2, 1, 5]])
-    nodes = torch.randn(7, 8, dtype=torch.double)  # node 6 is in no triple
-    preds = torch.randn(len(triples), 6, dtype=torch.double)
-    ref_n, ref_p = reference_graph_conv(conv, nodes, preds, triples)
-    topology = TripleTopology.build(triples, 7, torch.double)
-    assert topology.gather.shape == (8, 14) and topology.pool.shape == (7, 16)
-    with torch.no_grad():
-        out_n, out_p = conv(nodes, preds, triples, topology=topology)
-        last_n, none = conv(nodes, preds, triples, need_preds=False, topology=topology)
-    assert_close(out_n, ref_n, 1e-12, "node outputs")
-    assert_close(out_p, ref_p, 1e-12, "predicate outputs")
-    assert_close(last_n, ref_n, 1e-12, "node outputs without predicates")
-    assert none is None
-
-
-def test_graph_conv_inference_weights_follow_in_place_updates():
-    """The folded weights are cached; an optimizer step or a loaded state changes them in place
-    and the next inference call must see it."""
-    conv = _eval_conv_with_statistics(7)
-    triples = torch.tensor([[0, 1, 1], [1, 2, 2], [2, 0, 0]])
-    nodes = torch.randn(3, 8, dtype=torch.double)
-    preds = torch.randn(3, 6, dtype=torch.double)
-    with torch.no_grad():
-        first, _ = conv(nodes, preds, triples)
-        conv.net1[0].weight.add_(0.3)  # like Adam's in-place step
-        conv.net2[1].running_var.mul_(2.0)  # a buffer
-        second, _ = conv(nodes, preds, triples)
-    ref_n, _ = reference_graph_conv(conv, nodes, preds, triples)
-    assert not torch.allclose(first, second)
-    assert_close(second, ref_n, 1e-12, "after an in-place update")
-    state = {k: v.clone() for k, v in conv.state_dict().items()}
-    fresh = _eval_conv_with_statistics(8)
-    with torch.no_grad():
-        fresh(nodes, preds, triples)  # fills the cache with the old weights
-    fresh.load_state_dict(state)
-    with torch.no_grad():
-        loaded, _ = fresh(nodes, preds, triples)
-    assert_close(loaded, ref_n, 1e-12, "after load_state_dict")
 
 
 def test_model_encodes_and_decodes_the_same_with_and_without_autograd():

@@ -55,7 +55,6 @@ Shapes: N nodes in a batch (objects plus one room node per graph), T triples, G 
 """
 from __future__ import annotations
 
-import warnings
 from dataclasses import asdict, dataclass, fields
 from typing import Sequence
 
@@ -310,10 +309,9 @@ class TripleGraphConv(nn.Module):
         return torch.split(out, [self.node_dim, self.pred_dim, self.node_dim], dim=1)
 
     def forward(self, nodes: torch.Tensor, preds: torch.Tensor, triples: torch.Tensor,
-                need_preds: bool = True, topology: "TripleTopology | None" = None):
-        """``topology``: the triples' sparse form, used (when given) by the inference path."""
+                need_preds: bool = True):
         if not self.training and not torch.is_grad_enabled():
-            return self._forward_inference(nodes, preds, triples, need_preds, topology)
+            return self._forward_inference(nodes, preds, triples, need_preds)
         new_s, new_p, new_o = self.messages(nodes, preds, triples)
         return self.net2(self._pool(nodes.shape[0], triples, new_s, new_o)), new_p
 
@@ -325,110 +323,29 @@ class TripleGraphConv(nn.Module):
         counts = torch.bincount(torch.cat([s, o]), minlength=n).clamp(min=1)  # (N,)
         return pooled / counts.to(pooled.dtype)[:, None]
 
-    def _inference_weights(self) -> tuple[torch.Tensor, ...]:
-        """The folded weights of :meth:`_forward_inference`, computed once per set of weights.
-
-        Cached against every parameter's and buffer's storage and version counter, so an
-        optimizer step, ``load_state_dict`` or ``.to()`` recomputes them: (per-node first
-        linear ``(2 hidden, D)``, its predicate third ``(hidden, P)`` and bias; the second
-        linear's subject+object rows ``(2D, hidden)`` and bias, its predicate rows ``(P,
-        hidden)`` and bias; the node MLP's two folded linears)."""
-        tensors = list(self.parameters()) + list(self.buffers())
-        key = tuple((t.data_ptr(), t._version, t.dtype) for t in tensors)
-        cached = getattr(self, "_inference_cache", None)
-        if cached is not None and cached[0] == key:
-            return cached[1]
+    def _forward_inference(self, nodes, preds, triples, need_preds: bool):
+        """:meth:`forward` in eval mode without autograd, with fewer FLOPs and passes: the
+        batch norms folded into their linears; the first linear's subject and object thirds
+        applied once per node (N rows) instead of once per triple (T, about 2N); with
+        ``need_preds=False`` the predicate columns of the second linear skipped. The same
+        function to float rounding (tests/test_model.py); 128 graphs decode about 16 % faster
+        (in-process A/B on the 2-core CPU: 137 -> 116 ms)."""
         d, p = self.node_dim, self.pred_dim
         (w1, b1), (w2, b2) = _folded(self.net1[0], self.net1[1]), _folded(self.net1[3], self.net1[4])
-        (w3, b3), (w4, b4) = _folded(self.net2[0], self.net2[1]), _folded(self.net2[3], self.net2[4])
-        weights = (
-            torch.cat([w1[:, :d], w1[:, d + p:]], 0).T.contiguous(),  # (D, 2 hidden): s | o
-            w1[:, d:d + p].T.contiguous(), b1,  # (P, hidden), (hidden,)
-            torch.cat([w2[:d], w2[d + p:]], 0).T.contiguous(),  # (hidden, 2D): s | o messages
-            torch.cat([b2[:d], b2[d + p:]]),
-            w2[d:d + p].T.contiguous(), b2[d:d + p],  # (hidden, P), (P,)
-            w3.T.contiguous(), b3, w4.T.contiguous(), b4,
-        )
-        self._inference_cache = (key, weights)
-        return weights
-
-    def _forward_inference(self, nodes, preds, triples, need_preds: bool,
-                           topology: "TripleTopology | None" = None):
-        """:meth:`forward` in eval mode without autograd, with fewer FLOPs and passes: the
-        batch norms folded into their linears (once per set of weights); the first linear's
-        subject and object thirds applied once per node (N rows) instead of once per triple
-        (T, about 2N); with ``need_preds=False`` the predicate columns of the second linear
-        skipped; with a ``topology`` the per-triple gathers and the mean pooling done as two
-        sparse products. The same function to float rounding (tests/test_model.py)."""
-        d = self.node_dim
-        w_node, w_pred, b1, w_so, b_so, w_p, b_p, w3, b3, w4, b4 = self._inference_weights()
-        hidden = w_pred.shape[1]
-        per_node = nodes @ w_node  # (N, 2 hidden): [subject part | object part]
-        h = torch.addmm(b1, preds, w_pred)  # (T, hidden)
-        if topology is not None:
-            # (N, 2 hidden) viewed as (2N, hidden): row 2n is n's subject part, 2n + 1 its object part
-            h = torch.sparse.addmm(h, topology.gather, per_node.view(-1, hidden))
-        else:
-            s, o = triples[:, 0], triples[:, 2]
-            h = h + per_node[s, :hidden] + per_node[o, hidden:]
-        h = h.relu_()
-        messages = torch.addmm(b_so, h, w_so).relu_()  # (T, 2D): [to subject | to object]
-        new_p = torch.addmm(b_p, h, w_p).relu_() if need_preds else None  # (T, P)
-        if topology is not None:
-            pooled = topology.pool @ messages.view(-1, d)  # (T, 2D) as (2T, D) -> (N, D)
-        else:
-            new_s, new_o = messages.split([d, d], 1)
-            pooled = self._pool(nodes.shape[0], triples, new_s, new_o)
-        x = torch.addmm(b3, pooled, w3).relu_()
-        return torch.addmm(b4, x, w4).relu_(), new_p
-
-
-@dataclass(frozen=True)
-class TripleTopology:
-    """A batch's triples as two sparse matrices, for :meth:`TripleGraphConv._forward_inference`.
-
-    Members:
-        gather: (T, 2N) CSR, two ones per row: triple t picks row ``2 s_t`` (its subject's
-            subject part) and ``2 o_t + 1`` (its object's object part) of per-node values
-            viewed as (2N, H).
-        pool: (N, 2T) CSR: node n averages the messages it receives, row ``2t`` of a (2T, D)
-            view being triple t's message to its subject and ``2t + 1`` to its object; each
-            entry is 1 / (number of messages n receives), so a node without triples gets 0.
-    """
-
-    gather: torch.Tensor
-    pool: torch.Tensor
-
-    @classmethod
-    def build(cls, triples: torch.Tensor, num_nodes: int, dtype: torch.dtype) -> "TripleTopology":
-        """``triples (T, 3)`` with node indices in ``[0, num_nodes)``."""
+        hidden = w1.shape[0]
         s, o = triples[:, 0], triples[:, 2]
-        t, dev = s.shape[0], triples.device
-        cols = torch.stack([2 * s, 2 * o + 1], 1).sort(1).values.reshape(-1)  # (2T,) sorted per row
-        crow_gather = torch.arange(0, 2 * t + 1, 2, device=dev)
-        ones = torch.ones(2 * t, dtype=dtype, device=dev)
-        receiver = torch.stack([s, o], 1).reshape(-1)  # (2T,): entry 2t -> s_t, 2t + 1 -> o_t
-        counts = torch.bincount(receiver, minlength=num_nodes)  # (N,)
-        order = torch.argsort(receiver, stable=True)  # rows ascending, columns ascending within
-        crow = torch.zeros(num_nodes + 1, dtype=torch.long, device=dev)
-        crow[1:] = torch.cumsum(counts, 0)
-        values = (1.0 / counts.clamp(min=1).to(dtype))[receiver[order]]
-        with warnings.catch_warnings():
-            # torch flags every CSR tensor as "beta" once per process; these are well formed
-            # by construction, hence no invariant checks either
-            warnings.filterwarnings("ignore", message="Sparse CSR tensor support is in beta")
-            gather = torch.sparse_csr_tensor(crow_gather, cols, ones, (t, 2 * num_nodes),
-                                             check_invariants=False)
-            pool = torch.sparse_csr_tensor(crow, order, values, (num_nodes, 2 * t),
-                                           check_invariants=False)
-        return cls(gather, pool)
-
-
-def _sparse_inference_ok(nodes: torch.Tensor) -> bool:
-    """Sparse products serve float32/float64 without autocast (the sparse kernels have no
-    bfloat16 autocast rules); otherwise the dense gathers and ``index_add`` are used."""
-    return (nodes.dtype in (torch.float32, torch.float64)
-            and not torch.is_autocast_enabled(nodes.device.type))
+        per_node = nodes @ torch.cat([w1[:, :d], w1[:, d + p:]], 0).T  # (N, 2 hidden)
+        h = torch.addmm(b1, preds, w1[:, d:d + p].T) + per_node[s, :hidden] + per_node[o, hidden:]
+        h = h.relu_()  # (T, hidden)
+        if need_preds:
+            new_s, new_p, new_o = torch.addmm(b2, h, w2.T).relu_().split([d, p, d], 1)
+        else:
+            w_so, b_so = torch.cat([w2[:d], w2[d + p:]], 0), torch.cat([b2[:d], b2[d + p:]])
+            new_s, new_o = torch.addmm(b_so, h, w_so.T).relu_().split([d, d], 1)
+            new_p = None
+        (w3, b3), (w4, b4) = _folded(self.net2[0], self.net2[1]), _folded(self.net2[3], self.net2[4])
+        x = torch.addmm(b3, self._pool(nodes.shape[0], triples, new_s, new_o), w3.T).relu_()
+        return torch.addmm(b4, x, w4.T).relu_(), new_p
 
 
 class GraphConvStack(nn.Module):
@@ -445,14 +362,8 @@ class GraphConvStack(nn.Module):
         """``need_preds=False``: the caller discards the last layer's predicates (then None in
         inference mode, see :class:`TripleGraphConv`)."""
         last = len(self.layers) - 1
-        topology = None
-        if not self.training and not torch.is_grad_enabled() and _sparse_inference_ok(nodes):
-            # built once for all layers; the sparse products halve the gathers' and the
-            # pooling's time on a CPU
-            topology = TripleTopology.build(triples, nodes.shape[0], nodes.dtype)
         for i, layer in enumerate(self.layers):
-            nodes, preds = layer(nodes, preds, triples, need_preds=need_preds or i < last,
-                                 topology=topology)
+            nodes, preds = layer(nodes, preds, triples, need_preds=need_preds or i < last)
         return nodes, preds
 
 
