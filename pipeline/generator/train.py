@@ -154,12 +154,7 @@ class TrainSettings:
             raise InputError(f"--max-partners: must be a positive integer, got {self.max_partners!r}")
         if not (self.free_bits >= 0 and math.isfinite(self.free_bits)):
             raise InputError(f"--free-bits: must be a number >= 0, got {self.free_bits!r}")
-        for name in ("contact_weight", "collision_factor"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v >= 0 \
-                    or not math.isfinite(v):
-                raise InputError(f"--{name.replace('_', '-')}: must be a number >= 0, got {v!r}")
-        for name in ("diversity_weight", "diversity_margin"):
+        for name in ("contact_weight", "collision_factor", "diversity_weight", "diversity_margin"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
                     or v < 0:
