@@ -223,3 +223,56 @@ def test_collision_term_lets_the_overlap_tolerance_pass():
     _, tolerant, *_ = box_losses.plausibility_terms(*args, overlap_tolerance=0.01)
     assert float(strict) == pytest.approx(0.015 / 2)
     assert float(tolerant) == pytest.approx(0.005 / 2)
+
+
+def test_related_pairs_reads_triples_in_either_direction():
+    pairs = box_losses.same_graph_pairs([3])  # (0, 1), (0, 2), (1, 2)
+    triples = torch.tensor([[2, P["left of"], 0], [1, P[vocab.IN_ROOM], 3]])
+    assert box_losses.related_pairs(pairs, triples, 4).tolist() == [False, True, False]
+
+
+def _two_floor_objects(gap_x, triples):
+    """A 1 m cube at the origin and one ``gap_x`` beyond it in x (negative: overlapping)."""
+    b = _boxes([0, 0, 0, 1, 1, 1], [1 + gap_x, 0, 0, 2 + gap_x, 1, 1])
+    return (b, torch.zeros(2, dtype=torch.long), triples,
+            torch.full((2, 3), 3.0, dtype=torch.float64), box_losses.same_graph_pairs([2]),
+            torch.zeros(1, dtype=torch.bool), torch.ones(2, dtype=torch.bool))
+
+
+def test_unrelated_pairs_get_the_factor_and_no_tolerance():
+    unrelated = torch.zeros(0, 3, dtype=torch.long)
+    related = torch.tensor([[0, P["left touching"], 1]])
+    # 1.5 cm of overlap, 1 cm tolerated: related 0.005, unrelated the full 0.015 times 3;
+    # collision is summed over pairs and divided by the 2 objects.
+    for triples, expected in ((unrelated, 3 * 0.015 / 2), (related, 0.005 / 2)):
+        _, collision, *_ = box_losses.plausibility_terms(
+            *_two_floor_objects(-0.015, triples), overlap_tolerance=0.01, unrelated_factor=3.0)
+        assert float(collision) == pytest.approx(expected)
+    # The clearance: 2 cm apart with 5 cm asked costs 3 cm, only for the unrelated pair.
+    for triples, expected in ((unrelated, 0.03 / 2), (related, 0.0)):
+        _, collision, *_ = box_losses.plausibility_terms(
+            *_two_floor_objects(0.02, triples), unrelated_clearance=0.05)
+        assert float(collision) == pytest.approx(expected)
+    # Apart by more than the clearance, or apart in height (not both on the floor): free.
+    _, collision, *_ = box_losses.plausibility_terms(*_two_floor_objects(0.06, unrelated),
+                                                     unrelated_clearance=0.05)
+    assert float(collision) == 0.0
+
+
+def test_unrelated_clearance_gradient_matches_finite_differences():
+    b, *rest = _two_floor_objects(0.01, torch.zeros(0, 3, dtype=torch.long))
+    on_floor = torch.ones(2, dtype=torch.bool)
+
+    def f(boxes):
+        return box_losses.plausibility_terms(boxes, *rest, on_floor=on_floor,
+                                             unrelated_factor=2.0, unrelated_clearance=0.05)[1]
+
+    x = b.clone().requires_grad_(True)
+    f(x).backward()
+    eps = 1e-6
+    for k in range(12):
+        d = torch.zeros_like(b).view(-1)
+        d[k] = eps
+        num = (f(b + d.view_as(b)) - f(b - d.view_as(b))) / (2 * eps)
+        assert float(x.grad.view(-1)[k]) == pytest.approx(float(num), abs=1e-6)
+    assert float(x.grad[1, 0]) < 0  # the second cube is pushed further along +x

@@ -382,3 +382,5 @@ def test_collision_factor_scales_the_collision_hinge_in_training():
     assert isinstance(g, GeometryWeights)
     assert (g.relation, g.collision, g.room, g.size, g.floor) == (0.5, 1.5, 0.5, 0.5, 0.5)
     assert geometry_weights(TrainSettings(geometry_weight=0.0)).enabled is False
+    g = geometry_weights(TrainSettings(unrelated_collision_factor=4.0, unrelated_clearance=0.02))
+    assert (g.unrelated, g.unrelated_clearance) == (4.0, 0.02)

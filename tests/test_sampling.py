@@ -186,6 +186,28 @@ def test_init_from_starts_at_the_parent_weights_and_records_it(tiny_data, tiny_r
     assert not (tmp_path / "e.pt").exists()
 
 
+def test_init_from_grows_pair_layers_and_the_run_trains_them(tiny_data, tiny_run, tmp_path):
+    """``--pair-layers`` on an ``--init-from`` run: the parent's weights are kept, the new
+    layers train, the checkpoint records them and loads back as a generator."""
+    train_set, val_set, cutoffs = tiny_data
+    result, settings, _ = tiny_run
+    data = dict(train_layouts=train_set, val_layouts=val_set, cutoffs=cutoffs, progress=False)
+    grown = TrainSettings(**{**settings.__dict__, "iters": 4,
+                             "model_kwargs": {**SMALL, "pair_layers": 1}})
+    run = train(grown, out=tmp_path / "p.pt", state=tmp_path / "p.state.pt",
+                init_from=result.checkpoint_path, **data)
+    ckpt = torch.load(run.checkpoint_path, weights_only=True)
+    assert ckpt["model_kwargs"]["pair_layers"] == 1
+    move = ckpt["state_dict"]["decoder.pairs.0.move.weight"]
+    assert move.abs().sum() > 0  # zero at the start, trained since
+    gen = LayoutGenerator.load(run.checkpoint_path)
+    assert len(gen.sample(graph_of(train_set[0]), 2, seed=0)) == 2
+    narrower = TrainSettings(**{**settings.__dict__, "model_kwargs": {**SMALL, "num_layers": 1}})
+    with pytest.raises(InputError, match="pair-layers"):
+        train(narrower, out=tmp_path / "q.pt", state=tmp_path / "q.state.pt",
+              init_from=result.checkpoint_path, **data)
+
+
 def test_gcn_fitted_prior_is_deterministic(tiny_data):
     train_set, _, cutoffs = tiny_data
     torch.manual_seed(0)
@@ -289,6 +311,7 @@ def test_sample_command_with_tiny_checkpoint(tmp_path, tiny_run):
     ("diversity_margin", -1.0), ("diversity_margin", "0.1"),
     ("contact_weight", -1.0), ("free_bits", float("inf")), ("geometry_weight", -2.0),
     ("collision_factor", -1.0), ("collision_factor", float("nan")), ("collision_factor", True),
+    ("unrelated_collision_factor", -1.0), ("unrelated_clearance", float("inf")),
 ])
 def test_train_settings_refuse_bad_loss_weights(field, value):
     from pipeline.errors import InputError

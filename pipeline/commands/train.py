@@ -57,6 +57,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="factor on the touching / on / inside / surrounding hinges")
     parser.add_argument("--collision-factor", type=float, default=1.0,
                         help="factor on the non-penetration hinge (1: the geometry weight)")
+    parser.add_argument("--pair-layers", type=int, default=None,
+                        help="all-pairs placement layers after the decoder's box head (default: "
+                             "0, or the --init-from checkpoint's; more can be added to it)")
+    parser.add_argument("--unrelated-collision-factor", type=float, default=1.0,
+                        help="further factor on the non-penetration hinge of pairs the graph "
+                             "does not relate (1: like every pair)")
+    parser.add_argument("--unrelated-clearance", type=float, default=0.0,
+                        help="metres that pairs the graph does not relate keep apart in plan")
     parser.add_argument("--diversity-weight", type=float, default=0.0,
                         help="weight of the mode-seeking term on pairs of prior samples (0: off)")
     parser.add_argument("--diversity-margin", type=float, default=0.15,
@@ -95,8 +103,12 @@ def run(args: argparse.Namespace) -> int:
                              geometry_prior_samples=not args.no_prior_geometry,
                              contact_weight=args.contact_weight,
                              collision_factor=args.collision_factor,
+                             unrelated_collision_factor=args.unrelated_collision_factor,
+                             unrelated_clearance=args.unrelated_clearance,
                              diversity_weight=args.diversity_weight,
-                             diversity_margin=args.diversity_margin)
+                             diversity_margin=args.diversity_margin,
+                             model_kwargs=(None if args.pair_layers is None
+                                           else {"pair_layers": args.pair_layers}))
     out = Path(args.out) if args.out else CHECKPOINT_DIR / f"{args.model}.pt"
     train_layouts = None
     if args.train_rooms is not None:

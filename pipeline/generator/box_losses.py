@@ -113,7 +113,8 @@ def relation_violation(boxes: torch.Tensor, angle_bins: torch.Tensor, triples: t
 
 
 def penetration(boxes: torch.Tensor, angle_bins: torch.Tensor, pairs: torch.Tensor,
-                plan_only: torch.Tensor | None = None) -> torch.Tensor:
+                plan_only: torch.Tensor | None = None,
+                clearance: torch.Tensor | float = 0.0) -> torch.Tensor:
     """(P,) metres two boxes would have to move apart to stop overlapping (0: apart).
 
     The smallest overlap over x, y (rotated-footprint bounds) and z: the cheapest separating
@@ -121,13 +122,17 @@ def penetration(boxes: torch.Tensor, angle_bins: torch.Tensor, pairs: torch.Tens
     ``plan_only``: (P,) bool, pairs that may only separate in plan (x or y). Two objects that
     both stand on the floor cannot resolve a collision by one of them rising over the other;
     with z allowed, a network learns exactly that (beds and sofas lifted over the night stands).
+    ``clearance``: metres (scalar or (P,)) the footprints must keep apart in plan; a pair closer
+    than that is charged as if its footprints were grown by it (0: touching is apart).
     """
     lo, hi = footprint_bounds(boxes, angle_bins)
     lo3 = torch.cat([lo, boxes[:, 2:3]], 1)
     hi3 = torch.cat([hi, boxes[:, 5:6]], 1)
     i, j = pairs[:, 0], pairs[:, 1]
-    overlap = torch.relu(torch.minimum(hi3[i], hi3[j]) - torch.maximum(lo3[i], lo3[j]))  # (P, 3)
-    plan = overlap[:, :2].min(1).values
+    signed = torch.minimum(hi3[i], hi3[j]) - torch.maximum(lo3[i], lo3[j])  # (P, 3) <0: a gap
+    overlap = torch.relu(signed)
+    clearance = torch.as_tensor(clearance, dtype=boxes.dtype, device=boxes.device)
+    plan = torch.relu(signed[:, :2] + clearance.reshape(-1, 1)).min(1).values
     cheapest = torch.minimum(plan, overlap[:, 2])
     if plan_only is None:
         return cheapest
@@ -197,6 +202,12 @@ class GeometryWeights:
             making them all alike; this term asks for valid *and* different.
         diversity_margin: the plan distance between two samples' centres below which an
             object is pushed, a fraction of the room.
+        unrelated: factor on the collision term of pairs no triple relates (night stand and
+            wardrobe, chair and bed). Most raw collisions are such pairs, overlapping by
+            decimetres; a stronger hinge on all pairs also pushes touching pairs apart, this
+            one does not. At any value other than 1, or with ``unrelated_clearance``, those
+            pairs get no overlap tolerance (they have no contact to reach).
+        unrelated_clearance: metres the footprints of unrelated pairs must keep apart in plan.
     """
 
     relation: float = 1.0
@@ -209,6 +220,8 @@ class GeometryWeights:
     contact: float = 1.0
     diversity: float = 0.0
     diversity_margin: float = 0.15
+    unrelated: float = 1.0
+    unrelated_clearance: float = 0.0
 
     @property
     def enabled(self) -> bool:
@@ -220,10 +233,23 @@ _CONTACT = torch.tensor([("touching" in name or name in ("on", "inside", "surrou
                          for name in vocab.PREDICATES])
 
 
+def related_pairs(pairs: torch.Tensor, triples: torch.Tensor, num_nodes: int) -> torch.Tensor:
+    """(P,) bool: pairs ``(i, j)`` that some triple relates, in either direction.
+
+    ``triples``: (T, 3) node indices into the same ``num_nodes`` nodes as ``pairs`` (P, 2);
+    ``__in_room__`` rows relate an object to its room node and so never match an object pair.
+    """
+    def key(a, b):
+        return torch.minimum(a, b) * num_nodes + torch.maximum(a, b)
+    wanted = key(triples[:, 0], triples[:, 2])
+    return torch.isin(key(pairs[:, 0], pairs[:, 1]), wanted)
+
+
 def plausibility_terms(boxes: torch.Tensor, angle_bins: torch.Tensor, triples: torch.Tensor,
                        room_size: torch.Tensor, pairs: torch.Tensor, allowed: torch.Tensor,
                        objects: torch.Tensor, log_sizes=None, contact_weight: float = 1.0,
-                       on_floor: torch.Tensor | None = None, overlap_tolerance: float = 0.0):
+                       on_floor: torch.Tensor | None = None, overlap_tolerance: float = 0.0,
+                       unrelated_factor: float = 1.0, unrelated_clearance: float = 0.0):
     """The five training terms of :class:`GeometryWeights` for one decode.
 
     Args:
@@ -238,7 +264,11 @@ def plausibility_terms(boxes: torch.Tensor, angle_bins: torch.Tensor, triples: t
             None (floor term 0, and every pair may separate in height). Pairs of two such
             objects may only separate in plan (:func:`penetration`'s ``plan_only``).
         overlap_tolerance: metres of penetration that cost nothing
-            (:attr:`GeometryWeights.overlap_tolerance`).
+            (:attr:`GeometryWeights.overlap_tolerance`) for pairs a triple relates.
+        unrelated_factor, unrelated_clearance: factor on the penetration of pairs no triple
+            relates, and the plan clearance they must keep (:attr:`GeometryWeights.unrelated`);
+            those pairs have no contact to reach, so the tolerance does not apply to them.
+            At factor 1 and clearance 0 every pair is treated alike (tolerance included).
     Returns:
         relation (mean hinge over triples, a contact triple's hinge times ``contact_weight``),
         collision (penetration summed over pairs, per object), room (mean over objects), size
@@ -258,6 +288,10 @@ def plausibility_terms(boxes: torch.Tensor, angle_bins: torch.Tensor, triples: t
     pen = penetration(boxes, angle_bins, pairs, plan_only)
     if overlap_tolerance > 0:
         pen = torch.relu(pen - overlap_tolerance)
+    if unrelated_factor != 1.0 or unrelated_clearance > 0:
+        unrelated = ~related_pairs(pairs, triples, boxes.shape[0])
+        pen_unrelated = penetration(boxes, angle_bins, pairs, plan_only, unrelated_clearance)
+        pen = torch.where(unrelated, unrelated_factor * pen_unrelated, pen)
     num_objects = max(1, int(objects.sum()))
     collision = (pen * ~allowed).sum() / num_objects
     floor = zero

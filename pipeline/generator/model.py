@@ -98,6 +98,14 @@ class SLNConfig:
             node (6 m puts typical rooms near 0.5..1).
         min_box_side: smallest box side (room-normalized) that :func:`sanitize_boxes` lets
             through.
+        pair_layers: all-pairs placement layers after the box head (0: none, the paper's
+            decoder). The graph convolutions pass messages only along the graph's triples, so
+            a decoder cannot see where the objects the graph does not relate are (two thirds
+            of raw collisions are such pairs). Each layer (:class:`PairPlacement`) looks at
+            every pair of objects of a graph (their features, metric boxes and the relation
+            between them, if any) and moves each object's plan centre; its output starts at
+            zero, so a layer added to a trained decoder starts as that decoder. Needs the
+            metric box coding.
         box_coding: what the box head predicts. ``"room"`` (the paper): the six room-normalized
             numbers ``min xyz, max xyz``, so sizes scale with the room. ``"metric"``: the centre
             in plan as a fraction of the room, the bottom as a fraction of the room height, and
@@ -123,6 +131,7 @@ class SLNConfig:
     room_scale_m: float = 6.0
     min_box_side: float = 0.01
     box_coding: str = "room"
+    pair_layers: int = 0
 
     def __post_init__(self):
         if self.box_coding not in BOX_CODINGS:
@@ -139,8 +148,17 @@ class SLNConfig:
             )
         for f in fields(self):
             v = getattr(self, f.name)
+            if f.name == "pair_layers":
+                continue
             if f.type in ("int", int) and (not isinstance(v, int) or v <= 0):
                 raise ValueError(f"SLNConfig.{f.name} must be a positive integer, got {v!r}")
+        if isinstance(self.pair_layers, bool) or not isinstance(self.pair_layers, int) \
+                or self.pair_layers < 0:
+            raise ValueError(f"SLNConfig.pair_layers must be an integer >= 0, got "
+                             f"{self.pair_layers!r}")
+        if self.pair_layers and self.box_coding != "metric":
+            raise ValueError("SLNConfig.pair_layers needs box_coding='metric' (the layers "
+                             "compare boxes in metres)")
 
     @property
     def node_dim(self) -> int:
@@ -435,6 +453,87 @@ class Encoder(nn.Module):
         return self.mu(nodes), self.logvar(nodes)
 
 
+def graph_object_pairs(batch: GraphBatch) -> tuple[torch.Tensor, torch.Tensor]:
+    """Every ordered pair ``(i, j)``, ``i != j``, of object nodes of one graph: two (P,) int64
+    node-index tensors, sorted by ``i`` then ``j`` (P = sum over graphs of O_g (O_g - 1))."""
+    device = batch.classes.device
+    obj = torch.nonzero(batch.object_mask).squeeze(1)  # (M,) node index of each object
+    graph_of = batch.node_to_graph[obj]
+    counts = torch.bincount(graph_of, minlength=batch.num_graphs)  # (G,)
+    first = torch.cumsum(counts, 0) - counts  # (G,) position of each graph's first object
+    per = counts[graph_of]  # (M,) objects in the graph of each object
+    i_local = torch.repeat_interleave(torch.arange(len(obj), device=device), per)
+    row_start = torch.repeat_interleave(torch.cumsum(per, 0) - per, per)
+    j_local = (torch.repeat_interleave(first[graph_of], per)
+               + torch.arange(len(i_local), device=device) - row_start)
+    keep = i_local != j_local
+    return obj[i_local[keep]], obj[j_local[keep]]
+
+
+class PairPlacement(nn.Module):
+    """One all-pairs placement layer: moves each object's plan centre given every other object
+    of its graph (see :attr:`SLNConfig.pair_layers`).
+
+    For an ordered pair ``(i, j)`` the message is an MLP of ``i``'s and ``j``'s node features,
+    their relation (its predicate and direction, or none) and their metric geometry: the centre
+    offset, both rotated footprint half extents, the footprint gap on each axis and the height
+    overlap. The messages are summed into ``i`` (a collision is one neighbour among many, an
+    average would dilute it), and a zero-initialized linear layer turns the sum into a plan
+    move in metres. Runs in float32 (outside autocast).
+    """
+
+    GEOMETRY = 9
+
+    def __init__(self, cfg: SLNConfig, hidden: int = 64):
+        super().__init__()
+        self.num_predicates = cfg.num_predicates
+        self.subject = nn.Linear(cfg.node_dim, hidden)
+        self.other = nn.Linear(cfg.node_dim, hidden, bias=False)
+        self.geometry = nn.Linear(self.GEOMETRY, hidden, bias=False)
+        # Predicate p from i to j, p from j to i (offset by P), or no relation (2P).
+        self.relation = nn.Embedding(2 * cfg.num_predicates + 1, hidden)
+        self.message = nn.Sequential(nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU())
+        self.move = nn.Linear(hidden, 2)
+        nn.init.zeros_(self.move.weight)
+        nn.init.zeros_(self.move.bias)
+
+    def pair_relations(self, batch: GraphBatch, i: torch.Tensor, j: torch.Tensor) -> torch.Tensor:
+        """(P,) relation index of each ordered pair (see ``self.relation``)."""
+        n = batch.classes.shape[0]
+        keys = i * n + j  # sorted (graph_object_pairs)
+        rel = torch.full_like(i, 2 * self.num_predicates)
+        t = batch.triples[batch.triples[:, 1] != vocab.PREDICATE_INDEX[vocab.IN_ROOM]]
+        for a, b, offset in ((t[:, 0], t[:, 2], 0), (t[:, 2], t[:, 0], self.num_predicates)):
+            k = a * n + b
+            pos = torch.searchsorted(keys, k).clamp(max=max(len(keys) - 1, 0))
+            found = keys[pos] == k if len(keys) else torch.zeros_like(k, dtype=torch.bool)
+            rel[pos[found]] = t[found, 1] + offset
+        return rel
+
+    def forward(self, nodes: torch.Tensor, centre_m: torch.Tensor, half_m: torch.Tensor,
+                z_range: torch.Tensor, pairs, relation: torch.Tensor) -> torch.Tensor:
+        """(N, 2) plan moves in metres.
+
+        Args:
+            nodes: (N, node_dim) decoder node features. centre_m: (N, 2) plan centres;
+            half_m: (N, 2) rotated footprint half extents; z_range: (N, 2) bottom and top, all
+            metres. pairs: ``(i, j)`` of :func:`graph_object_pairs`; relation: (P,) of
+            :meth:`pair_relations`.
+        """
+        i, j = pairs
+        d = centre_m[i] - centre_m[j]  # (P, 2)
+        gap = d.abs() - half_m[i] - half_m[j]  # (P, 2) < 0: overlapping on that axis
+        z_overlap = (torch.minimum(z_range[i, 1], z_range[j, 1])
+                     - torch.maximum(z_range[i, 0], z_range[j, 0]))
+        geo = torch.cat([d, half_m[i], half_m[j], gap, z_overlap[:, None]], 1)  # (P, 9)
+        hidden = (self.subject(nodes)[i] + self.other(nodes)[j] + self.geometry(geo)
+                  + self.relation(relation))
+        # Out of place: refinement decodes its attempts under torch.func.vmap.
+        summed = torch.zeros(nodes.shape[0], hidden.shape[1], dtype=hidden.dtype,
+                             device=hidden.device).index_add(0, i, self.message(hidden))
+        return self.move(summed)
+
+
 class Decoder(nn.Module):
     """``p(layout | graph, z)``: returns box parameters (N, 6) and angle log-probs (N, 24).
 
@@ -448,12 +547,43 @@ class Decoder(nn.Module):
         self.gconv = GraphConvStack(cfg)
         self.box = head(cfg.node_dim, cfg.head_hidden_dim, 6)
         self.angle = head(cfg.node_dim, cfg.head_hidden_dim, cfg.num_angle_bins)
+        self.pairs = nn.ModuleList(PairPlacement(cfg) for _ in range(cfg.pair_layers))
 
-    def forward(self, batch: GraphBatch, z: torch.Tensor):
+    def forward(self, batch: GraphBatch, z: torch.Tensor,
+                size_log_median: torch.Tensor | None = None):
+        """``size_log_median``: (N, 3) log median size of each node's class (metres), needed
+        by the pair layers to see metric boxes."""
         nodes = self.embed.nodes(batch, z)  # (N, 128); z rows of room nodes are ignored
         preds = self.embed.pred(batch.triples[:, 1])  # (T, 128)
         nodes, _ = self.gconv(nodes, preds, batch.triples, need_preds=False)
-        return self.box(nodes), F.log_softmax(self.angle(nodes), dim=1)
+        params, logp = self.box(nodes), F.log_softmax(self.angle(nodes), dim=1)
+        if len(self.pairs):
+            if size_log_median is None:
+                raise ValueError("Decoder: the pair layers need size_log_median (N, 3)")
+            params = self._place_pairs(batch, nodes, params, logp, size_log_median)
+        return params, logp
+
+    def _place_pairs(self, batch, nodes, params, logp, size_log_median):
+        """Box parameters (N, 6) with the plan centres moved by the pair layers."""
+        with torch.autocast(device_type=nodes.device.type, enabled=False):
+            nodes, params = nodes.float(), params.float()
+            pairs = graph_object_pairs(batch)
+            relation = self.pairs[0].pair_relations(batch, *pairs)
+            room = batch.room_size[batch.node_to_graph]  # (N, 3) metres
+            # Sizes are what the box head says: the layers move boxes, they never resize them
+            # (so the plausibility hinges cannot shrink furniture through them).
+            ratio = params[:, 3:].detach().clamp(-MAX_LOG_SIZE_RATIO, MAX_LOG_SIZE_RATIO)
+            size = torch.exp(size_log_median + ratio)  # (N, 3) metres
+            yaw = logp.detach().argmax(1).to(size.dtype) * (2 * torch.pi / vocab.NUM_ANGLE_BINS)
+            c, s = torch.cos(yaw).abs(), torch.sin(yaw).abs()
+            half = torch.stack([c * size[:, 0] + s * size[:, 1],
+                                s * size[:, 0] + c * size[:, 1]], 1) / 2  # (N, 2)
+            bottom = params[:, 2] * room[:, 2]
+            z_range = torch.stack([bottom, bottom + size[:, 2]], 1)
+            centre = params[:, :2] * room[:, :2]  # (N, 2) metres
+            for layer in self.pairs:
+                centre = centre + layer(nodes, centre, half, z_range, pairs, relation)
+            return torch.cat([centre / room[:, :2], params[:, 2:]], 1)
 
 
 @dataclass(frozen=True)
@@ -543,11 +673,15 @@ class LayoutModel(nn.Module):
 
     def decode_params(self, batch: GraphBatch, z: torch.Tensor):
         """Raw decoder output: box parameters (N, 6) and angle log-probabilities (N, 24)."""
-        return self.decoder(batch, z)
+        return self._decoder(batch, z)
+
+    def _decoder(self, batch: GraphBatch, z: torch.Tensor):
+        medians = self.size_log_median[batch.classes] if self.metric else None
+        return self.decoder(batch, z, medians)
 
     def decode(self, batch: GraphBatch, z: torch.Tensor):
         """boxes (N, 6) room-normalized, angle log-probabilities (N, 24)."""
-        params, logp = self.decoder(batch, z)
+        params, logp = self._decoder(batch, z)
         return self.params_to_boxes(batch, params), logp
 
     def _geometry(self, batch: GraphBatch, params: torch.Tensor, angle_logp: torch.Tensor,
@@ -576,7 +710,9 @@ class LayoutModel(nn.Module):
         return box_losses.plausibility_terms(boxes_m, angle_logp.detach().argmax(1),
                                              batch.triples, room, pairs, allowed, obj, sizes,
                                              contact_weight=geometry.contact, on_floor=on_floor,
-                                             overlap_tolerance=geometry.overlap_tolerance)
+                                             overlap_tolerance=geometry.overlap_tolerance,
+                                             unrelated_factor=geometry.unrelated,
+                                             unrelated_clearance=geometry.unrelated_clearance)
 
     def loss(self, batch: GraphBatch, kl_weight: float = 0.1,
              generator: torch.Generator | None = None, *, free_bits: float = 0.0,
@@ -603,7 +739,7 @@ class LayoutModel(nn.Module):
         else:
             z = eps
             kl = kl_opt = torch.zeros((), device=eps.device)
-        params, angle_logp = self.decoder(batch, z)
+        params, angle_logp = self._decoder(batch, z)
         target = self.box_targets(batch)
         box = F.l1_loss(params[obj].float(), target[obj])
         angle = F.nll_loss(angle_logp[obj], batch.angles[obj])
@@ -624,7 +760,7 @@ class LayoutModel(nn.Module):
         terms = list(self._geometry(batch, params, angle_logp, pairs, allowed, on_floor, geometry))
         if geometry.prior_samples:
             z_prior = torch.randn(n, self.cfg.latent_dim, generator=generator, device=eps.device)
-            p_params, p_logp = self.decoder(batch, z_prior)
+            p_params, p_logp = self._decoder(batch, z_prior)
             terms = [a + b for a, b in zip(terms, self._geometry(batch, p_params, p_logp, pairs,
                                                                  allowed, on_floor, geometry))]
         relation, collision, room_t, size, floor = terms
@@ -635,7 +771,7 @@ class LayoutModel(nn.Module):
             # A second prior sample of the same graphs; only the pair's distance is trained
             # (the hinges above already reach every prior sample, the two being alike in law).
             z_other = torch.randn(n, self.cfg.latent_dim, generator=generator, device=eps.device)
-            o_params, _ = self.decoder(batch, z_other)
+            o_params, _ = self._decoder(batch, z_other)
             first = self.params_to_boxes(batch, p_params.float())
             other = self.params_to_boxes(batch, o_params.float())
             centre = lambda b: (b[obj, :2] + b[obj, 3:5]) / 2  # (M, 2) room-normalized

@@ -107,6 +107,9 @@ class TrainSettings:
             4 lifted raw "on" accuracy from 15 % to 39 % in a short ablation (docs/model.md).
         collision_factor: factor on the non-penetration hinge (its weight is
             ``geometry_weight * collision_factor``).
+        unrelated_collision_factor, unrelated_clearance: factor on the non-penetration hinge
+            of pairs the graph does not relate, and the plan clearance (metres) they must keep
+            (:attr:`pipeline.generator.box_losses.GeometryWeights.unrelated`).
         prior_posterior_variance: the fitted prior adds the mean posterior variance to the
             covariance of the encoder means (see :func:`fit_prior`); False: the authors' prior.
         diversity_weight, diversity_margin: the mode-seeking term on pairs of prior samples
@@ -141,6 +144,8 @@ class TrainSettings:
     geometry_prior_samples: bool = True
     contact_weight: float = 4.0
     collision_factor: float = 1.0
+    unrelated_collision_factor: float = 1.0
+    unrelated_clearance: float = 0.0
     prior_posterior_variance: bool = True
     diversity_weight: float = 0.0
     diversity_margin: float = 0.15
@@ -154,7 +159,8 @@ class TrainSettings:
             raise InputError(f"--max-partners: must be a positive integer, got {self.max_partners!r}")
         if not (self.free_bits >= 0 and math.isfinite(self.free_bits)):
             raise InputError(f"--free-bits: must be a number >= 0, got {self.free_bits!r}")
-        for name in ("contact_weight", "collision_factor", "diversity_weight", "diversity_margin"):
+        for name in ("contact_weight", "collision_factor", "unrelated_collision_factor",
+                     "unrelated_clearance", "diversity_weight", "diversity_margin"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
                     or v < 0:
@@ -327,6 +333,25 @@ def build_checkpoint(model: LayoutModel, *, prior: dict, room_sizes: torch.Tenso
     }
 
 
+def _grown_model(model: LayoutModel, overrides: dict, source) -> LayoutModel:
+    """``model`` with architecture additions of ``overrides`` (``pair_layers``, more than the
+    checkpoint has): the new layers start at their initialization (the pair layers' output at
+    zero, so the grown model decodes exactly as ``model``), every other weight is kept. Other
+    overrides must match the checkpoint's configuration."""
+    cfg = model.cfg.to_dict()
+    changed = {k: v for k, v in overrides.items() if cfg.get(k) != v}
+    if not changed:
+        return model
+    if set(changed) != {"pair_layers"} or changed["pair_layers"] < model.cfg.pair_layers:
+        raise InputError(f"--init-from {source}: the checkpoint's model differs in "
+                         f"{sorted(changed)}; only more --pair-layers can be added to it")
+    grown = LayoutModel(SLNConfig(**{**cfg, **changed}))
+    missing, unexpected = grown.load_state_dict(model.state_dict(), strict=False)
+    new_layers = [k for k in grown.state_dict() if k not in model.state_dict()]
+    assert not unexpected and sorted(missing) == sorted(new_layers), (missing, unexpected)
+    return grown
+
+
 def _parent_record(path, ckpt: dict) -> dict:
     """What a checkpoint started from ``ckpt`` (loaded from ``path``) records of it, its own
     parent included, so that the whole training history (commands, time) stays readable."""
@@ -359,7 +384,9 @@ def geometry_weights(settings: TrainSettings) -> GeometryWeights:
     return GeometryWeights(relation=w, collision=w * settings.collision_factor, room=w, size=w,
                            floor=w, prior_samples=settings.geometry_prior_samples,
                            contact=settings.contact_weight, diversity=settings.diversity_weight,
-                           diversity_margin=settings.diversity_margin)
+                           diversity_margin=settings.diversity_margin,
+                           unrelated=settings.unrelated_collision_factor,
+                           unrelated_clearance=settings.unrelated_clearance)
 
 
 def learning_rate(settings: TrainSettings, iteration: int, elapsed_s: float) -> float:
@@ -435,7 +462,8 @@ def train(
     parent = None
     if init_from is not None and resume is None:
         start = load_checkpoint_file(init_from, what="--init-from checkpoint")
-        model = model_from_checkpoint(start, source=str(init_from))
+        model = _grown_model(model_from_checkpoint(start, source=str(init_from)),
+                             settings.model_kwargs or {}, init_from)
         if model.cfg.kind != settings.model or model.cfg.box_coding != settings.box_coding:
             raise InputError(f"--init-from {init_from}: it holds a {model.cfg.kind!r} model with "
                              f"{model.cfg.box_coding!r} box coding, not {settings.model!r} / "
