@@ -186,6 +186,14 @@ def test_init_from_starts_at_the_parent_weights_and_records_it(tiny_data, tiny_r
     assert not (tmp_path / "e.pt").exists()
 
 
+@pytest.mark.parametrize("kwargs", [dict(model_kwargs={"pair_layers": -1}),
+                                    dict(model_kwargs={"pair_layers": 1.5}),
+                                    dict(model_kwargs={"pair_layers": 2}, box_coding="room")])
+def test_train_settings_refuse_bad_pair_layers(kwargs):
+    with pytest.raises(InputError, match="--pair-layers"):
+        TrainSettings(**kwargs)
+
+
 def test_init_from_grows_pair_layers_and_the_run_trains_them(tiny_data, tiny_run, tmp_path):
     """``--pair-layers`` on an ``--init-from`` run: the parent's weights are kept, the new
     layers train, the checkpoint records them and loads back as a generator."""

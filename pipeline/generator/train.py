@@ -169,6 +169,12 @@ class TrainSettings:
             raise InputError(f"--geometry-weight: must be a number >= 0, got {self.geometry_weight!r}")
         if self.model not in ("sln", "gcn"):
             raise InputError(f"--model: unknown model {self.model!r}; use 'sln' or 'gcn'")
+        pair_layers = (self.model_kwargs or {}).get("pair_layers", 0)
+        if isinstance(pair_layers, bool) or not isinstance(pair_layers, int) or pair_layers < 0:
+            raise InputError(f"--pair-layers: must be an integer >= 0, got {pair_layers!r}")
+        if pair_layers and self.box_coding != "metric":
+            raise InputError(f"--pair-layers: the pair layers compare boxes in metres and need "
+                             f"--box-coding metric, got --box-coding {self.box_coding}")
         for name in ("iters", "batch_size", "fit_rooms"):
             v = getattr(self, name)
             if not isinstance(v, int) or v < 1:
