@@ -285,13 +285,17 @@ def plausibility_terms(boxes: torch.Tensor, angle_bins: torch.Tensor, triples: t
             hinge = torch.where(contact, hinge * contact_weight, hinge)
         relation = hinge.mean()
     plan_only = None if on_floor is None else on_floor[pairs[:, 0]] & on_floor[pairs[:, 1]]
-    pen = penetration(boxes, angle_bins, pairs, plan_only)
-    if overlap_tolerance > 0:
-        pen = torch.relu(pen - overlap_tolerance)
+    unrelated = None
+    clearance = 0.0
     if unrelated_factor != 1.0 or unrelated_clearance > 0:
         unrelated = ~related_pairs(pairs, triples, boxes.shape[0])
-        pen_unrelated = penetration(boxes, angle_bins, pairs, plan_only, unrelated_clearance)
-        pen = torch.where(unrelated, unrelated_factor * pen_unrelated, pen)
+        clearance = unrelated.to(boxes.dtype) * unrelated_clearance  # (P,)
+    pen = penetration(boxes, angle_bins, pairs, plan_only, clearance)
+    if overlap_tolerance > 0:
+        tolerated = torch.relu(pen - overlap_tolerance)
+        pen = tolerated if unrelated is None else torch.where(unrelated, pen, tolerated)
+    if unrelated is not None:
+        pen = torch.where(unrelated, unrelated_factor * pen, pen)
     num_objects = max(1, int(objects.sum()))
     collision = (pen * ~allowed).sum() / num_objects
     floor = zero

@@ -574,10 +574,9 @@ class Decoder(nn.Module):
             # (so the plausibility hinges cannot shrink furniture through them).
             ratio = params[:, 3:].detach().clamp(-MAX_LOG_SIZE_RATIO, MAX_LOG_SIZE_RATIO)
             size = torch.exp(size_log_median + ratio)  # (N, 3) metres
-            yaw = logp.detach().argmax(1).to(size.dtype) * (2 * torch.pi / vocab.NUM_ANGLE_BINS)
-            c, s = torch.cos(yaw).abs(), torch.sin(yaw).abs()
-            half = torch.stack([c * size[:, 0] + s * size[:, 1],
-                                s * size[:, 0] + c * size[:, 1]], 1) / 2  # (N, 2)
+            # (N, 2) rotated footprint half extents: the upper corner of a box centred at 0
+            _, half = box_losses.footprint_bounds(torch.cat([-size / 2, size / 2], 1),
+                                                  logp.detach().argmax(1))
             bottom = params[:, 2] * room[:, 2]
             z_range = torch.stack([bottom, bottom + size[:, 2]], 1)
             centre = params[:, :2] * room[:, :2]  # (N, 2) metres
