@@ -276,3 +276,28 @@ def test_unrelated_clearance_gradient_matches_finite_differences():
         num = (f(b + d.view_as(b)) - f(b - d.view_as(b))) / (2 * eps)
         assert float(x.grad.view(-1)[k]) == pytest.approx(float(num), abs=1e-6)
     assert float(x.grad[1, 0]) < 0  # the second cube is pushed further along +x
+
+
+def test_relative_gap_error_hand_computed():
+    # A night stand 0.5 m wide whose ground truth touches the bed (gap 0 on x, overlapping on
+    # y); decoded 6 cm too far right and 2 cm shifted in y (still overlapping: the y gap is the
+    # negative overlap, -0.48 against -0.50).
+    truth = _boxes([0, 0, 0, 2, 2, 0.5], [2.0, 0.5, 0, 2.5, 1.0, 0.5])
+    decoded = _boxes([0, 0, 0, 2, 2, 0.5], [2.06, 1.52, 0, 2.56, 2.02, 0.5])
+    bins = torch.zeros(2, dtype=torch.long)
+    triples = torch.tensor([[1, P["left touching"], 0]])
+    err = box_losses.relative_gap_error(decoded, bins, truth, bins, triples)
+    # x: gap 0.06 against 0; y: overlap 0.48 against 0.50 -> -0.48 vs -0.5 -> 0.02
+    assert float(err[0]) == pytest.approx(0.06 + 0.02)
+    # Moving both boxes together changes nothing: only the pair's relative placement counts.
+    shifted = decoded.clone()
+    shifted[:, [0, 3]] += 0.7
+    assert torch.allclose(box_losses.relative_gap_error(shifted, bins, truth, bins, triples), err)
+    # Gaps beyond the clip count as the clip: a pair 3 m apart against 1 m apart costs 0.
+    far = _boxes([0, 0, 0, 1, 1, 1], [4, 0, 0, 5, 1, 1])
+    near = _boxes([0, 0, 0, 1, 1, 1], [2, 0, 0, 3, 1, 1])
+    assert float(box_losses.relative_gap_error(far, bins, near, bins, triples, clip=0.5)[0]) == 0.0
+    # The gradient moves the stand back towards the bed (positive x gradient of the error).
+    d = decoded.clone().requires_grad_(True)
+    box_losses.relative_gap_error(d, bins, truth, bins, triples).sum().backward()
+    assert d.grad[1, 0] > 0  # its near (left) side: the x gap is lo_stand - hi_bed

@@ -384,3 +384,31 @@ def test_collision_factor_scales_the_collision_hinge_in_training():
     assert geometry_weights(TrainSettings(geometry_weight=0.0)).enabled is False
     g = geometry_weights(TrainSettings(unrelated_collision_factor=4.0, unrelated_clearance=0.02))
     assert (g.unrelated, g.unrelated_clearance) == (4.0, 0.02)
+    assert geometry_weights(TrainSettings(relative_weight=2.0)).relative == 2.0
+    from pipeline.errors import InputError
+    with pytest.raises(InputError, match="--relative-weight"):
+        TrainSettings(relative_weight=-1.0)
+    with pytest.raises(InputError, match="--geometry-weight > 0"):
+        TrainSettings(relative_weight=1.0, geometry_weight=0.0)
+
+
+def test_relative_term_is_added_on_the_posterior_decode_and_moves_boxes_only():
+    from pipeline.generator.model import GeometryWeights
+
+    rng = np.random.default_rng(4)
+    lays = [bedroom_layout(rng) for _ in range(4)]
+    model = _metric_model()
+    batch = collate([_graph_of(lay) for lay in lays], [lay.room_size for lay in lays], lays)
+    g = lambda: torch.Generator().manual_seed(0)  # noqa: E731
+    off = model.loss(batch, 0.1, generator=g(), geometry=GeometryWeights())
+    on = model.loss(batch, 0.1, generator=g(), geometry=GeometryWeights(relative=3.0))
+    assert off.relative is None and "relative" not in off.as_floats()
+    assert float(on.relative.detach()) > 0  # an untrained decoder misses the gaps
+    extra = float((on.total - off.total).detach())
+    assert extra == pytest.approx(3.0 * float(on.relative.detach()), rel=1e-5)
+    # Only centres get its gradient: the box head's size rows stay untouched by it.
+    model.zero_grad()
+    on.relative.backward()
+    last = model.decoder.box.net[-1]
+    assert last.weight.grad[:3].abs().sum() > 0
+    assert last.weight.grad[3:].abs().sum() == 0

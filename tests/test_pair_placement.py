@@ -67,6 +67,27 @@ def test_pair_layers_start_as_the_decoder_without_them():
     assert torch.allclose(a, b, atol=1e-6) and torch.equal(la, lb)
 
 
+def test_more_pair_layers_grow_onto_trained_ones():
+    """A checkpoint with pair layers grows more: the trained layers keep their weights and the
+    grown model decodes exactly as the checkpoint."""
+    two = _model(2)
+    for layer in two.decoder.pairs:  # trained-like: a non-zero output
+        torch.nn.init.normal_(layer.move.weight, std=0.1, generator=torch.Generator().manual_seed(5))
+    four = _grown_model(two, {"pair_layers": 4}, "test").eval()
+    assert four.cfg.pair_layers == 4
+    for a, b in zip(two.decoder.pairs, four.decoder.pairs):
+        assert torch.equal(a.move.weight, b.move.weight)
+    assert all(not layer.move.weight.any() for layer in four.decoder.pairs[2:])
+    batch = collate(_graphs(), [(4, 4, 3), (3, 3, 3)])
+    z = torch.randn(batch.classes.shape[0], 64, generator=torch.Generator().manual_seed(1))
+    with torch.no_grad():
+        a, _ = two.decode_params(batch, z)
+        b, _ = four.decode_params(batch, z)
+        plain, _ = _model(0).decode_params(batch, z)  # the same weights, no pair layers
+    assert torch.allclose(a, b, atol=1e-6)
+    assert not torch.allclose(a[:, :2], plain[:, :2])  # the trained layers do move boxes
+
+
 def test_pair_layers_move_plan_centres_only_and_learn():
     model = _model(1)
     layer = model.decoder.pairs[0]

@@ -112,6 +112,33 @@ def relation_violation(boxes: torch.Tensor, angle_bins: torch.Tensor, triples: t
     return out
 
 
+def relative_gap_error(boxes: torch.Tensor, angle_bins: torch.Tensor, target: torch.Tensor,
+                       target_bins: torch.Tensor, triples: torch.Tensor,
+                       clip: float = 0.5) -> torch.Tensor:
+    """(T,) metres by which each triple's per-axis footprint gap misses the ground truth's.
+
+    The gap of a pair on an axis is ``max(lo_s - hi_o, lo_o - hi_s)`` of the rotated-footprint
+    bounds (negative: overlapping on that axis). Both gaps are clipped to ``+-clip`` metres
+    before the L1 difference (summed over x and y), so pairs metres apart, whose exact distance
+    no relation reads, weigh little, and the term asks for centimetre agreement where the
+    relation rules need it: a touching pair must end within 2 cm, an absolute position loss
+    lets its two boxes err independently and only their difference matters.
+
+    Args:
+        boxes, angle_bins: (N, 6) decoded metric boxes and (N,) their yaw bins.
+        target, target_bins: the ground truth's, the same shapes and nodes.
+        triples: (T, 3) node indices and predicates (``__in_room__`` rows are the caller's to
+            drop).
+    """
+    s, o = triples[:, 0], triples[:, 2]
+
+    def gaps(b, bins):
+        lo, hi = footprint_bounds(b, bins)
+        return torch.maximum(lo[s] - hi[o], lo[o] - hi[s]).clamp(-clip, clip)  # (T, 2)
+
+    return (gaps(boxes, angle_bins) - gaps(target, target_bins)).abs().sum(1)
+
+
 def penetration(boxes: torch.Tensor, angle_bins: torch.Tensor, pairs: torch.Tensor,
                 plan_only: torch.Tensor | None = None,
                 clearance: torch.Tensor | float = 0.0) -> torch.Tensor:
@@ -208,6 +235,10 @@ class GeometryWeights:
             one does not. At any value other than 1, or with ``unrelated_clearance``, those
             pairs get no overlap tolerance (they have no contact to reach).
         unrelated_clearance: metres the footprints of unrelated pairs must keep apart in plan.
+        relative: weight of the relative placement term on the posterior decode (0: off):
+            the mean :func:`relative_gap_error` of the graph's triples, metres. The box
+            reconstruction term is absolute, per object; a relation reads the two boxes' gap,
+            which that term lets err by the sum of both objects' errors.
     """
 
     relation: float = 1.0
@@ -222,6 +253,7 @@ class GeometryWeights:
     diversity_margin: float = 0.15
     unrelated: float = 1.0
     unrelated_clearance: float = 0.0
+    relative: float = 0.0
 
     @property
     def enabled(self) -> bool:

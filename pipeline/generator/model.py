@@ -605,10 +605,11 @@ class LossTerms:
     size: torch.Tensor | None = None
     diversity: torch.Tensor | None = None
     floor: torch.Tensor | None = None
+    relative: torch.Tensor | None = None
 
     def as_floats(self) -> dict[str, float]:
         names = ("total", "box", "angle", "kl", "relation", "collision", "room", "size",
-                 "diversity", "floor")
+                 "diversity", "floor", "relative")
         return {k: float(getattr(self, k).detach()) for k in names if getattr(self, k) is not None}
 
 
@@ -765,6 +766,10 @@ class LayoutModel(nn.Module):
         relation, collision, room_t, size, floor = terms
         total = (total + geometry.relation * relation + geometry.collision * collision
                  + geometry.room * room_t + geometry.size * size + geometry.floor * floor)
+        relative = None
+        if geometry.relative > 0:
+            relative = self._relative_gaps(batch, params, angle_logp, gt_m)
+            total = total + geometry.relative * relative
         diversity = None
         if geometry.prior_samples and geometry.diversity > 0:
             # A second prior sample of the same graphs; only the pair's distance is trained
@@ -778,7 +783,28 @@ class LayoutModel(nn.Module):
                                                    geometry.diversity_margin)
             total = total + geometry.diversity * diversity
         return LossTerms(total, box, angle, kl, relation, collision, room_t, size, diversity,
-                         floor)
+                         floor, relative)
+
+    def _relative_gaps(self, batch: GraphBatch, params: torch.Tensor, angle_logp: torch.Tensor,
+                       gt_m: torch.Tensor) -> torch.Tensor:
+        """Mean :func:`box_losses.relative_gap_error` of the graph's triples (metres), for the
+        posterior decode ``params`` (N, 6) against the ground truth ``gt_m`` (N, 6) metres.
+        Sizes are detached like in the hinges: the term moves boxes, it does not resize them."""
+        t = batch.triples[batch.triples[:, 1] != vocab.PREDICATE_INDEX[vocab.IN_ROOM]]
+        if not len(t):
+            return params.sum() * 0
+        params = params.float()
+        room = self._node_rooms(batch)
+        if self.metric:
+            boxes_n = self.params_to_boxes(batch, torch.cat([params[:, :3],
+                                                             params[:, 3:].detach()], 1))
+        else:
+            b = self.params_to_boxes(batch, params)
+            centre, half = (b[:, :3] + b[:, 3:]) / 2, ((b[:, 3:] - b[:, :3]) / 2).detach()
+            boxes_n = torch.cat([centre - half, centre + half], 1)
+        boxes_m = boxes_n * torch.cat([room, room], 1)
+        return box_losses.relative_gap_error(boxes_m, angle_logp.detach().argmax(1), gt_m,
+                                             batch.angles, t).mean()
 
 
 def _graph_offsets(batch: GraphBatch) -> list[int]:

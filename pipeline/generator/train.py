@@ -114,6 +114,9 @@ class TrainSettings:
             covariance of the encoder means (see :func:`fit_prior`); False: the authors' prior.
         diversity_weight, diversity_margin: the mode-seeking term on pairs of prior samples
             (:attr:`pipeline.generator.box_losses.GeometryWeights.diversity`; 0: off).
+        relative_weight: weight of the relative placement term on the posterior decode
+            (:attr:`pipeline.generator.box_losses.GeometryWeights.relative`; 0: off; needs
+            ``geometry_weight`` > 0, which switches the plausibility terms on).
     """
 
     model: str = "sln"
@@ -149,6 +152,7 @@ class TrainSettings:
     prior_posterior_variance: bool = True
     diversity_weight: float = 0.0
     diversity_margin: float = 0.15
+    relative_weight: float = 0.0
 
     def __post_init__(self):
         for name in ("subgraph_fraction", "dense_fraction"):
@@ -160,13 +164,17 @@ class TrainSettings:
         if not (self.free_bits >= 0 and math.isfinite(self.free_bits)):
             raise InputError(f"--free-bits: must be a number >= 0, got {self.free_bits!r}")
         for name in ("contact_weight", "collision_factor", "unrelated_collision_factor",
-                     "unrelated_clearance", "diversity_weight", "diversity_margin"):
+                     "unrelated_clearance", "diversity_weight", "diversity_margin",
+                     "relative_weight"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
                     or v < 0:
                 raise InputError(f"--{name.replace('_', '-')}: must be a number >= 0, got {v!r}")
         if not (self.geometry_weight >= 0 and math.isfinite(self.geometry_weight)):
             raise InputError(f"--geometry-weight: must be a number >= 0, got {self.geometry_weight!r}")
+        if self.relative_weight > 0 and self.geometry_weight == 0:
+            raise InputError("--relative-weight: needs the plausibility terms on; pass "
+                             "--geometry-weight > 0 or --relative-weight 0")
         if self.model not in ("sln", "gcn"):
             raise InputError(f"--model: unknown model {self.model!r}; use 'sln' or 'gcn'")
         pair_layers = (self.model_kwargs or {}).get("pair_layers", 0)
@@ -392,7 +400,8 @@ def geometry_weights(settings: TrainSettings) -> GeometryWeights:
                            contact=settings.contact_weight, diversity=settings.diversity_weight,
                            diversity_margin=settings.diversity_margin,
                            unrelated=settings.unrelated_collision_factor,
-                           unrelated_clearance=settings.unrelated_clearance)
+                           unrelated_clearance=settings.unrelated_clearance,
+                           relative=settings.relative_weight)
 
 
 def learning_rate(settings: TrainSettings, iteration: int, elapsed_s: float) -> float:
