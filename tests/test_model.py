@@ -335,17 +335,25 @@ def test_metric_model_decodes_boxes_and_trains_with_hinges():
     assert (boxes[obj, 3:] > boxes[obj, :3]).all()  # metric coding: never inverted
 
 
-def test_diversity_term_adds_a_second_prior_decode_and_trains():
+def _losses_without_and_with(seed: int, **weights):
+    """(model, batch, loss with the default GeometryWeights, loss with ``weights``) of four
+    random bedrooms, both losses drawing the same noise."""
     from pipeline.generator.model import GeometryWeights
 
-    rng = np.random.default_rng(3)
+    rng = np.random.default_rng(seed)
     lays = [bedroom_layout(rng) for _ in range(4)]
     model = _metric_model()
     batch = collate([_graph_of(lay) for lay in lays], [lay.room_size for lay in lays], lays)
     g = lambda: torch.Generator().manual_seed(0)  # noqa: E731
     off = model.loss(batch, 0.1, generator=g(), geometry=GeometryWeights())
-    on = model.loss(batch, 0.1, generator=g(), geometry=GeometryWeights(diversity=2.0,
-                                                                        diversity_margin=10.0))
+    on = model.loss(batch, 0.1, generator=g(), geometry=GeometryWeights(**weights))
+    return model, batch, off, on
+
+
+def test_diversity_term_adds_a_second_prior_decode_and_trains():
+    from pipeline.generator.model import GeometryWeights
+
+    model, batch, off, on = _losses_without_and_with(3, diversity=2.0, diversity_margin=10.0)
     assert off.diversity is None and "diversity" not in off.as_floats()
     # a 10-room margin is never met: the term is 10 minus the mean centre distance, > 9
     assert 9.0 < float(on.diversity.detach()) < 10.0
@@ -355,7 +363,7 @@ def test_diversity_term_adds_a_second_prior_decode_and_trains():
     assert all(torch.isfinite(p.grad).all() for p in model.decoder.parameters()
                if p.grad is not None)
     # without prior samples there is no pair to compare
-    none = model.loss(batch, 0.1, generator=g(),
+    none = model.loss(batch, 0.1, generator=torch.Generator().manual_seed(0),
                       geometry=GeometryWeights(prior_samples=False, diversity=2.0))
     assert none.diversity is None
 
@@ -393,15 +401,7 @@ def test_collision_factor_scales_the_collision_hinge_in_training():
 
 
 def test_relative_term_is_added_on_the_posterior_decode_and_moves_boxes_only():
-    from pipeline.generator.model import GeometryWeights
-
-    rng = np.random.default_rng(4)
-    lays = [bedroom_layout(rng) for _ in range(4)]
-    model = _metric_model()
-    batch = collate([_graph_of(lay) for lay in lays], [lay.room_size for lay in lays], lays)
-    g = lambda: torch.Generator().manual_seed(0)  # noqa: E731
-    off = model.loss(batch, 0.1, generator=g(), geometry=GeometryWeights())
-    on = model.loss(batch, 0.1, generator=g(), geometry=GeometryWeights(relative=3.0))
+    model, _, off, on = _losses_without_and_with(4, relative=3.0)
     assert off.relative is None and "relative" not in off.as_floats()
     assert float(on.relative.detach()) > 0  # an untrained decoder misses the gaps
     extra = float((on.total - off.total).detach())

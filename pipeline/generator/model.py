@@ -684,6 +684,22 @@ class LayoutModel(nn.Module):
         params, logp = self._decoder(batch, z)
         return self.params_to_boxes(batch, params), logp
 
+    def _moving_boxes_m(self, batch: GraphBatch, params: torch.Tensor) -> torch.Tensor:
+        """(N, 6) metric boxes of float32 ``params`` (N, 6) whose sizes carry no gradient.
+
+        The hinges and the relative term move boxes, never resize them: shrinking furniture
+        would satisfy relations and avoid collisions too, and the network learns that shortcut
+        fast."""
+        if self.metric:
+            boxes_n = self.params_to_boxes(batch, torch.cat([params[:, :3],
+                                                             params[:, 3:].detach()], 1))
+        else:
+            b = self.params_to_boxes(batch, params)
+            centre, half = (b[:, :3] + b[:, 3:]) / 2, ((b[:, 3:] - b[:, :3]) / 2).detach()
+            boxes_n = torch.cat([centre - half, centre + half], 1)
+        room = self._node_rooms(batch)
+        return boxes_n * torch.cat([room, room], 1)
+
     def _geometry(self, batch: GraphBatch, params: torch.Tensor, angle_logp: torch.Tensor,
                   pairs: torch.Tensor, allowed: torch.Tensor, on_floor: torch.Tensor | None,
                   geometry: GeometryWeights):
@@ -692,16 +708,7 @@ class LayoutModel(nn.Module):
         obj = batch.object_mask
         room = self._node_rooms(batch)
         params = params.float()
-        if self.metric:
-            # The hinges move boxes, never resize them: shrinking furniture would satisfy
-            # relations and avoid collisions too, and the network learns that shortcut fast.
-            boxes_n = self.params_to_boxes(batch, torch.cat([params[:, :3],
-                                                             params[:, 3:].detach()], 1))
-        else:
-            b = self.params_to_boxes(batch, params)
-            centre, half = (b[:, :3] + b[:, 3:]) / 2, ((b[:, 3:] - b[:, :3]) / 2).detach()
-            boxes_n = torch.cat([centre - half, centre + half], 1)
-        boxes_m = boxes_n * torch.cat([room, room], 1)  # (N, 6) metres
+        boxes_m = self._moving_boxes_m(batch, params)
         sizes = None
         if self.metric:
             c = batch.classes
@@ -793,16 +800,7 @@ class LayoutModel(nn.Module):
         t = batch.triples[batch.triples[:, 1] != vocab.PREDICATE_INDEX[vocab.IN_ROOM]]
         if not len(t):
             return params.sum() * 0
-        params = params.float()
-        room = self._node_rooms(batch)
-        if self.metric:
-            boxes_n = self.params_to_boxes(batch, torch.cat([params[:, :3],
-                                                             params[:, 3:].detach()], 1))
-        else:
-            b = self.params_to_boxes(batch, params)
-            centre, half = (b[:, :3] + b[:, 3:]) / 2, ((b[:, 3:] - b[:, :3]) / 2).detach()
-            boxes_n = torch.cat([centre - half, centre + half], 1)
-        boxes_m = boxes_n * torch.cat([room, room], 1)
+        boxes_m = self._moving_boxes_m(batch, params.float())
         return box_losses.relative_gap_error(boxes_m, angle_logp.detach().argmax(1), gt_m,
                                              batch.angles, t).mean()
 
