@@ -592,7 +592,8 @@ class LossTerms:
     ``kl`` is the plain KL (summed over latent dimensions, averaged over objects); the total
     uses its free-bits form when free bits are on. ``relation``, ``collision``, ``room``,
     ``size`` and ``floor`` are the (unweighted) plausibility terms (0 when off), summed over
-    the posterior and prior decodes.
+    the posterior and prior decodes; ``diversity`` and ``relative`` (posterior decode only)
+    are None when off.
     """
 
     total: torch.Tensor
