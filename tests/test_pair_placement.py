@@ -157,3 +157,37 @@ def test_pair_layers_decode_under_vmap_as_one_by_one():
         for a in range(2):
             one, _ = model.decode_params(batch, z[a])
             assert torch.allclose(both[a], one, atol=1e-5)
+
+
+def test_pair_layer_inference_path_is_the_same_function():
+    """Eval mode without autograd writes the pair tensors in place: the plain path's moves to
+    float64 rounding, and a whole decode agrees too."""
+    cfg = SLNConfig(**SMALL)
+    layer = PairPlacement(cfg).double().eval()
+    gen = torch.Generator().manual_seed(6)
+    for p in layer.parameters():  # a trained-like layer: every weight non-zero
+        torch.nn.init.normal_(p, std=0.3, generator=gen)
+    nodes = torch.randn(5, cfg.node_dim, dtype=torch.double, generator=gen)
+    centre = torch.rand(5, 2, dtype=torch.double, generator=gen) * 3
+    half = torch.rand(5, 2, dtype=torch.double, generator=gen) * 0.5 + 0.1
+    z_range = torch.tensor([[0.0, 0.5], [0.0, 0.9], [0.5, 0.8], [0.0, 2.0], [0.0, 0.4]],
+                           dtype=torch.double)
+    i = torch.tensor([0, 0, 1, 1, 2, 3, 4, 4])
+    j = torch.tensor([1, 2, 0, 3, 1, 4, 0, 3])
+    rel = torch.randint(0, 2 * len(vocab.PREDICATES) + 1, (len(i),), generator=gen)
+    with torch.enable_grad():
+        plain = layer(nodes, centre, half, z_range, (i, j), rel)
+    with torch.no_grad():
+        fast = layer(nodes, centre, half, z_range, (i, j), rel)
+    assert plain.requires_grad and not fast.requires_grad
+    assert torch.allclose(plain, fast, atol=1e-12, rtol=0)
+    model = _model(2)
+    for layer in model.decoder.pairs:
+        torch.nn.init.normal_(layer.move.weight, std=0.1, generator=gen)
+    batch = collate(_graphs(), [(4, 4, 3), (3, 3, 3)])
+    z = torch.randn(batch.classes.shape[0], 64, generator=gen)
+    with torch.enable_grad():
+        slow, _ = model.decode_params(batch, z)
+    with torch.no_grad():
+        quick, _ = model.decode_params(batch, z)
+    assert torch.allclose(slow, quick, atol=1e-5, rtol=0)

@@ -526,11 +526,31 @@ class PairPlacement(nn.Module):
         z_overlap = (torch.minimum(z_range[i, 1], z_range[j, 1])
                      - torch.maximum(z_range[i, 0], z_range[j, 0]))
         geo = torch.cat([d, half_m[i], half_m[j], gap, z_overlap[:, None]], 1)  # (P, 9)
+        if not self.training and not torch.is_grad_enabled():
+            return self._moves_inference(nodes, geo, i, j, relation)
         hidden = (self.subject(nodes)[i] + self.other(nodes)[j] + self.geometry(geo)
                   + self.relation(relation))
         # Out of place: refinement decodes its attempts under torch.func.vmap.
         summed = torch.zeros(nodes.shape[0], hidden.shape[1], dtype=hidden.dtype,
                              device=hidden.device).index_add(0, i, self.message(hidden))
+        return self.move(summed)
+
+    def _moves_inference(self, nodes, geo, i, j, relation):
+        """:meth:`forward`'s moves in eval mode without autograd (sampling, evaluation): the
+        same function with the (P, hidden) pair tensors written in place, five of them instead
+        of about ten; with 20,000 pairs (128 graphs) those passes over memory are most of a
+        layer's time (tests/test_pair_placement.py checks it against the plain path)."""
+        # Under torch.func.vmap (refinement's attempts) an in-place op needs its target batched
+        # whenever its operand is: the node features always are, so they come first, and the
+        # sum over pairs stays out of place.
+        hidden = self.subject(nodes).index_select(0, i)  # (P, H)
+        hidden.add_(self.other(nodes).index_select(0, j))
+        hidden.add_(geo @ self.geometry.weight.T)  # (addmm_ has no vmap batching rule)
+        hidden.add_(self.relation.weight.index_select(0, relation)).relu_()
+        linear = self.message[1]
+        message = torch.addmm(linear.bias, hidden, linear.weight.T).relu_()
+        summed = torch.zeros(nodes.shape[0], message.shape[1], dtype=message.dtype,
+                             device=message.device).index_add(0, i, message)
         return self.move(summed)
 
 
