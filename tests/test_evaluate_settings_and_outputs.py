@@ -330,7 +330,7 @@ def test_settings_accept_the_smallest_values(kwargs):
     ({"diversity_graphs": 1.0}, "diversity_graphs must be an integer >= 1 or None, got 1.0"),
     ({"batch_graphs": 0}, "batch_graphs must be an integer >= 1, got 0"),
     ({"batch_graphs": 1.0}, "batch_graphs must be an integer >= 1, got 1.0"),
-    ({"graph_mix": "dense"}, "graph mix 'dense' is unknown; use one of ('paper', 'mixed')"),
+    ({"graph_mix": "dense"}, "graph mix 'dense' is unknown; use one of ('paper', 'mixed', 'neighbour')"),
 ])
 def test_settings_refuse_with_one_line(kwargs, message):
     with pytest.raises(InputError) as exc:
@@ -573,20 +573,24 @@ def test_the_cutoffs_come_from_the_same_cache_as_the_size_ranges(tmp_path, monke
     assert asked == [("ranges", tmp_path / "cache"), ("cutoffs", tmp_path / "cache")]
 
 
-def test_evaluate_mixed_graphs(tmp_path):
-    from pipeline.apps.quality import mixed_test_graphs
+@pytest.mark.parametrize("mix, builder, described", [
+    ("mixed", "mixed_test_graphs", "graphs of every size and density (whole rooms, sub-rooms, dense)"),
+    ("neighbour", "neighbour_test_graphs",
+     "graphs relating each object to a near neighbour (whole rooms, sub-rooms)"),
+])
+def test_evaluate_other_graph_mixes(tmp_path, mix, builder, described):
+    from pipeline.apps import quality
 
     d = _two_rooms(tmp_path)
     rec = _Recorder()
     res = _on_folder(d, samples=2, methods=["Ground truth"], cutoffs=None,
-                     size_ranges=None, graph_mix="mixed", wrap_method=rec, seed=1)
+                     size_ranges=None, graph_mix=mix, wrap_method=rec, seed=1)
     refs = evaluate.load_layout_folder(d)
-    mixed = mixed_test_graphs(refs, 2, 1, None)
-    assert res.source == (f"2 layouts from {d}, graphs of every size and density "
-                          "(whole rooms, sub-rooms, dense)")
-    assert res.settings.graph_mix == "mixed"
-    assert rec.seen[0][1] == [t.graph for t in mixed]
-    assert rec.seen[0][2] == [t.reference for t in mixed]
+    expected = getattr(quality, builder)(refs, 2, 1, None)
+    assert res.source == f"2 layouts from {d}, {described}"
+    assert res.settings.graph_mix == mix
+    assert rec.seen[0][1] == [t.graph for t in expected]
+    assert rec.seen[0][2] == [t.reference for t in expected]
     assert rec.seen[0][1] != evaluate.training_graphs(refs, 1)
 
 

@@ -314,3 +314,61 @@ def test_pinned_objects_stay_and_their_partners_take_the_whole_move():
     np.testing.assert_array_equal(both, crash)
     with pytest.raises(ValueError, match="pinned"):
         repair_relations(boxes, bins, graph, ROOM, pinned=np.array([True, False]))
+
+
+def test_a_lamp_overhanging_its_stand_does_not_keep_the_stand_inside_the_bed():
+    # The stand overlaps the bed by 10 cm and its lamp overhangs it by 5 cm towards the bed.
+    # Were the lamp left overhanging while the repair ran, pushing the lamp (and with it the
+    # stand) clear of the bed would open a gap, break the touching relation, and the repair
+    # would fall back to leaving the stand inside the bed. post_process sets the lamp onto
+    # its stand first.
+    from pipeline.eval.metrics import collisions, graph_overlap_exempt
+    from pipeline.post.repair import post_process_boxes
+
+    graph = _graph(["double_bed", "nightstand", "table_lamp"],
+                   [(1, "left touching", 0), (2, "on", 1)])
+    boxes = np.array([[1.0, 2.0, 0.0, 3.0, 4.0, 0.9],     # bed against the back wall
+                      [2.9, 3.5, 0.0, 3.4, 4.0, 0.55],    # stand 10 cm inside the bed
+                      [2.85, 3.6, 0.55, 3.15, 3.9, 1.0]])  # lamp 5 cm over the stand's edge
+    bins = np.zeros(3, int)
+    out = post_process_boxes(boxes, bins, graph, ROOM)
+    assert _holds(out, bins, graph).all()
+    assert not len(collisions(out, bins, exempt=graph_overlap_exempt(graph)).pairs)
+    np.testing.assert_allclose(out[:2, 3:] - out[:2, :3], boxes[:2, 3:] - boxes[:2, :3])
+
+
+def test_when_relation_fixes_and_collision_pushes_fight_the_collision_free_candidate_wins():
+    # A sampled README layout (seed 0) in a 3.08 m wide room: the bed lies across the room
+    # between its two night stands, 16 cm into the left one, and the wardrobe the graph puts
+    # "left of" the bed stands behind it. Fixing that relation and pushing the stand out of
+    # the bed undo each other sweep after sweep, and the sweeps ran out with the stand still
+    # inside the bed. Of the candidates that break no relation that held, the repair now
+    # returns one without collisions (here the collisions resolved alone).
+    from pipeline.data.relations import relation_satisfied as holds_in
+    from pipeline.eval.metrics import collisions, graph_overlap_exempt
+
+    graph = SceneGraph.from_json({
+        "objects": ["double_bed", "nightstand:1", "nightstand:2", "table_lamp:1", "table_lamp:2",
+                    "tall wardrobe", "desk", "chair", "plant"],
+        "relations": [["nightstand:1", "right touching", "double_bed"],
+                      ["nightstand:2", "left touching", "double_bed"],
+                      ["table_lamp:1", "on", "nightstand:1"], ["table_lamp:2", "on", "nightstand:2"],
+                      ["wardrobe", "left of", "double_bed"], ["desk", "in front of", "double_bed"],
+                      ["chair", "behind touching", "desk"], ["plant", "right of", "desk"]]})
+    room = (3.08, 6.15, 2.93)
+    boxes = np.array([[0.935, 2.849, 0.0, 2.568, 4.923, 0.931], [0.26, 3.717, 0.0, 0.767, 4.146, 0.555],
+                      [2.6, 3.728, 0.0, 3.105, 4.15, 0.547], [0.382, 3.812, 0.555, 0.659, 4.091, 1.064],
+                      [2.705, 3.776, 0.547, 2.981, 4.051, 1.051], [0.0, 4.88, 0.0, 1.333, 5.489, 2.337],
+                      [0.502, 1.524, 0.0, 1.718, 2.132, 0.726], [0.89, 1.029, 0.0, 1.391, 1.55, 0.92],
+                      [2.512, 1.986, 0.0, 2.885, 2.367, 0.922]])
+    bins = np.array([18, 6, 18, 6, 18, 0, 12, 18, 18])
+    exempt = graph_overlap_exempt(graph)
+
+    def held(b):
+        return holds_in(Layout.from_arrays(room, [o.cls for o in graph.objects], b, bins), graph)
+
+    before = held(boxes)
+    assert not before[4] and len(collisions(boxes, bins, exempt=exempt).pairs)
+    out = repair_relations(boxes, bins, graph, room)
+    assert not len(collisions(out, bins, exempt=exempt).pairs)
+    assert np.all(held(out) | ~before)  # no relation that held breaks

@@ -507,8 +507,9 @@ def test_a_collision_push_that_breaks_a_relation_falls_back_to_the_relations_alo
 def test_a_result_that_breaks_a_held_relation_falls_back_even_at_an_equal_count():
     """One sweep: the stand goes left of the desk, which breaks 'behind' (1 of 2 hold, as
     before, but not the same one), and two unrelated stands elsewhere collide. Breaking a
-    relation that held is reason enough to fall back: the result is the relations-only
-    repair, the far collision left as it was."""
+    relation that held is reason enough to fall back. The relations-only repair breaks it as
+    well (the old fallback returned it all the same), so no candidate keeps every relation
+    that held but the input."""
     graph = _graph(["desk", "nightstand", "nightstand", "nightstand", "nightstand"],
                    [(1, "left of", 0), (2, "behind", 1)])
     boxes = np.array([_box(3.8, 3.0, 0.8, 0.4, 0.0, 0.75), _box(3.05, 3.0, 0.25, 0.2),
@@ -519,8 +520,9 @@ def test_a_result_that_breaks_a_held_relation_falls_back_even_at_an_equal_count(
     alone = repair_relations(boxes, _bins(5), graph, BIG_ROOM,
                              RepairSettings(max_sweeps=1, resolve_collisions=False))
     assert _holds(alone, graph, BIG_ROOM).tolist() == [True, False]
-    np.testing.assert_array_equal(out, alone)
-    np.testing.assert_array_equal(out[3:], boxes[3:])  # still colliding
+    # Pushing the stand out of the desk (the collisions-only candidate) breaks 'behind' too,
+    # and so does every candidate that moves it: the input comes back, 'behind' held.
+    np.testing.assert_array_equal(out, boxes)
 
 
 def test_a_batch_checks_every_layout_after_one_with_nothing_to_repair():

@@ -53,7 +53,7 @@ from ..generator.checkpoint import CHECKPOINT_DIR
 RESULTS_FORMAT = "sln-evaluation/1"
 DEFAULT_CHECKPOINT_DIR = CHECKPOINT_DIR
 METHOD_NAMES = ("Ground truth", "Random", "Perturbed", "GCN", "GCN+noise", "3D-SLN")
-GRAPH_MIXES = ("paper", "mixed")
+GRAPH_MIXES = ("paper", "mixed", "neighbour")
 
 @dataclass(frozen=True)
 class EvaluationSettings:
@@ -71,7 +71,9 @@ class EvaluationSettings:
         graph_mix: ``"paper"`` (every room whole, one partner per object, as the paper and
             training sample them) or ``"mixed"`` (graphs of every size and density: whole
             rooms, random sub-rooms of 2..O objects, every pair related;
-            :func:`pipeline.apps.quality.mixed_test_graphs`).
+            :func:`pipeline.apps.quality.mixed_test_graphs`) or ``"neighbour"`` (each object
+            related to a near neighbour, as people write graphs, whole rooms and sub-rooms;
+            :func:`pipeline.apps.quality.neighbour_test_graphs`).
         size_ranges: per-class plausible sizes (:func:`pipeline.data.sizes.class_size_ranges`
             of the training split) for the size-plausibility column; None: not measured.
     """
@@ -494,6 +496,13 @@ def evaluate(
         graphs = [t.graph for t in mixed]
         references = [t.reference for t in mixed]
         source += ", graphs of every size and density (whole rooms, sub-rooms, dense)"
+    elif settings.graph_mix == "neighbour":
+        from .quality import neighbour_test_graphs
+
+        near = neighbour_test_graphs(references, len(references), seed, cutoffs)
+        graphs = [t.graph for t in near]
+        references = [t.reference for t in near]
+        source += ", graphs relating each object to a near neighbour (whole rooms, sub-rooms)"
     else:
         graphs = training_graphs(references, seed,
                                  partners_per_object=settings.partners_per_object,

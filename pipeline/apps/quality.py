@@ -8,6 +8,9 @@ pair related), so this evaluation draws, per reference room of a split, one of
 * ``sparse``: a random subset of 2..O objects (supports kept), 1-3 partners per object;
 * ``dense``: the full room or a subset, every pair related;
 
+or, with :func:`neighbour_test_graphs`, graphs that relate each object to a near neighbour (as
+people write them: "a night stand touching the bed");
+
 and scores one sample per graph twice: the **raw** decoder output (denormalized, nothing else)
 and the **delivered** layout (after the post-processing of
 :meth:`pipeline.generator.sampling.LayoutGenerator.to_layout`). Columns:
@@ -73,6 +76,21 @@ def mixed_test_graphs(layouts: Sequence[Layout], n: int, seed: int, cutoffs=None
             k = max(1, lay.num_objects - 1)
         graph = relations.sample_training_graph(lay, rng, partners_per_object=k, cutoffs=cutoffs)
         out.append(TestGraph(graph, lay, kind))
+    return out
+
+
+def neighbour_test_graphs(layouts: Sequence[Layout], n: int, seed: int,
+                          cutoffs=None) -> list[TestGraph]:
+    """``n`` graphs from the first ``n`` layouts written about neighbours, as people write them
+    (:func:`pipeline.data.relations.sample_neighbour_graph`): half of them of the whole room,
+    half of a random sub-room of 2..O objects; same seed, same graphs."""
+    rng = np.random.default_rng([int(seed), 17])
+    out = []
+    for lay in list(layouts)[:n]:
+        if lay.num_objects > 2 and rng.random() < 0.5:
+            lay = relations.random_sub_layout(lay, rng)
+        graph = relations.sample_neighbour_graph(lay, rng, cutoffs=cutoffs)
+        out.append(TestGraph(graph, lay, "neighbour"))
     return out
 
 

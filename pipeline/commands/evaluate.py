@@ -45,9 +45,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--skip-invalid", action="store_true",
                         help="with --layouts/--graphs: leave out invalid files, one 'skipped "
                              "FILE: reason' line each on stderr (default: stop at the first)")
-    parser.add_argument("--graph-mix", choices=("paper", "mixed"), default="paper",
+    parser.add_argument("--graph-mix", choices=("paper", "mixed", "neighbour"), default="paper",
                         help="paper: whole rooms, one partner per object (default, as the paper); "
-                             "mixed: graphs of every size and density")
+                             "mixed: graphs of every size and density; neighbour: each object "
+                             "related to a near neighbour, as people write graphs")
 
 
 def check_counts(args: argparse.Namespace) -> None:

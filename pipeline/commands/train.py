@@ -49,6 +49,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="share of training graphs relating every pair")
     parser.add_argument("--max-partners", type=int, default=3,
                         help="most random partners per object in the other graphs")
+    parser.add_argument("--neighbour-fraction", type=float, default=0.0,
+                        help="share of graphs relating each object to a near neighbour, as "
+                             "people write them (default 0)")
     parser.add_argument("--free-bits", type=float, default=0.05,
                         help="KL free bits, nats per latent dimension (0: off)")
     parser.add_argument("--geometry-weight", type=float, default=1.0,
@@ -102,6 +105,7 @@ def run(args: argparse.Namespace) -> int:
                              box_coding=args.box_coding,
                              subgraph_fraction=args.subgraph_fraction,
                              dense_fraction=args.dense_fraction, max_partners=args.max_partners,
+                             neighbour_fraction=args.neighbour_fraction,
                              free_bits=args.free_bits, geometry_weight=args.geometry_weight,
                              geometry_prior_samples=not args.no_prior_geometry,
                              contact_weight=args.contact_weight,

@@ -481,6 +481,60 @@ def sample_training_graph(
     return SceneGraph(objects, tuple(relations))
 
 
+def sample_neighbour_graph(
+    layout: Layout,
+    rng: np.random.Generator,
+    *,
+    nearest: int = 2,
+    cutoffs: AttributeCutoffs | None = None,
+    settings: RelationSettings | None = None,
+) -> SceneGraph:
+    """A scene graph of a layout written the way people write them: about neighbours.
+
+    :func:`sample_training_graph` relates each object to *random* partners, which in a room
+    are mostly far away ("the wardrobe is left of the lamp"); a person relates an object to
+    what stands next to it ("a night stand touching the bed, a chair in front of the desk"),
+    and such graphs were measured to be decoded less accurately and with more collisions.
+    Here every "on" pair comes once as ``(upper, "on", lower)``; then each object that stands
+    on nothing, in random order, gets one relation ``(i, p, j)`` to one of its ``nearest``
+    closest partners (footprint gap, the larger of the x and y gaps) among those it is not yet
+    related to and that stand on nothing themselves. Attributes as in
+    :func:`sample_training_graph`.
+
+    Same ``rng`` state, same graph.
+    """
+    if isinstance(nearest, bool) or not isinstance(nearest, (int, np.integer)) or nearest < 1:
+        raise InputError(f"nearest must be an integer >= 1, got {nearest!r}")
+    n = layout.num_objects
+    m = layout_relation_matrix(layout, settings)
+    lo, hi = footprint_bounds(layout.boxes, layout.angle_bins)  # (O, 2) each
+    # (O, O) footprint gap: the larger of the per-axis gaps, 0 where the footprints meet.
+    gap = np.maximum(np.maximum(lo[:, None] - hi[None], lo[None] - hi[:, None]), 0).max(-1)
+    used = np.eye(n, dtype=bool)
+    relations: list[tuple[int, str, int]] = []
+    carried = set()
+    for i, j in np.argwhere(m == ON).tolist():
+        relations.append((i, "on", j))
+        used[i, j] = used[j, i] = True
+        carried.add(i)
+    for i in rng.permutation(n).tolist():
+        if i in carried:
+            continue
+        partners = [j for j in np.argsort(gap[i], kind="stable").tolist()
+                    if not used[i, j] and j not in carried]
+        if not partners:
+            continue
+        j = partners[int(rng.integers(min(nearest, len(partners))))]
+        relations.append((i, vocab.PREDICATES[m[i, j]], j))
+        used[i, j] = used[j, i] = True
+    if cutoffs is not None:
+        attributes = sample_attributes(layout, rng, cutoffs)
+    else:
+        attributes = ["none"] * n
+    objects = tuple(GraphObject(o.cls, a) for o, a in zip(layout.objects, attributes))
+    return SceneGraph(objects, tuple(relations))
+
+
 def random_sub_layout(layout: Layout, rng: np.random.Generator) -> Layout:
     """A random subset of 2..O of the layout's objects, in their order, supports kept.
 

@@ -16,7 +16,9 @@ the encoder means over training rooms, stored in the checkpoint; ``"normal"``: N
 noise (the deterministic GCN) and ``"normal"`` is GCN+noise (see :mod:`.model`).
 
 Room size: given (metres, applies to all samples) or, when None, drawn per sample from the
-training room sizes stored in the checkpoint, with the same seed. The network always works in
+training room sizes stored in the checkpoint, with the same seed, among the rooms big enough for
+the graph's furniture (``max_floor_occupancy``: training rooms of twenty objects are large, and
+a crowded graph in a small room cannot be laid out without collisions). The network always works in
 room-normalized units; layouts come back in metres via
 ``Layout.from_arrays(..., normalized=True, clip_to_room=True)``.
 
@@ -42,6 +44,13 @@ from .model import GraphBatch, LayoutModel, collate, fit_boxes_to_room, sanitize
 from .prior import autocast, covariance_factor, sample_prior
 
 PRIORS = ("fitted", "normal", "zero")
+
+# Classes that take no floor area of their own (see LayoutGenerator.floor_footprint_m2).
+_OFF_THE_FLOOR = frozenset({"rug"}) | vocab.HANGING_CLASSES
+
+# Default LayoutGenerator.max_floor_occupancy: about the 95th percentile, over training rooms,
+# of the share of the floor their standing furniture covers at median class sizes (0.47).
+DEFAULT_MAX_FLOOR_OCCUPANCY = 0.45
 
 
 def _as_graph(graph) -> SceneGraph:
@@ -79,11 +88,15 @@ class LayoutGenerator:
             :mod:`pipeline.post.settle`); ``decode`` is never affected.
         repair_relations: before settling, nudge boxes in plan until near-miss relations of
             the graph hold (:mod:`pipeline.post.repair`); ``decode`` is never affected.
+        max_floor_occupancy: when ``sample`` draws the room, the largest share of its floor
+            that the graph's standing furniture may cover at median class sizes (a room too
+            small is drawn again, see :meth:`_room_sizes`); None draws any training room.
     """
 
     def __init__(self, model: LayoutModel, *, prior_mean: torch.Tensor, prior_cov: torch.Tensor,
                  room_sizes: torch.Tensor, meta: dict | None = None, precision: str = "float32",
-                 settle_supports: bool = True, repair_relations: bool = True):
+                 settle_supports: bool = True, repair_relations: bool = True,
+                 max_floor_occupancy: float | None = DEFAULT_MAX_FLOOR_OCCUPANCY):
         if precision not in ("float32", "bfloat16"):
             raise InputError(f"precision: use 'float32' or 'bfloat16', got {precision!r}")
         self.model = model.eval()
@@ -96,12 +109,19 @@ class LayoutGenerator:
         self.precision = precision
         self.settle_supports = bool(settle_supports)
         self.repair_relations = bool(repair_relations)
+        if max_floor_occupancy is not None and not (
+                isinstance(max_floor_occupancy, (int, float))
+                and not isinstance(max_floor_occupancy, bool) and 0 < max_floor_occupancy <= 1):
+            raise InputError(f"max_floor_occupancy: a share of the floor in (0, 1] or None, got "
+                             f"{max_floor_occupancy!r}")
+        self.max_floor_occupancy = max_floor_occupancy
 
     # -------------------------------------------------------------------------- loading
     @classmethod
     def load(cls, path=DEFAULT_CHECKPOINT, device: str | torch.device = "cpu",
              precision: str = "float32", settle_supports: bool = True,
-             repair_relations: bool = True) -> "LayoutGenerator":
+             repair_relations: bool = True,
+             max_floor_occupancy: float | None = DEFAULT_MAX_FLOOR_OCCUPANCY) -> "LayoutGenerator":
         """Load a checkpoint; InputError when it is missing, foreign or of another vocabulary."""
         ckpt = load_checkpoint_file(path)
         model = model_from_checkpoint(ckpt, source=str(path)).to(device)
@@ -110,7 +130,8 @@ class LayoutGenerator:
         meta["path"] = str(path)
         return cls(model, prior_mean=prior["mean"], prior_cov=prior["cov"],
                    room_sizes=ckpt["room_sizes"], meta=meta, precision=precision,
-                   settle_supports=settle_supports, repair_relations=repair_relations)
+                   settle_supports=settle_supports, repair_relations=repair_relations,
+                   max_floor_occupancy=max_floor_occupancy)
 
     @property
     def kind(self) -> str:
@@ -144,11 +165,40 @@ class LayoutGenerator:
                 for k, cls in enumerate(vocab.OBJECT_CLASSES) if k > 0 and high[k].max() < 10}
 
     # ------------------------------------------------------------------------- helpers
-    def _room_sizes(self, n: int, seed: int, room_size) -> list[tuple[float, float, float]]:
+    def floor_footprint_m2(self, graph: SceneGraph) -> float:
+        """Floor area (m^2) that ``graph``'s standing furniture takes at its classes' median
+        training sizes: rugs, hanging lamps and objects the graph puts ``on`` or ``inside``
+        another are left out. 0.0 for a checkpoint with room-normalized boxes."""
+        typical = self.typical_sizes()
+        if not typical:
+            return 0.0
+        carried = {s for s, p, _ in graph.relations if p in ("on", "inside")}
+        return float(sum(typical[o.cls][0] * typical[o.cls][1]
+                         for k, o in enumerate(graph.objects)
+                         if k not in carried and o.cls not in _OFF_THE_FLOOR))
+
+    def _room_sizes(self, n: int, seed: int, room_size, graph: SceneGraph | None = None
+                    ) -> list[tuple[float, float, float]]:
+        """``n`` room sizes: ``room_size`` n times, or drawn from the training rooms.
+
+        With ``graph`` and ``max_floor_occupancy``, a drawn room in which the graph's standing
+        furniture (:meth:`floor_footprint_m2`) would cover more than that share of the floor
+        is drawn again among the rooms where it does not (the largest rooms when none does),
+        so a 20-object graph does not get a 3 x 3 m room; rooms that fit are kept as drawn.
+        """
         if room_size is not None:
             return [_check_room_size(room_size)] * n
         rng = np.random.default_rng([int(seed), 7])
         idx = rng.integers(len(self.room_sizes), size=n)
+        if graph is not None and self.max_floor_occupancy is not None:
+            area = (self.room_sizes[:, 0] * self.room_sizes[:, 1]).double().numpy()  # (K,)
+            fits = area * self.max_floor_occupancy >= self.floor_footprint_m2(graph)  # (K,)
+            if not fits.all():
+                roomy = np.flatnonzero(fits)
+                if not len(roomy):  # larger than every training room: the largest ones
+                    roomy = np.argsort(area)[-max(1, len(area) // 100):]
+                redraw = rng.integers(len(roomy), size=n)
+                idx = np.where(fits[idx], idx, roomy[redraw])
         return [tuple(float(v) for v in self.room_sizes[i]) for i in idx]
 
     def _batch(self, graphs: Sequence[SceneGraph], room_sizes) -> GraphBatch:
@@ -271,7 +321,8 @@ class LayoutGenerator:
         """
         graph = _as_graph(graph)
         z = self.prior_sample(graph, n, seed, prior=prior)  # (n, O, 64)
-        return self.sample_batch([graph] * n, z, self._room_sizes(n, seed, room_size), raw=raw)
+        return self.sample_batch([graph] * n, z, self._room_sizes(n, seed, room_size, graph),
+                                 raw=raw)
 
     @torch.no_grad()
     def sample_batch(self, graphs: Sequence[SceneGraph], z: torch.Tensor | Sequence[torch.Tensor],
@@ -316,7 +367,7 @@ class LayoutGenerator:
                              f"{tuple(z_a.shape)} and {tuple(z_b.shape)}")
         t = torch.linspace(0, 1, steps, dtype=z_a.dtype)[:, None, None]
         z = (1 - t) * z_a[None] + t * z_b[None]  # (steps, O, 64)
-        size = self._room_sizes(1, seed, room_size)[0]
+        size = self._room_sizes(1, seed, room_size, graph)[0]
         return self.sample_batch([graph] * steps, z, [size] * steps)
 
 

@@ -98,6 +98,10 @@ class TrainSettings:
             and the exemplar path produce them); the others take 1..``max_partners`` random
             partners per object (1 with probability 1/2).
         max_partners: most random partners per object in the non-dense graphs.
+        neighbour_fraction: share of training graphs written about neighbours, as people
+            write them (:func:`pipeline.data.relations.sample_neighbour_graph`: each object
+            related to one of its two nearest partners) instead of random partners; drawn
+            before ``dense_fraction``.
         free_bits: nats per latent dimension below which the KL term stops pushing (0: off).
         geometry_weight: weight of the differentiable relation, non-penetration, in-room,
             size-range and floor hinges (:class:`pipeline.generator.model.GeometryWeights`; 0: off).
@@ -142,6 +146,7 @@ class TrainSettings:
     subgraph_fraction: float = 0.5
     dense_fraction: float = 0.15
     max_partners: int = 3
+    neighbour_fraction: float = 0.0
     free_bits: float = 0.05
     geometry_weight: float = 1.0
     geometry_prior_samples: bool = True
@@ -155,7 +160,7 @@ class TrainSettings:
     relative_weight: float = 0.0
 
     def __post_init__(self):
-        for name in ("subgraph_fraction", "dense_fraction"):
+        for name in ("subgraph_fraction", "dense_fraction", "neighbour_fraction"):
             v = getattr(self, name)
             if not 0 <= v <= 1:
                 raise InputError(f"--{name.replace('_', '-')}: must be in 0..1, got {v!r}")
@@ -217,13 +222,14 @@ class TrainResult:
 def training_batch(
     layouts: Sequence[Layout], indices: Sequence[int], rng: np.random.Generator, *,
     cutoffs=None, partners_per_object: int = 1, device="cpu", subgraph_fraction: float = 0.0,
-    dense_fraction: float = 0.0, max_partners: int = 1,
+    dense_fraction: float = 0.0, max_partners: int = 1, neighbour_fraction: float = 0.0,
 ) -> GraphBatch:
     """Draw a fresh training graph for each chosen layout and collate them with their boxes.
 
-    With ``subgraph_fraction`` / ``dense_fraction`` / ``max_partners`` > 1 (see
-    :class:`TrainSettings`) rooms are cut to random subsets and graphs vary in density;
-    with the defaults this is the paper's sampling (``partners_per_object`` partners each).
+    With ``subgraph_fraction`` / ``dense_fraction`` / ``max_partners`` > 1 /
+    ``neighbour_fraction`` (see :class:`TrainSettings`) rooms are cut to random subsets and
+    graphs vary in density and in whom they relate; with the defaults this is the paper's
+    sampling (``partners_per_object`` partners each).
     """
     from ..data import relations
 
@@ -232,6 +238,10 @@ def training_batch(
         lay = layouts[int(i)]
         if subgraph_fraction > 0 and lay.num_objects > 2 and rng.random() < subgraph_fraction:
             lay = relations.random_sub_layout(lay, rng)
+        if neighbour_fraction > 0 and rng.random() < neighbour_fraction:
+            chosen.append(lay)
+            graphs.append(relations.sample_neighbour_graph(lay, rng, cutoffs=cutoffs))
+            continue
         k = partners_per_object
         if dense_fraction > 0 and rng.random() < dense_fraction:
             k = max(1, lay.num_objects - 1)
@@ -558,7 +568,8 @@ def train(
                                partners_per_object=settings.partners_per_object, device=device,
                                subgraph_fraction=settings.subgraph_fraction,
                                dense_fraction=settings.dense_fraction,
-                               max_partners=settings.max_partners)
+                               max_partners=settings.max_partners,
+                               neighbour_fraction=settings.neighbour_fraction)
         gen = torch.Generator(device=device).manual_seed(
             int(np.random.default_rng([settings.seed, it, 1]).integers(2**62)))
         klw = kl_weight(settings, it, elapsed)

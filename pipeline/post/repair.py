@@ -77,6 +77,9 @@ class RepairSettings:
             on / inside / surrounding, and objects of one support group, may overlap.
         collision_margin_m: pushed-apart pairs end this far apart.
         collision_passes: push-apart passes per sweep once the relations hold.
+        fix_relations: move the pairs of violated relations (False: only push colliding pairs
+            apart; the repair's second candidate when fixing relations and resolving
+            collisions together fails, see :func:`repair_relations_batch`).
     """
 
     max_sweeps: int = 12
@@ -86,6 +89,7 @@ class RepairSettings:
     resolve_collisions: bool = True
     collision_margin_m: float = 0.01
     collision_passes: int = 30
+    fix_relations: bool = True
 
     def __post_init__(self):
         for name in ("max_sweeps", "collision_passes"):
@@ -102,9 +106,10 @@ class RepairSettings:
         if not isinstance(self.relations, RelationSettings):
             raise InputError(f"repair settings: relations must be a RelationSettings, got "
                              f"{type(self.relations).__name__}")
-        if not isinstance(self.resolve_collisions, bool):
-            raise InputError(f"repair settings: resolve_collisions must be True or False, got "
-                             f"{self.resolve_collisions!r}")
+        for name in ("resolve_collisions", "fix_relations"):
+            if not isinstance(getattr(self, name), bool):
+                raise InputError(f"repair settings: {name} must be True or False, got "
+                                 f"{getattr(self, name)!r}")
 
 
 @dataclass(frozen=True)
@@ -342,7 +347,8 @@ class _Job:
         self.graph, self.room_size, self.s = graph, room_size, s
         self.plan = plan = _graph_plan(graph)
         self.collide = s.resolve_collisions and graph.num_objects > 1
-        self.trivial = not plan.repairable.any() and not self.collide  # nothing to repair
+        fixes = s.fix_relations and plan.repairable.any()
+        self.trivial = not fixes and not self.collide  # nothing to repair
         self.stopped = False  # a sweep found nothing to do
         if self.trivial:
             return
@@ -376,7 +382,8 @@ class _Job:
         """One Gauss-Seidel sweep, given ``pred (T,)``, the predicates of :meth:`boxes`."""
         s, plan, groups = self.s, self.plan, self.groups
         self.pred, self.fresh = pred, True
-        violated = np.flatnonzero(plan.repairable & (pred != plan.wanted))
+        violated = np.flatnonzero(plan.repairable & (pred != plan.wanted)) if s.fix_relations \
+            else plan.subjects[:0]
         if not len(violated):
             # Pushes ripple through chains (a stand between a wardrobe at the wall and the
             # bed): several cheap passes per sweep.
@@ -397,6 +404,16 @@ class _Job:
 
     def repaired(self) -> np.ndarray:
         return self.start if self.trivial else self.boxes()
+
+    def colliding_pairs(self, boxes: np.ndarray) -> int:
+        """How many of the pairs that must not interpenetrate do in ``boxes (O, 6)`` (this
+        layout translated in plan; the test :meth:`_Groups.push_apart` resolves)."""
+        if not self.collide or not len(self.near):
+            return 0
+        lo, hi = footprint_bounds(boxes, self.bins)
+        centre = (lo + hi) / 2  # (O, 2)
+        overlap = self.reach - np.abs(centre[self.near[:, 0]] - centre[self.near[:, 1]])
+        return int((overlap > 0.005).all(1).sum())
 
 
 def _judge(jobs: Sequence[_Job], boxes: Sequence[np.ndarray]) -> list[np.ndarray]:
@@ -469,7 +486,7 @@ def repair_relations_batch(boxes: Sequence[np.ndarray], angle_bins: Sequence[np.
     stale = [j for j in done if j.groups.moved and not j.fresh]
     after = {id(j): p for j, p in zip(stale, _judge(stale, [j.boxes() for j in stale]))}
     out: list[np.ndarray | None] = [j.repaired() for j in jobs]
-    fallback = []
+    fallback, kept = [], {}  # kept: job index -> (colliding pairs, relations held) of out[k]
     for k, job in enumerate(jobs):
         if job.trivial:
             continue
@@ -479,21 +496,49 @@ def repair_relations_batch(boxes: Sequence[np.ndarray], angle_bins: Sequence[np.
         else:
             held = after.get(id(job), job.pred) == job.plan.wanted
         if job.collide:
-            # Keep the result only when it breaks no relation that held and is no worse
-            # overall; otherwise fall back to repairing the relations alone.
-            if not (np.all(held | ~before) and held.sum() >= before.sum()):
-                fallback.append(k)
+            # Keep the result when it breaks no relation that held, is no worse overall and
+            # leaves no collision; otherwise compare it with the other candidates below.
+            if np.all(held | ~before) and held.sum() >= before.sum():
+                kept[k] = (job.colliding_pairs(out[k]), int(held.sum()))
+                if kept[k][0] == 0:
+                    continue
+            fallback.append(k)
         elif held.sum() < before.sum():
             out[k] = job.start
     if fallback:
-        redo = repair_relations_batch([jobs[k].start for k in fallback],
-                                      [jobs[k].bins for k in fallback],
-                                      [jobs[k].graph for k in fallback],
-                                      [jobs[k].room_size for k in fallback],
-                                      dataclasses.replace(s, resolve_collisions=False),
-                                      pinned=[jobs[k].pinned for k in fallback])
-        for k, b in zip(fallback, redo):
-            out[k] = b
+        # Candidates, kept when they break no relation that held: the result above, the
+        # relations repaired alone, and (when this call fixes relations) the collisions
+        # resolved alone, from the input and from the relations-only result: relation fixes
+        # and collision pushes can fight, in a crowded room, until the sweeps run out. The one with fewer colliding pairs wins (a
+        # wardrobe inside the desk is worse than a missed "left of"), then the one with more
+        # relations held, then the earlier one.
+        args = ([jobs[k].start for k in fallback], [jobs[k].bins for k in fallback],
+                [jobs[k].graph for k in fallback], [jobs[k].room_size for k in fallback])
+        pins = [jobs[k].pinned for k in fallback]
+        relations_only = repair_relations_batch(
+            *args, dataclasses.replace(s, resolve_collisions=False), pinned=pins)
+        candidates = [relations_only]
+        if s.fix_relations:
+            # Without relation fixes a sweep is only push passes: two sweeps of them are plenty
+            # (a layout they cannot clear is infeasible by translation, and would spend every
+            # sweep on it).
+            pushes = dataclasses.replace(s, fix_relations=False, max_sweeps=min(s.max_sweeps, 2))
+            candidates.append(repair_relations_batch(*args, pushes, pinned=pins))
+            # ... and the collisions resolved after the relations were repaired alone.
+            candidates.append(repair_relations_batch(relations_only, *args[1:], pushes,
+                                                     pinned=pins))
+        held = [_judge([jobs[k] for k in fallback], c) for c in candidates]
+        for n, k in enumerate(fallback):
+            job = jobs[k]
+            before = job.pred_start == job.plan.wanted
+            scores = [(kept[k][0], -kept[k][1], 0, None)] if k in kept else []
+            for i, (c, h) in enumerate(zip(candidates, held)):
+                ok = h[n] == job.plan.wanted
+                if np.all(ok | ~before) and ok.sum() >= before.sum():
+                    scores.append((job.colliding_pairs(c[n]), -int(ok.sum()), i + 1, c[n]))
+            best = min(scores, key=lambda t: t[:3]) if scores else (0, 0, 0, job.start)
+            if best[3] is not None:
+                out[k] = best[3]
     return out
 
 
@@ -521,9 +566,9 @@ def _boxes_at(start: np.ndarray, lo: np.ndarray, hi: np.ndarray, centre: np.ndar
 def post_process_boxes(boxes: np.ndarray, angle_bins: np.ndarray, graph: SceneGraph, room_size,
                        *, repair: bool = True, settle: bool = True) -> np.ndarray:
     """``LayoutGenerator.sample``'s post-processing of metric boxes (O, 6) that fit the room:
-    standing objects set down on the floor (with ``settle``), the relation repair, then objects
-    settled onto their supports (:mod:`pipeline.post.settle`), the last two each after a clip
-    into the room (supports must be in their final place before objects settle on
+    standing objects set down on the floor and carried ones onto their supports (with
+    ``settle``), the relation repair, then objects settled onto their supports again
+    (:mod:`pipeline.post.settle`), the last two each after a clip into the room (supports must be in their final place before objects settle on
     them: clipping after would move a support without what stands on it). A new array."""
     return post_process_batch(boxes, angle_bins, [graph], [room_size], repair=repair,
                               settle=settle)
@@ -555,19 +600,21 @@ def post_process_batch(boxes: np.ndarray, angle_bins: np.ndarray, graphs: Sequen
     spans = [(e - n, e) for n, e in zip(counts, np.cumsum(counts).tolist())]
     if settle:
         # Standing objects go down to the floor first: the collisions a lifted bed hides must
-        # be there for the repair to resolve them.
-        from .settle import ground_standing_objects
+        # be there for the repair to resolve them. Objects the graph stands on others are set
+        # onto them too, so that a lamp overhanging its night stand does not make the repair
+        # push the stand (the lamp's rigid group) away from the bed it must touch.
+        from .settle import ground_standing_objects, settle_supported_objects, support_edges
 
         for g, (a, e) in zip(graphs, spans):
             out[a:e] = ground_standing_objects(out[a:e], g)
+            if repair and support_edges(g):
+                out[a:e] = settle_supported_objects(out[a:e], bins[a:e], g)
     if repair:
         out = clip_boxes_to_room(out, bins, room)
         out = np.concatenate(repair_relations_batch([out[a:e] for a, e in spans],
                                                     [bins[a:e] for a, e in spans], graphs,
                                                     list(room_sizes)))
     if settle:
-        from .settle import settle_supported_objects, support_edges
-
         out = clip_boxes_to_room(out, bins, room)
         for g, (a, e) in zip(graphs, spans):
             if support_edges(g):
