@@ -4,8 +4,9 @@
         [--graphs mixed|neighbour]
 
 ``--graphs neighbour`` relates each object to a near neighbour instead, as people write graphs
-(:func:`pipeline.apps.quality.neighbour_test_graphs`). Prints one markdown table (two rows per checkpoint: raw decoder output, delivered layout) plus
-diversity and active latent dimensions; ``--json FILE`` also writes the numbers.
+(:func:`pipeline.apps.quality.neighbour_test_graphs`). Prints one markdown table (two rows per
+checkpoint: raw decoder output, delivered layout) plus diversity and active latent dimensions;
+``--json FILE`` also writes the numbers.
 """
 from __future__ import annotations
 

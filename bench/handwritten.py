@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -115,8 +116,14 @@ def main(argv=None) -> int:
     if not paths:
         raise SystemExit(f"bench.handwritten: no *.json scene graphs in {args.graphs}; pass "
                          "--graphs FOLDER")
-    results = {c: evaluate(c, paths, samples=args.samples, seeds=args.seeds,
-                           room_size=args.room_size) for c in args.checkpoints}
+    from pipeline.errors import InputError
+
+    try:
+        results = {c: evaluate(c, paths, samples=args.samples, seeds=args.seeds,
+                               room_size=args.room_size) for c in args.checkpoints}
+    except InputError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     print(f"{len(paths)} graphs in {args.graphs}, seeds {args.seeds}, {args.samples} samples "
           f"each; load {os.getloadavg()[0]:.2f}")
     print("| checkpoint | output | acc. | Col_obj | collision-free | sizes | floating | layouts |")

@@ -489,20 +489,19 @@ def evaluate(
         from ..data import dataset
 
         cutoffs = dataset.attribute_cutoffs(cache_dir=cache_dir)  # the split size_ranges read
-    if settings.graph_mix == "mixed":
-        from .quality import mixed_test_graphs
+    if settings.graph_mix in ("mixed", "neighbour"):
+        from .quality import mixed_test_graphs, neighbour_test_graphs
 
-        mixed = mixed_test_graphs(references, len(references), seed, cutoffs)
-        graphs = [t.graph for t in mixed]
-        references = [t.reference for t in mixed]
-        source += ", graphs of every size and density (whole rooms, sub-rooms, dense)"
-    elif settings.graph_mix == "neighbour":
-        from .quality import neighbour_test_graphs
-
-        near = neighbour_test_graphs(references, len(references), seed, cutoffs)
-        graphs = [t.graph for t in near]
-        references = [t.reference for t in near]
-        source += ", graphs relating each object to a near neighbour (whole rooms, sub-rooms)"
+        make, what = {
+            "mixed": (mixed_test_graphs,
+                      "graphs of every size and density (whole rooms, sub-rooms, dense)"),
+            "neighbour": (neighbour_test_graphs, "graphs relating each object to a near "
+                                                 "neighbour (whole rooms, sub-rooms)"),
+        }[settings.graph_mix]
+        drawn = make(references, len(references), seed, cutoffs)
+        graphs = [t.graph for t in drawn]
+        references = [t.reference for t in drawn]
+        source += f", {what}"
     else:
         graphs = training_graphs(references, seed,
                                  partners_per_object=settings.partners_per_object,

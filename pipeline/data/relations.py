@@ -425,6 +425,20 @@ def sample_attributes(
 
 
 # -------------------------------------------------------------------------- training graphs
+def _graph_with_attributes(layout: Layout, relations: Sequence[tuple[int, str, int]],
+                           rng: np.random.Generator,
+                           cutoffs: AttributeCutoffs | None) -> SceneGraph:
+    """The scene graph of ``layout``'s objects with ``relations``: attributes drawn by
+    :func:`sample_attributes` (from ``rng``, after the relations) with ``cutoffs``, else
+    ``none``."""
+    if cutoffs is not None:
+        attributes = sample_attributes(layout, rng, cutoffs)
+    else:
+        attributes = ["none"] * layout.num_objects
+    objects = tuple(GraphObject(o.cls, a) for o, a in zip(layout.objects, attributes))
+    return SceneGraph(objects, tuple(relations))
+
+
 def sample_training_graph(
     layout: Layout,
     rng: np.random.Generator,
@@ -473,12 +487,7 @@ def sample_training_graph(
                 taken += 1
                 if taken == k:
                     break
-    if cutoffs is not None:
-        attributes = sample_attributes(layout, rng, cutoffs)
-    else:
-        attributes = ["none"] * n
-    objects = tuple(GraphObject(o.cls, a) for o, a in zip(layout.objects, attributes))
-    return SceneGraph(objects, tuple(relations))
+    return _graph_with_attributes(layout, relations, rng, cutoffs)
 
 
 def sample_neighbour_graph(
@@ -527,12 +536,7 @@ def sample_neighbour_graph(
         j = partners[int(rng.integers(min(nearest, len(partners))))]
         relations.append((i, vocab.PREDICATES[m[i, j]], j))
         used[i, j] = used[j, i] = True
-    if cutoffs is not None:
-        attributes = sample_attributes(layout, rng, cutoffs)
-    else:
-        attributes = ["none"] * n
-    objects = tuple(GraphObject(o.cls, a) for o, a in zip(layout.objects, attributes))
-    return SceneGraph(objects, tuple(relations))
+    return _graph_with_attributes(layout, relations, rng, cutoffs)
 
 
 def random_sub_layout(layout: Layout, rng: np.random.Generator) -> Layout:

@@ -498,7 +498,7 @@ def repair_relations_batch(boxes: Sequence[np.ndarray], angle_bins: Sequence[np.
         if job.collide:
             # Keep the result when it breaks no relation that held, is no worse overall and
             # leaves no collision; otherwise compare it with the other candidates below.
-            if np.all(held | ~before) and held.sum() >= before.sum():
+            if _keeps_what_held(held, before):
                 kept[k] = (job.colliding_pairs(out[k]), int(held.sum()))
                 if kept[k][0] == 0:
                     continue
@@ -509,9 +509,10 @@ def repair_relations_batch(boxes: Sequence[np.ndarray], angle_bins: Sequence[np.
         # Candidates, kept when they break no relation that held: the result above, the
         # relations repaired alone, and (when this call fixes relations) the collisions
         # resolved alone, from the input and from the relations-only result: relation fixes
-        # and collision pushes can fight, in a crowded room, until the sweeps run out. The one with fewer colliding pairs wins (a
-        # wardrobe inside the desk is worse than a missed "left of"), then the one with more
-        # relations held, then the earlier one.
+        # and collision pushes can fight, in a crowded room, until the sweeps run out. The one
+        # with fewer colliding pairs wins (a wardrobe inside the desk is worse than a missed
+        # "left of"), then the one with more relations held, then the earlier one; the input
+        # when none is kept.
         args = ([jobs[k].start for k in fallback], [jobs[k].bins for k in fallback],
                 [jobs[k].graph for k in fallback], [jobs[k].room_size for k in fallback])
         pins = [jobs[k].pinned for k in fallback]
@@ -531,15 +532,19 @@ def repair_relations_batch(boxes: Sequence[np.ndarray], angle_bins: Sequence[np.
         for n, k in enumerate(fallback):
             job = jobs[k]
             before = job.pred_start == job.plan.wanted
-            scores = [(kept[k][0], -kept[k][1], 0, None)] if k in kept else []
+            scores = [(kept[k][0], -kept[k][1], 0, out[k])] if k in kept else []
             for i, (c, h) in enumerate(zip(candidates, held)):
                 ok = h[n] == job.plan.wanted
-                if np.all(ok | ~before) and ok.sum() >= before.sum():
+                if _keeps_what_held(ok, before):
                     scores.append((job.colliding_pairs(c[n]), -int(ok.sum()), i + 1, c[n]))
-            best = min(scores, key=lambda t: t[:3]) if scores else (0, 0, 0, job.start)
-            if best[3] is not None:
-                out[k] = best[3]
+            out[k] = min(scores, key=lambda t: t[:3])[3] if scores else job.start
     return out
+
+
+def _keeps_what_held(held: np.ndarray, before: np.ndarray) -> bool:
+    """Whether relations holding as ``held (T,)`` keep every one that held ``before (T,)``, and
+    so are no fewer."""
+    return bool(np.all(held | ~before) and held.sum() >= before.sum())
 
 
 def _may_overlap(graph: SceneGraph, root: np.ndarray) -> np.ndarray:
