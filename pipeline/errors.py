@@ -22,6 +22,7 @@ import stat
 import sys
 import tempfile
 import threading
+import warnings
 from pathlib import Path
 from typing import Callable, Iterator
 
@@ -49,6 +50,21 @@ class InputError(ValueError):
     The message is one line that names the problem and the fix. CLIs print it as
     ``error: <message>`` and exit with status 2 without writing any output.
     """
+
+
+class InputWarning(UserWarning):
+    """Input that works but will likely give a poor result (a room too small for the graph's
+    furniture). The message is one line naming the problem and what to do; CLIs print it as
+    ``warning: <message>`` on stderr and go on."""
+
+
+def _show_input_warning(default):
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, InputWarning):
+            print(f"warning: {one_line(message)}", file=sys.stderr, flush=True)
+        else:
+            default(message, category, filename, lineno, file, line)
+    return show
 
 
 def one_line(message: object) -> str:
@@ -371,7 +387,9 @@ def run_cli(main: Callable[[], int | None]) -> int:
         return 143
 
     try:
-        status = int(main() or 0)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_input_warning(warnings.showwarning)
+            status = int(main() or 0)
     except (KeyboardInterrupt, Terminated) as exc:
         if _received is None:  # a KeyboardInterrupt without our handler (another thread's)
             print("terminated" if isinstance(exc, Terminated) else "interrupted",

@@ -62,3 +62,38 @@ def test_a_graph_larger_than_every_room_gets_the_largest_rooms(tiny_run):  # noq
 def test_bad_max_floor_occupancy_is_refused(tiny_run, value):  # noqa: F811
     with pytest.raises(InputError, match="max_floor_occupancy"):
         _generator(tiny_run, max_floor_occupancy=value)
+
+
+def test_a_given_room_too_small_for_the_graph_gets_a_warning(tiny_run):  # noqa: F811
+    gen = _generator(tiny_run)
+    need = gen.floor_footprint_m2(CROWDED)
+    small, roomy = (2.0, need / 2.0 / 0.5, 2.6), (2.0, need / 2.0 / 0.4, 2.6)  # 50 % and 40 %
+    assert gen.floor_share(CROWDED, small) == pytest.approx(0.5)
+    message = gen.room_warning(CROWDED, small)
+    assert "covers 50% of the floor" in message and "45%" in message
+    assert f"{need / 0.45:.1f} m^2" in message and "\n" not in message
+    assert gen.room_warning(CROWDED, roomy) is None
+    assert _generator(tiny_run, max_floor_occupancy=None).room_warning(CROWDED, small) is None
+    with pytest.raises(InputError, match="room_size"):
+        gen.room_warning(CROWDED, (2.0, -1.0, 2.6))
+
+
+def test_the_cli_prints_the_room_warning_and_records_it(tiny_run, tmp_path, capsys):  # noqa: F811
+    import json
+
+    from pipeline.__main__ import main
+
+    result, _, _ = tiny_run
+    graph = tmp_path / "crowded.json"
+    graph.write_text(json.dumps(CROWDED.to_json()))
+    args = ["generate", "--graph", str(graph), "-n", "1", "--checkpoint",
+            str(result.checkpoint_path), "--room-size", "2.0", "2.0", "2.6"]
+    assert main(args + ["--out", str(tmp_path / "small")]) == 0
+    err = capsys.readouterr().err
+    assert err.count("warning: the room 2 x 2 m is small for this graph") == 1
+    summary = json.loads((tmp_path / "small" / "summary.json").read_text())
+    assert summary["room_warning"].startswith("the room 2 x 2 m is small")
+    assert main(args[:-3] + ["9.0", "9.0", "2.6", "--out", str(tmp_path / "big")]) == 0
+    assert "warning" not in capsys.readouterr().err
+    summary = json.loads((tmp_path / "big" / "summary.json").read_text())
+    assert summary["room_warning"] is None

@@ -16,6 +16,7 @@ Everything is written to a temp folder beside the output and moved into place at
 from __future__ import annotations
 
 import json
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
@@ -23,7 +24,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..data.layout import Layout
-from ..errors import InputError
+from ..errors import InputError, InputWarning
 from ..generator.checkpoint import DEFAULT_CHECKPOINT
 from ..generator.sampling import load_generator
 from ..graph.scene_graph import SceneGraph, load_scene_graph
@@ -41,12 +42,16 @@ class GenerationResult:
         layouts: the N layouts, in file order.
         satisfied: (N,) share of the graph's relations each layout satisfies (NaN: no relations).
         out: the output folder.
+        room_warning: why the given room is too small for the graph, or None
+            (:meth:`~pipeline.generator.sampling.LayoutGenerator.room_warning`; also issued as
+            an :class:`~pipeline.errors.InputWarning`).
     """
 
     graph: SceneGraph
     layouts: tuple[Layout, ...]
     satisfied: tuple[float, ...]
     out: Path
+    room_warning: str | None = None
 
 
 def check_room_size(room_size: Sequence[float] | None) -> tuple[float, float, float] | None:
@@ -119,6 +124,9 @@ def generate_to_dir(
         raise InputError(f"--prior must be one of {', '.join(map(repr, PRIORS))}, got {prior!r}")
     size = check_room_size(room_size)
     gen = generator if generator is not None else load_generator(checkpoint, device)
+    room_warning = gen.room_warning(graph, size) if size is not None else None
+    if room_warning is not None:
+        warnings.warn(room_warning, InputWarning, stacklevel=2)
     layouts = tuple(gen.sample(graph, n, seed, prior=prior, room_size=size, raw=raw))
     shares = tuple(satisfied_share(lay, graph) for lay in layouts)
     with atomic_dir(out, overwrite=overwrite) as tmp:
@@ -133,7 +141,7 @@ def generate_to_dir(
         plot.save_layout_sheet(list(layouts), tmp / "sheet.png", titles=titles,
                                ncols=sheet_columns if sheet_columns is not None else min(3, n))
         if not details:
-            return GenerationResult(graph, layouts, shares, Path(out))
+            return GenerationResult(graph, layouts, shares, Path(out), room_warning)
         (tmp / "graph.json").write_text(json.dumps(graph.to_json(), indent=1) + "\n")
         try:
             (tmp / "graph.txt").write_text(graph_to_text(graph) + "\n")
@@ -153,12 +161,13 @@ def generate_to_dir(
             "seed": seed, "n": n, "prior": prior, "raw": bool(raw),
             "checkpoint": str(checkpoint if checkpoint is not None else DEFAULT_CHECKPOINT),
             "room_size": list(size) if size is not None else None,
+            "room_warning": room_warning,
             "relations_satisfied": [None if np.isnan(s) else round(s, 4) for s in shares],
             "mean_relations_satisfied": None if not graph.relations else
             round(float(np.mean(shares)), 4),
         }
         (tmp / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-    return GenerationResult(graph, layouts, shares, Path(out))
+    return GenerationResult(graph, layouts, shares, Path(out), room_warning)
 
 
 def sample_to_folder(*, graph_path, n: int, seed: int, out, checkpoint=None,

@@ -38,7 +38,7 @@ from ..data.layout import Layout, clip_boxes_to_room, denormalize_boxes, layouts
 from ..errors import InputError, check_device, short_repr
 from ..graph import vocab
 from ..graph.scene_graph import SceneGraph
-from ..post.repair import post_process_batch
+from ..post.repair import post_process_batch, post_process_turning
 from .checkpoint import DEFAULT_CHECKPOINT, load_checkpoint_file, model_from_checkpoint
 from .model import GraphBatch, LayoutModel, collate, fit_boxes_to_room, sanitize_boxes
 from .prior import autocast, covariance_factor, sample_prior
@@ -91,12 +91,18 @@ class LayoutGenerator:
         max_floor_occupancy: when ``sample`` draws the room, the largest share of its floor
             that the graph's standing furniture may cover at median class sizes (a room too
             small is drawn again, see :meth:`_room_sizes`); None draws any training room.
+        refit_crowded: let the repair turn elongated furniture of a layout it cannot otherwise
+            free of collisions by 90 degrees, and make it smaller in plan, down to
+            :meth:`plan_size_floor` (inside the class's plausible range; metric box coding
+            only); with ``repair_relations`` only
+            (:func:`~pipeline.post.repair.post_process_turning`).
     """
 
     def __init__(self, model: LayoutModel, *, prior_mean: torch.Tensor, prior_cov: torch.Tensor,
                  room_sizes: torch.Tensor, meta: dict | None = None, precision: str = "float32",
                  settle_supports: bool = True, repair_relations: bool = True,
-                 max_floor_occupancy: float | None = DEFAULT_MAX_FLOOR_OCCUPANCY):
+                 max_floor_occupancy: float | None = DEFAULT_MAX_FLOOR_OCCUPANCY,
+                 refit_crowded: bool = True):
         if precision not in ("float32", "bfloat16"):
             raise InputError(f"precision: use 'float32' or 'bfloat16', got {precision!r}")
         self.model = model.eval()
@@ -115,13 +121,15 @@ class LayoutGenerator:
             raise InputError(f"max_floor_occupancy: a share of the floor in (0, 1] or None, got "
                              f"{max_floor_occupancy!r}")
         self.max_floor_occupancy = max_floor_occupancy
+        self.refit_crowded = bool(refit_crowded)
 
     # -------------------------------------------------------------------------- loading
     @classmethod
     def load(cls, path=DEFAULT_CHECKPOINT, device: str | torch.device = "cpu",
              precision: str = "float32", settle_supports: bool = True,
              repair_relations: bool = True,
-             max_floor_occupancy: float | None = DEFAULT_MAX_FLOOR_OCCUPANCY) -> "LayoutGenerator":
+             max_floor_occupancy: float | None = DEFAULT_MAX_FLOOR_OCCUPANCY,
+             refit_crowded: bool = True) -> "LayoutGenerator":
         """Load a checkpoint; InputError when it is missing, foreign or of another vocabulary."""
         ckpt = load_checkpoint_file(path)
         model = model_from_checkpoint(ckpt, source=str(path)).to(device)
@@ -131,7 +139,7 @@ class LayoutGenerator:
         return cls(model, prior_mean=prior["mean"], prior_cov=prior["cov"],
                    room_sizes=ckpt["room_sizes"], meta=meta, precision=precision,
                    settle_supports=settle_supports, repair_relations=repair_relations,
-                   max_floor_occupancy=max_floor_occupancy)
+                   max_floor_occupancy=max_floor_occupancy, refit_crowded=refit_crowded)
 
     @property
     def kind(self) -> str:
@@ -164,6 +172,22 @@ class LayoutGenerator:
         return {cls: (tuple(float(v) for v in low[k]), tuple(float(v) for v in high[k]))
                 for k, cls in enumerate(vocab.OBJECT_CLASSES) if k > 0 and high[k].max() < 10}
 
+    def plan_size_floor(self) -> np.ndarray | None:
+        """``(num_classes, 2)`` the smallest local width and depth (metres) the repair may
+        shrink an object of each class to: the geometric mean of the class's median training
+        size and the low end of its plausible range (a 0.50 m night stand to 0.42 m, a
+        1.65 x 2.08 m double bed to 1.45 x 1.92 m); infinite for classes never seen. None for
+        a checkpoint with room-normalized boxes."""
+        if not self.model.metric:
+            return None
+        median = self.model.size_log_median.detach().double().cpu()  # (C, 3) log metres
+        low = self.model.size_log_low.detach().double().cpu()
+        high = self.model.size_log_high.detach().double().cpu()
+        floor = ((median + low) / 2).exp()[:, :2].numpy()  # (C, 2)
+        seen = (high.exp() < 10).all(1).numpy()
+        seen[0] = False  # the room node's class
+        return np.where(seen[:, None], floor, np.inf)
+
     # ------------------------------------------------------------------------- helpers
     def floor_footprint_m2(self, graph: SceneGraph) -> float:
         """Floor area (m^2) that ``graph``'s standing furniture takes at its classes' median
@@ -176,6 +200,29 @@ class LayoutGenerator:
         return float(sum(typical[o.cls][0] * typical[o.cls][1]
                          for k, o in enumerate(graph.objects)
                          if k not in carried and o.cls not in _OFF_THE_FLOOR))
+
+    def floor_share(self, graph: SceneGraph, room_size) -> float:
+        """Share of the floor of a room ``(X, Y, Z)`` that ``graph``'s standing furniture
+        takes at median class sizes (:meth:`floor_footprint_m2`); 0.0 for a checkpoint with
+        room-normalized boxes."""
+        x, y, _ = _check_room_size(room_size)
+        return self.floor_footprint_m2(_as_graph(graph)) / (x * y)
+
+    def room_warning(self, graph: SceneGraph, room_size) -> str | None:
+        """A one-line warning when a given room is too small for ``graph``: its standing
+        furniture would cover more of the floor than :attr:`max_floor_occupancy` (rooms
+        ``sample`` draws are kept under it); None otherwise, or without a limit."""
+        if self.max_floor_occupancy is None:
+            return None
+        share = self.floor_share(graph, room_size)
+        if share <= self.max_floor_occupancy:
+            return None
+        x, y, _ = _check_room_size(room_size)
+        need = self.floor_footprint_m2(_as_graph(graph)) / self.max_floor_occupancy
+        return (f"the room {x:g} x {y:g} m is small for this graph: its standing furniture at "
+                f"typical sizes covers {share:.0%} of the floor (drawn rooms keep under "
+                f"{self.max_floor_occupancy:.0%}), so expect objects in each other or shrunk; "
+                f"give a floor of at least {need:.1f} m^2, or leave the room size out")
 
     def _room_sizes(self, n: int, seed: int, room_size, graph: SceneGraph | None = None
                     ) -> list[tuple[float, float, float]]:
@@ -238,8 +285,12 @@ class LayoutGenerator:
             b = sanitize_boxes(b, self.model.cfg.min_box_side)
         b = fit_boxes_to_room(np.asarray(b, dtype=np.float64) * np.concatenate([room, room], 1),
                               bins, room)  # denormalize_boxes, row by row
-        b = post_process_batch(b, bins, graphs, sizes, repair=self.repair_relations,
-                               settle=self.settle_supports)
+        if self.repair_relations and self.refit_crowded:
+            b, bins = post_process_turning(b, bins, graphs, sizes, settle=self.settle_supports,
+                                           size_floor=self.plan_size_floor())
+        else:
+            b = post_process_batch(b, bins, graphs, sizes, repair=self.repair_relations,
+                                   settle=self.settle_supports)
         # Layout.from_arrays(clip_to_room=True) clips first: done here for all rows at once.
         return layouts_from_arrays(sizes, [[o.cls for o in g.objects] for g in graphs],
                                    clip_boxes_to_room(b, bins, room), bins,

@@ -41,7 +41,7 @@ from ..data.layout import Layout, clip_boxes_to_room, footprint_bounds
 from ..data.relations import RelationSettings, pair_predicates
 from ..errors import InputError
 from ..graph.scene_graph import SceneGraph
-from .settle import support_roots
+from .settle import settle_supported_objects, support_edges, support_roots
 
 # Sector axis (unit vector from the object's centre to the subject's) of each predicate, and
 # whether the predicate needs the pair to touch.
@@ -407,13 +407,18 @@ class _Job:
 
     def colliding_pairs(self, boxes: np.ndarray) -> int:
         """How many of the pairs that must not interpenetrate do in ``boxes (O, 6)`` (this
-        layout translated in plan; the test :meth:`_Groups.push_apart` resolves)."""
+        layout translated, or shrunk, in plan; the test :meth:`_Groups.push_apart` resolves)."""
+        return len(self.colliding(boxes))
+
+    def colliding(self, boxes: np.ndarray) -> np.ndarray:
+        """(P', 2) the pairs of :meth:`colliding_pairs`."""
         if not self.collide or not len(self.near):
-            return 0
+            return np.zeros((0, 2), dtype=np.int64)
         lo, hi = footprint_bounds(boxes, self.bins)
-        centre = (lo + hi) / 2  # (O, 2)
-        overlap = self.reach - np.abs(centre[self.near[:, 0]] - centre[self.near[:, 1]])
-        return int((overlap > 0.005).all(1).sum())
+        centre, half = (lo + hi) / 2, (hi - lo) / 2  # (O, 2) each
+        i, j = self.near[:, 0], self.near[:, 1]
+        overlap = half[i] + half[j] - np.abs(centre[i] - centre[j])  # (P, 2)
+        return self.near[(overlap > 0.005).all(1)]
 
 
 def _judge(jobs: Sequence[_Job], boxes: Sequence[np.ndarray]) -> list[np.ndarray]:
@@ -457,11 +462,20 @@ def repair_relations(boxes: np.ndarray, angle_bins: np.ndarray, graph: SceneGrap
 def repair_relations_batch(boxes: Sequence[np.ndarray], angle_bins: Sequence[np.ndarray],
                            graphs: Sequence[SceneGraph], room_sizes,
                            settings: RepairSettings | None = None, *,
-                           pinned: Sequence[np.ndarray | None] | None = None) -> list[np.ndarray]:
+                           pinned: Sequence[np.ndarray | None] | None = None,
+                           size_floor: np.ndarray | None = None) -> list[np.ndarray]:
     """:func:`repair_relations` of many layouts (``boxes[k] (O_k, 6)``, ``angle_bins[k]
     (O_k,)``, ``graphs[k]``, ``room_sizes[k] (3,)``, ``pinned[k] (O_k,)`` or None), the same
     arrays as one call each; the relation rules are judged for all layouts together, once per
-    sweep."""
+    sweep.
+
+    ``size_floor``: optional ``(num_classes, 2)`` local width and depth (metres) per class of
+    :data:`pipeline.graph.vocab.OBJECT_CLASSES`, no smaller than the class's plausible range.
+    A layout that still collides after the repair is repaired once more from its input with the
+    colliding objects and their related partners made no larger in plan than that
+    (:func:`_shrink_where_crowded`): a chain of wardrobe, night stand, bed and night stand
+    that is longer than a narrow room is can only be resolved by smaller furniture.
+    """
     s = settings or RepairSettings()
     pins = [None] * len(boxes) if pinned is None else list(pinned)
     jobs = [_Job(b, a, g, r, s, p) for b, a, g, r, p in zip(boxes, angle_bins, graphs,
@@ -538,6 +552,66 @@ def repair_relations_batch(boxes: Sequence[np.ndarray], angle_bins: Sequence[np.
                 if _keeps_what_held(ok, before):
                     scores.append((job.colliding_pairs(c[n]), -int(ok.sum()), i + 1, c[n]))
             out[k] = min(scores, key=lambda t: t[:3])[3] if scores else job.start
+    if size_floor is not None:
+        out = _shrink_where_crowded(jobs, out, s, size_floor)
+    return out
+
+
+def _shrink_where_crowded(jobs: Sequence[_Job], out: list[np.ndarray], s: RepairSettings,
+                          size_floor: np.ndarray) -> list[np.ndarray]:
+    """``out`` with every layout that still collides replaced by a repair of its input with
+    smaller furniture, when that collides less and keeps every relation that held.
+
+    Shrunk are the objects of the colliding pairs and their partners in the graph's
+    directional and touching relations (what a crowded chain is made of), those that stand on
+    the floor and are not pinned, each to at most ``size_floor (num_classes, 2)`` in local
+    width and depth about its centre; heights and rotations stay, and what stands on a shrunk
+    support is settled back onto it before the repair. Sizes the model chose stay whenever the
+    translation-only repair resolves the layout.
+    """
+    floor = np.asarray(size_floor, dtype=np.float64)
+    if floor.shape != (len(vocab.OBJECT_CLASSES), 2):
+        raise ValueError(f"size_floor must be ({len(vocab.OBJECT_CLASSES)}, 2), got "
+                         f"{floor.shape}")
+    crowded, starts = [], []
+    for k, job in enumerate(jobs):
+        if job.trivial:
+            continue
+        pairs = job.colliding(out[k])
+        if not len(pairs):
+            continue
+        hit = set(pairs.ravel().tolist())
+        chosen = set(hit)
+        for t in np.flatnonzero(job.plan.repairable).tolist():
+            a, b = int(job.plan.subjects[t]), int(job.plan.objects[t])
+            if a in hit or b in hit:
+                chosen.update((a, b))
+        start = job.start.copy()
+        for i in sorted(chosen):
+            if job.plan.root_list[i] != i or (job.pinned is not None and job.pinned[i]):
+                continue
+            cap = floor[vocab.CLASS_INDEX[job.graph.objects[i].cls]]  # (2,)
+            centre = (start[i, :2] + start[i, 3:5]) / 2
+            half = np.minimum(start[i, 3:5] - start[i, :2], cap) / 2
+            start[i, :2], start[i, 3:5] = centre - half, centre + half
+        if not np.array_equal(start, job.start):
+            if support_edges(job.graph):  # what stands on a shrunk support, back onto it
+                start = settle_supported_objects(start, job.bins, job.graph)
+            crowded.append(k)
+            starts.append(start)
+    if not crowded:
+        return out
+    again = repair_relations_batch(starts, [jobs[k].bins for k in crowded],
+                                   [jobs[k].graph for k in crowded],
+                                   [jobs[k].room_size for k in crowded], s,
+                                   pinned=[jobs[k].pinned for k in crowded])
+    out = list(out)
+    for k, boxes, pred in zip(crowded, again, _judge([jobs[k] for k in crowded], again)):
+        job = jobs[k]
+        held = pred == job.plan.wanted
+        if (_keeps_what_held(held, job.pred_start == job.plan.wanted)
+                and job.colliding_pairs(boxes) < job.colliding_pairs(out[k])):
+            out[k] = boxes
     return out
 
 
@@ -580,13 +654,16 @@ def post_process_boxes(boxes: np.ndarray, angle_bins: np.ndarray, graph: SceneGr
 
 
 def post_process_batch(boxes: np.ndarray, angle_bins: np.ndarray, graphs: Sequence[SceneGraph],
-                       room_sizes, *, repair: bool = True, settle: bool = True) -> np.ndarray:
+                       room_sizes, *, repair: bool = True, settle: bool = True,
+                       size_floor: np.ndarray | None = None) -> np.ndarray:
     """:func:`post_process_boxes` of many layouts at once, row for row the same numbers.
 
     Args:
         boxes: (M, 6) metric boxes of all layouts, graph after graph (M = sum of O_g), fitting
             their rooms. angle_bins: (M,) yaw bins.
         graphs: the G scene graphs, in order. room_sizes: (G, 3) metres.
+        size_floor: optional (num_classes, 2) plan sizes the repair may shrink furniture of a
+            layout it cannot otherwise free of collisions to (:func:`repair_relations_batch`).
     Returns:
         A new (M, 6) float64 array. The clips work row by row, so they run once for the whole
         batch (with each row's room); the repair judges all layouts together
@@ -608,7 +685,7 @@ def post_process_batch(boxes: np.ndarray, angle_bins: np.ndarray, graphs: Sequen
         # be there for the repair to resolve them. Objects the graph stands on others are set
         # onto them too, so that a lamp overhanging its night stand does not make the repair
         # push the stand (the lamp's rigid group) away from the bed it must touch.
-        from .settle import ground_standing_objects, settle_supported_objects, support_edges
+        from .settle import ground_standing_objects
 
         for g, (a, e) in zip(graphs, spans):
             out[a:e] = ground_standing_objects(out[a:e], g)
@@ -618,13 +695,90 @@ def post_process_batch(boxes: np.ndarray, angle_bins: np.ndarray, graphs: Sequen
         out = clip_boxes_to_room(out, bins, room)
         out = np.concatenate(repair_relations_batch([out[a:e] for a, e in spans],
                                                     [bins[a:e] for a, e in spans], graphs,
-                                                    list(room_sizes)))
+                                                    list(room_sizes), size_floor=size_floor))
     if settle:
         out = clip_boxes_to_room(out, bins, room)
         for g, (a, e) in zip(graphs, spans):
             if support_edges(g):
                 out[a:e] = settle_supported_objects(out[a:e], bins[a:e], g)
     return out
+
+def post_process_turning(boxes: np.ndarray, angle_bins: np.ndarray, graphs: Sequence[SceneGraph],
+                         room_sizes, *, settle: bool = True,
+                         size_floor: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`post_process_batch` (with the repair) that may also turn furniture by 90 degrees:
+    ``(boxes (M, 6), angle_bins (M,))``, both new arrays.
+
+    A layout still colliding after :func:`post_process_batch` is processed once more from the
+    same input with its colliding, elongated floor-standing objects turned a quarter (two
+    single beds laid across a 3 m room with a night stand between them are 4.5 m of furniture
+    in a row; side by side, 2.6 m). Each turns the way that puts its back nearer a wall. The
+    turned result replaces the first when it has fewer colliding pairs and keeps every relation
+    the first holds. Arguments as :func:`post_process_batch`.
+    """
+    bins = np.asarray(angle_bins)
+    out = post_process_batch(boxes, bins, graphs, room_sizes, settle=settle,
+                             size_floor=size_floor)
+    bins = bins.copy()
+    counts = [g.num_objects for g in graphs]
+    spans = [(e - n, e) for n, e in zip(counts, np.cumsum(counts).tolist())]
+    rooms = np.asarray(room_sizes, dtype=np.float64).reshape(-1, 3)
+    todo = []  # (layout index, turned bins, its colliding pairs now)
+    for k, (g, (a, e)) in enumerate(zip(graphs, spans)):
+        first = _Job(out[a:e], bins[a:e], g, rooms[k], RepairSettings())
+        pairs = first.colliding(out[a:e])
+        if not len(pairs):
+            continue
+        turned = _turned_bins(out[a:e], bins[a:e], g, rooms[k], np.unique(pairs))
+        if turned is not None:
+            todo.append((k, turned, len(pairs)))
+    if not todo:
+        return out, bins
+    inputs = np.asarray(boxes, dtype=np.float64).reshape(-1, 6)
+    again = post_process_batch(np.concatenate([inputs[slice(*spans[k])] for k, _, _ in todo]),
+                               np.concatenate([t for _, t, _ in todo]),
+                               [graphs[k] for k, _, _ in todo], rooms[[k for k, _, _ in todo]],
+                               settle=settle, size_floor=size_floor)
+    row = 0
+    for k, turned, pairs_first in todo:
+        (a, e), g = spans[k], graphs[k]
+        cand = again[row:row + e - a]
+        row += e - a
+        first = _Job(out[a:e], bins[a:e], g, rooms[k], RepairSettings())
+        second = _Job(cand, turned, g, rooms[k], RepairSettings())
+        held_first, held_second = (_judge([j], [b])[0] == j.plan.wanted
+                                   for j, b in ((first, out[a:e]), (second, cand)))
+        if (_keeps_what_held(held_second, held_first)
+                and len(second.colliding(cand)) < pairs_first):
+            out[a:e], bins[a:e] = cand, turned
+    return out, bins
+
+
+def _turned_bins(boxes: np.ndarray, bins: np.ndarray, graph: SceneGraph, room_size,
+                 chosen: np.ndarray) -> np.ndarray | None:
+    """``bins (O,)`` with the objects of ``chosen`` that stand on the floor, are not rugs and are
+    elongated in plan (one side at least 1.3 times the other) turned by 90 degrees, each the way
+    whose back (canonical front -Y, yawed: ``(sin, -cos)``) meets a wall sooner; None when no
+    object qualifies."""
+    root = _graph_plan(graph).root_list
+    quarter = vocab.NUM_ANGLE_BINS // 4
+    out = np.array(bins, copy=True)
+    for i in np.asarray(chosen).tolist():
+        w, d = boxes[i, 3] - boxes[i, 0], boxes[i, 4] - boxes[i, 1]
+        if root[i] != i or graph.objects[i].cls == "rug" or max(w, d) < 1.3 * min(w, d):
+            continue
+        centre = (boxes[i, :2] + boxes[i, 3:5]) / 2
+        best = None
+        for b in ((bins[i] + quarter) % vocab.NUM_ANGLE_BINS,
+                  (bins[i] - quarter) % vocab.NUM_ANGLE_BINS):
+            yaw = b * 2 * math.pi / vocab.NUM_ANGLE_BINS
+            back = (-math.sin(yaw), math.cos(yaw))
+            reach = min(((room_size[k] - centre[k]) / v if v > 0 else -centre[k] / v)
+                        for k, v in enumerate(back) if abs(v) > 1e-6)
+            if best is None or reach < best[0]:
+                best = (reach, b)
+        out[i] = best[1]
+    return None if np.array_equal(out, bins) else out
 
 
 def repair_layout(layout: Layout, graph: SceneGraph) -> Layout:

@@ -1,0 +1,191 @@
+"""Layouts the translation-only repair cannot free of collisions: furniture shrunk within its
+class's range (``size_floor``) or turned by 90 degrees (``post_process_turning``)."""
+import math
+
+import numpy as np
+import pytest
+
+from pipeline.data.layout import footprint_bounds
+from pipeline.graph import vocab
+from pipeline.graph.scene_graph import GraphObject, SceneGraph
+from pipeline.post.repair import (_Job, _judge, _turned_bins, RepairSettings, post_process_batch,
+                                  post_process_turning, repair_relations_batch)
+
+
+def _graph(classes, relations):
+    return SceneGraph(tuple(GraphObject(c) for c in classes), tuple(relations))
+
+
+def _floor(**sizes):
+    """(num_classes, 2) size floor: the given classes' (width, depth), infinite elsewhere."""
+    out = np.full((len(vocab.OBJECT_CLASSES), 2), np.inf)
+    for cls, wd in sizes.items():
+        out[vocab.CLASS_INDEX[cls]] = wd
+    return out
+
+
+def _check(boxes, bins, graph, room):
+    """(relations held (T,), colliding pairs) as the repair judges them."""
+    job = _Job(boxes, bins, graph, room, RepairSettings())
+    return _judge([job], [boxes])[0] == job.plan.wanted, job.colliding(boxes).tolist()
+
+
+# A wardrobe left of a double bed with a night stand on each side, in a room 3.05 m wide: at the
+# model's sizes the row is 0.59 + 0.50 + 1.65 + 0.49 = 3.23 m. Numbers from a sampled layout.
+NARROW = (3.05, 4.67, 2.88)
+ROW_GRAPH = _graph(["double_bed", "nightstand", "nightstand", "wardrobe"],
+                   [(1, "right touching", 0), (2, "left touching", 0), (3, "left of", 0)])
+ROW_BOXES = np.array([[0.92, 2.02, 0.0, 2.57, 4.10, 0.93],
+                      [0.41, 3.00, 0.0, 0.91, 3.43, 0.55],
+                      [2.56, 2.96, 0.0, 3.05, 3.39, 0.54],
+                      # turned a quarter: local 1.42 x 0.59, in plan 0.59 x 1.42
+                      [-0.42, 3.16, 0.0, 1.00, 3.75, 2.19]])
+ROW_BINS = np.array([0, 0, 0, 6])
+ROW_FLOOR = _floor(double_bed=(1.45, 1.92), nightstand=(0.42, 0.37), wardrobe=(1.0, 0.55))
+
+
+def test_translation_alone_cannot_free_the_row_but_shrinking_within_the_floor_can():
+    held_in, _ = _check(ROW_BOXES, ROW_BINS, ROW_GRAPH, NARROW)
+    assert held_in.all()
+    moved = repair_relations_batch([ROW_BOXES], [ROW_BINS], [ROW_GRAPH], [NARROW])[0]
+    assert _check(moved, ROW_BINS, ROW_GRAPH, NARROW)[1]  # still colliding
+
+    original = ROW_BOXES.copy()
+    out = repair_relations_batch([ROW_BOXES], [ROW_BINS], [ROW_GRAPH], [NARROW],
+                                 size_floor=ROW_FLOOR)[0]
+    np.testing.assert_array_equal(ROW_BOXES, original)  # the caller's data untouched
+    held, pairs = _check(out, ROW_BINS, ROW_GRAPH, NARROW)
+    assert held.all() and pairs == []
+    size, size_in = out[:, 3:] - out[:, :3], ROW_BOXES[:, 3:] - ROW_BOXES[:, :3]
+    # Plan sizes only shrink, never below the floor; heights and their levels stay.
+    floor = ROW_FLOOR[[vocab.CLASS_INDEX[o.cls] for o in ROW_GRAPH.objects]]
+    assert np.all(size[:, :2] <= size_in[:, :2] + 1e-12)
+    assert np.all(size[:, :2] >= np.minimum(size_in[:, :2], floor) - 1e-12)
+    np.testing.assert_array_equal(out[:, [2, 5]], ROW_BOXES[:, [2, 5]])
+    # The objects of the colliding pair and their partners shrank: the 1.65 m bed to 1.45 m.
+    assert size[0, 0] == pytest.approx(1.45)
+    lo, hi = footprint_bounds(out, ROW_BINS)
+    assert lo.min() >= -1e-9 and hi[:, 0].max() <= NARROW[0] + 1e-9  # inside the room
+
+
+def test_a_layout_the_translation_repair_frees_keeps_its_sizes():
+    # The same row in a room 3.6 m wide fits at the model's sizes: nothing shrinks.
+    room = (3.6, 4.67, 2.88)
+    plain = repair_relations_batch([ROW_BOXES], [ROW_BINS], [ROW_GRAPH], [room])[0]
+    assert _check(plain, ROW_BINS, ROW_GRAPH, room)[1] == []
+    out = repair_relations_batch([ROW_BOXES], [ROW_BINS], [ROW_GRAPH], [room],
+                                 size_floor=ROW_FLOOR)[0]
+    np.testing.assert_array_equal(out, plain)
+
+
+def test_size_floor_of_the_wrong_shape_is_refused():
+    with pytest.raises(ValueError, match="size_floor"):
+        repair_relations_batch([ROW_BOXES], [ROW_BINS], [ROW_GRAPH], [NARROW],
+                               size_floor=np.ones((3, 2)))
+
+
+# Two single beds laid across a room 3.08 m wide with a night stand between them (4.5 m in a
+# row) and seven more objects: a layout sampled for a hand-written graph, as the repair gets it.
+KIDS = (3.08, 6.15, 2.93)
+TWIN_GRAPH = _graph(
+    ["single_bed", "single_bed", "nightstand", "table_lamp", "desk", "chair", "bookshelf",
+     "children_cabinet", "rug", "plant"],
+    [(2, "left touching", 0), (2, "right touching", 1), (3, "on", 2), (4, "in front of", 0),
+     (5, "behind touching", 4), (6, "right of", 4), (7, "left of", 1), (8, "in front of", 2),
+     (9, "right of", 6)])
+TWIN_BINS = np.array([18, 18, 18, 0, 6, 6, 0, 18, 0, 18])
+TWIN_BOXES = np.array([
+    [-0.144, 3.386, 0.0, 0.932, 5.414, 0.85], [1.969, 3.681, 0.0, 3.039, 5.695, 0.831],
+    [1.19, 4.317, 0.0, 1.706, 4.752, 0.566], [1.322, 4.182, 0.573, 1.601, 4.462, 1.097],
+    [-0.234, 2.422, 0.0, 1.025, 3.039, 0.745], [0.317, 1.598, 0.0, 0.826, 2.123, 0.95],
+    [1.848, 3.709, 0.0, 2.763, 4.042, 1.701], [-0.279, 5.314, 0.0, 0.641, 5.744, 0.94],
+    [0.794, 1.74, 0.0, 2.687, 3.534, 0.015], [2.951, 5.14, 0.0, 3.323, 5.519, 0.94]])
+
+
+def test_twin_beds_laid_across_a_narrow_room_are_turned_side_by_side():
+    # Local (width, depth) 1.08 x 2.03 m: at bin 18 a bed lies 2.03 m along x.
+    lo, hi = footprint_bounds(TWIN_BOXES, TWIN_BINS)
+    assert hi[0, 0] - lo[0, 0] == pytest.approx(2.028)
+    first = post_process_batch(TWIN_BOXES, TWIN_BINS, [TWIN_GRAPH], [KIDS])
+    held_first, pairs_first = _check(first, TWIN_BINS, TWIN_GRAPH, KIDS)
+    assert len(pairs_first) >= 4  # beds in each other and in the night stand
+
+    original = (TWIN_BOXES.copy(), TWIN_BINS.copy())
+    boxes, bins = post_process_turning(TWIN_BOXES, TWIN_BINS, [TWIN_GRAPH], [KIDS])
+    np.testing.assert_array_equal(TWIN_BOXES, original[0])  # the caller's data untouched
+    np.testing.assert_array_equal(TWIN_BINS, original[1])
+    # Both beds turned a quarter with their backs to the nearer wall (y = 6.15: bin 0); the
+    # square night stand and the carried lamp keep their bins; every turn is a quarter.
+    assert bins[[0, 1]].tolist() == [0, 0] and bins[[2, 3]].tolist() == [18, 0]
+    assert set(((bins - TWIN_BINS) % 24).tolist()) <= {0, 6, 18}
+    held, pairs = _check(boxes, bins, TWIN_GRAPH, KIDS)
+    assert pairs == [] and held.all() and np.all(held | ~held_first)
+    np.testing.assert_allclose(boxes[:, 3:] - boxes[:, :3], TWIN_BOXES[:, 3:] - TWIN_BOXES[:, :3])
+    lo, hi = footprint_bounds(boxes, bins)
+    assert lo.min() >= -1e-9 and np.all(hi <= np.array(KIDS[:2]) + 1e-9)
+
+
+def test_turning_leaves_collision_free_layouts_as_the_plain_post_processing_makes_them():
+    room = (6.0, 6.15, 2.93)  # the row fits lying across
+    plain = post_process_batch(TWIN_BOXES, TWIN_BINS, [TWIN_GRAPH], [room])
+    assert _check(plain, TWIN_BINS, TWIN_GRAPH, room)[1] == []
+    boxes, bins = post_process_turning(TWIN_BOXES, TWIN_BINS, [TWIN_GRAPH], [room])
+    np.testing.assert_array_equal(bins, TWIN_BINS)
+    np.testing.assert_array_equal(boxes, plain)
+    # A graph of one object and an empty batch pass through.
+    one = _graph(["double_bed"], [])
+    b, a = post_process_turning(TWIN_BOXES[:1], TWIN_BINS[:1], [one], [room])
+    assert b.shape == (1, 6) and a.tolist() == [18]
+    b, a = post_process_turning(np.zeros((0, 6)), np.zeros(0, int), [], np.zeros((0, 3)))
+    assert b.shape == (0, 6) and a.shape == (0,)
+
+
+@pytest.mark.parametrize("bin_, centre, want", [
+    (0, (1.0, 1.0), 6),     # back to x = 0 (1.0 m) rather than x = 4 (3.0 m)
+    (0, (3.5, 1.0), 18),    # nearer x = 4
+    (6, (2.0, 3.6), 0),     # from bin 6: bin 0 has its back to y = 4, bin 12 to y = 0
+    (6, (2.0, 0.3), 12),
+    (23, (0.5, 2.0), 5),    # off-axis bins turn by a quarter too
+])
+def test_each_object_turns_its_back_towards_the_nearer_wall(bin_, centre, want):
+    graph = _graph(["double_bed"], [])
+    w, d = 1.6, 2.1
+    box = np.array([[centre[0] - w / 2, centre[1] - d / 2, 0.0,
+                     centre[0] + w / 2, centre[1] + d / 2, 0.9]])
+    got = _turned_bins(box, np.array([bin_]), graph, (4.0, 4.0, 2.6), np.array([0]))
+    assert got.tolist() == [want]
+    # The back of the chosen bin (canonical front -Y, yawed: (sin, -cos)) points at that wall.
+    yaw = want * 2 * math.pi / vocab.NUM_ANGLE_BINS
+    back = np.array([-math.sin(yaw), math.cos(yaw)])
+    other = (want + 12) % 24 * 2 * math.pi / vocab.NUM_ANGLE_BINS
+    assert back @ (np.array(centre) - 2.0) > np.array([-math.sin(other), math.cos(other)]) @ (
+        np.array(centre) - 2.0)
+
+
+def test_square_carried_and_rug_objects_are_not_turned():
+    graph = _graph(["nightstand", "table_lamp", "rug", "desk"],
+                   [(1, "on", 0), (3, "left of", 2)])
+    boxes = np.array([[1.0, 1.0, 0.0, 1.5, 1.45, 0.55],     # square enough (1.11)
+                      [1.1, 1.1, 0.55, 1.45, 1.3, 1.0],     # carried by the stand
+                      [0.5, 0.5, 0.0, 3.0, 2.0, 0.02],      # a rug
+                      [2.0, 2.0, 0.0, 3.3, 2.6, 0.75]])     # an elongated desk
+    bins = np.zeros(4, int)
+    got = _turned_bins(boxes, bins, graph, (4.0, 4.0, 2.6), np.arange(4))
+    assert got.tolist() == [0, 0, 0, 18]
+    assert _turned_bins(boxes, bins, graph, (4.0, 4.0, 2.6), np.arange(3)) is None
+
+
+def test_the_generator_floor_lies_between_the_low_end_of_the_range_and_the_median():
+    from pipeline.generator.sampling import LayoutGenerator
+
+    gen = LayoutGenerator.load()
+    floor = gen.plan_size_floor()  # (C, 2)
+    assert floor.shape == (len(vocab.OBJECT_CLASSES), 2)
+    typical, ranges = gen.typical_sizes(), gen.size_ranges()
+    for cls, (low, _) in ranges.items():
+        f = floor[vocab.CLASS_INDEX[cls]]
+        assert np.all(f >= np.array(low[:2]) - 1e-9), cls
+        assert np.all(f <= np.array(typical[cls][:2]) + 1e-9), cls
+        np.testing.assert_allclose(f, np.sqrt(np.array(low[:2]) * typical[cls][:2]))
+    unseen = [k for k, c in enumerate(vocab.OBJECT_CLASSES) if c not in ranges]
+    assert np.isinf(floor[unseen]).all()
