@@ -2,8 +2,8 @@
 
 Samples each graph of ``scenes/graphs/handwritten/dev`` ten times (seed 0) with the shipped
 checkpoint and its default post-processing, and fails when the pooled layouts fall below floors
-set a little under today's numbers (delivered: collision-free 96.7 %, Col_obj 1.1 %, relations
-96.4 %; raw relations 83.6 %), or when any object floats. For comparison, the previous
+set a little under today's numbers (delivered: collision-free 96.7 %, Col_obj 1.3 %, relations
+95.1 %; raw relations 82.4 %), or when any object floats. For comparison, the previous
 checkpoint with the post-processing before the room draw, the repair candidates and the refit of
 crowded layouts gave 82 % collision-free at this seed, and holds 75 % of relations raw.
 ``python -m bench.handwritten`` prints the full table; the held-out graphs are not used here.
