@@ -189,3 +189,31 @@ def test_the_generator_floor_lies_between_the_low_end_of_the_range_and_the_media
         np.testing.assert_allclose(f, np.sqrt(np.array(low[:2]) * typical[cls][:2]))
     unseen = [k for k, c in enumerate(vocab.OBJECT_CLASSES) if c not in ranges]
     assert np.isinf(floor[unseen]).all()
+
+
+# Another sampled twin-beds layout (room 3.68 x 5.45 m, both beds across): post-processed once
+# after the turn it is free of collisions, but the night stand is left short of the second bed,
+# a touching relation that held before; the second pass closes it.
+TWIN2_ROOM = (3.68, 5.45, 2.58)
+TWIN2_BINS = np.array([6, 6, 6, 6, 6, 6, 18, 6, 0, 18])
+TWIN2_BOXES = np.array([
+    [0.17, 3.311, 0.0, 1.22, 5.304, 0.837], [2.408, 3.102, 0.0, 3.475, 5.105, 0.848],
+    [1.55, 3.896, 0.0, 2.078, 4.337, 0.596], [1.561, 3.821, 0.582, 1.838, 4.098, 1.09],
+    [0.038, 1.631, 0.0, 1.342, 2.25, 0.756], [0.394, 0.756, 0.0, 0.919, 1.292, 0.985],
+    [1.992, 1.619, 0.0, 2.869, 1.941, 1.601], [-0.026, 2.945, 0.0, 0.93, 3.383, 0.945],
+    [0.687, 1.699, 0.0, 2.977, 3.561, 0.015], [3.202, 1.359, 0.0, 3.595, 1.742, 0.945]])
+
+
+def test_a_turned_layout_gets_a_second_pass_that_closes_what_the_first_left_short():
+    first = post_process_batch(TWIN2_BOXES, TWIN2_BINS, [TWIN_GRAPH], [TWIN2_ROOM])
+    held_first, pairs_first = _check(first, TWIN2_BINS, TWIN_GRAPH, TWIN2_ROOM)
+    assert held_first.all() and len(pairs_first) >= 3
+    turned = _turned_bins(first, TWIN2_BINS, TWIN_GRAPH, TWIN2_ROOM, np.unique(pairs_first))
+    once = post_process_batch(TWIN2_BOXES, turned, [TWIN_GRAPH], [TWIN2_ROOM])
+    held_once, pairs_once = _check(once, turned, TWIN_GRAPH, TWIN2_ROOM)
+    assert pairs_once == [] and not held_once.all()  # one pass: the stand short of a bed
+
+    boxes, bins = post_process_turning(TWIN2_BOXES, TWIN2_BINS, [TWIN_GRAPH], [TWIN2_ROOM])
+    np.testing.assert_array_equal(bins, turned)
+    held, pairs = _check(boxes, bins, TWIN_GRAPH, TWIN2_ROOM)
+    assert pairs == [] and held.all()

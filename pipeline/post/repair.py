@@ -713,8 +713,11 @@ def post_process_turning(boxes: np.ndarray, angle_bins: np.ndarray, graphs: Sequ
     same input with its colliding, elongated floor-standing objects turned a quarter (two
     single beds laid across a 3 m room with a night stand between them are 4.5 m of furniture
     in a row; side by side, 2.6 m). Each turns the way that puts its back nearer a wall. The
-    turned result replaces the first when it has fewer colliding pairs and keeps every relation
-    the first holds. Arguments as :func:`post_process_batch`.
+    turned layout is post-processed twice (the second pass from the first's result, which
+    closes near misses the first left while it freed the room); the better of the two (fewer
+    colliding pairs, then more relations held) replaces the first result when it has fewer
+    colliding pairs and keeps every relation the first holds. Arguments as
+    :func:`post_process_batch`.
     """
     bins = np.asarray(angle_bins)
     out = post_process_batch(boxes, bins, graphs, room_sizes, settle=settle,
@@ -735,22 +738,34 @@ def post_process_turning(boxes: np.ndarray, angle_bins: np.ndarray, graphs: Sequ
     if not todo:
         return out, bins
     inputs = np.asarray(boxes, dtype=np.float64).reshape(-1, 6)
-    again = post_process_batch(np.concatenate([inputs[slice(*spans[k])] for k, _, _ in todo]),
-                               np.concatenate([t for _, t, _ in todo]),
-                               [graphs[k] for k, _, _ in todo], rooms[[k for k, _, _ in todo]],
-                               settle=settle, size_floor=size_floor)
+    turned_bins = np.concatenate([t for _, t, _ in todo])
+    turned_graphs, turned_rooms = [graphs[k] for k, _, _ in todo], rooms[[k for k, _, _ in todo]]
+    once = post_process_batch(np.concatenate([inputs[slice(*spans[k])] for k, _, _ in todo]),
+                              turned_bins, turned_graphs, turned_rooms, settle=settle,
+                              size_floor=size_floor)
+    # From the turned input the repair frees the room first; a relation it then left a few
+    # centimetres short (a night stand between two beds, flush with one of them) a second pass
+    # from that result closes.
+    twice = post_process_batch(once, turned_bins, turned_graphs, turned_rooms, settle=settle,
+                               size_floor=size_floor)
     row = 0
     for k, turned, pairs_first in todo:
         (a, e), g = spans[k], graphs[k]
-        cand = again[row:row + e - a]
+        rows = slice(row, row + e - a)
         row += e - a
         first = _Job(out[a:e], bins[a:e], g, rooms[k], RepairSettings())
-        second = _Job(cand, turned, g, rooms[k], RepairSettings())
-        held_first, held_second = (_judge([j], [b])[0] == j.plan.wanted
-                                   for j, b in ((first, out[a:e]), (second, cand)))
-        if (_keeps_what_held(held_second, held_first)
-                and len(second.colliding(cand)) < pairs_first):
-            out[a:e], bins[a:e] = cand, turned
+        held_first = _judge([first], [out[a:e]])[0] == first.plan.wanted
+        job = _Job(once[rows], turned, g, rooms[k], RepairSettings())
+        best = None  # (colliding pairs, -relations held, boxes)
+        for cand in (once[rows], twice[rows]):
+            held = _judge([job], [cand])[0] == job.plan.wanted
+            pairs = len(job.colliding(cand))
+            if _keeps_what_held(held, held_first) and pairs < pairs_first:
+                score = (pairs, -int(held.sum()))
+                if best is None or score < best[:2]:
+                    best = (*score, cand)
+        if best is not None:
+            out[a:e], bins[a:e] = best[2], turned
     return out, bins
 
 
