@@ -196,9 +196,12 @@ def test_generator_rows_deliver_what_sample_returns(tmp_path):
     again = method.propose(graphs[:2], refs[:2], 3, [11, 12])
     for k in range(2):
         expected = gen.sample(graphs[k], 3, [11, 12][k], room_size=refs[k].room_size)
+        raw = gen.sample(graphs[k], 3, [11, 12][k], room_size=refs[k].room_size, raw=True)
         for s in range(3):  # equal up to float32 rounding of differently composed batches
             np.testing.assert_allclose(props[k].delivered_boxes[s], expected[s].boxes, atol=1e-6)
-            np.testing.assert_array_equal(props[k].angle_bins[s], expected[s].angle_bins)
+            np.testing.assert_array_equal(props[k].delivered_bins[s], expected[s].angle_bins)
+            # Raw bins are the decoder's, whatever the post-processing turned.
+            np.testing.assert_array_equal(props[k].angle_bins[s], raw[s].angle_bins)
         np.testing.assert_array_equal(props[k].raw_boxes, again[k].raw_boxes)
     with pytest.raises(ValueError, match="needs a 'gcn' checkpoint"):
         baselines.GeneratorLayouts.for_method("GCN", gen)
@@ -248,3 +251,30 @@ def test_plausibility_columns_on_a_hand_computed_room():
     assert p["raw"]["size_plausible"] == 1.0
     assert p["raw"]["accuracy_by_size"] == {"2-4": 1.0}
     assert "Col_obj" in res.to_markdown()
+
+
+def test_raw_scores_use_the_proposed_bins_and_delivered_scores_the_delivered_ones():
+    """A generator's post-processing may turn an object a quarter: the raw columns must judge
+    the decoder's bins, the delivered ones (and ``layout``) the turned ones."""
+    from pipeline.data.layout import Layout
+    from pipeline.graph.scene_graph import GraphObject, SceneGraph
+
+    graph = SceneGraph((GraphObject("double_bed"), GraphObject("nightstand")),
+                       ((1, "right touching", 0),))
+    room = (4.0, 4.0, 2.6)
+    # A 1.6 x 2.1 m bed at bin 6 lies 2.1 m along x (1.45 .. 3.55), the stand flush at its
+    # left; turned back to bin 0 the bed spans 1.7 .. 3.3 and the stand is 25 cm away.
+    raw = np.array([[[1.7, 1.0, 0.0, 3.3, 3.1, 0.9], [1.0, 1.8, 0.0, 1.45, 2.2, 0.5]]])
+    raw_bins, turned = np.array([[6, 0]]), np.array([[0, 0]])
+    prop = baselines.Proposals.from_raw(room, graph, raw, raw_bins, raw, turned)
+    np.testing.assert_array_equal(prop.angle_bins, raw_bins)
+    np.testing.assert_array_equal(prop.delivered_bins, turned)
+    assert prop.layout(0).angle_bins.tolist() == [0, 0]
+    settings = evaluate.EvaluationSettings()
+    scores = evaluate._Scores()
+    ref = Layout.from_arrays(room, ["double_bed", "nightstand"], raw[0], raw_bins[0])
+    evaluate._score_graph(scores, graph, ref, np.zeros((2, 2), bool), prop, False, settings)
+    assert scores.acc[-1].satisfied.tolist() == [True]  # raw: the decoder's bins
+    assert scores.acc_delivered[-1].satisfied.tolist() == [False]  # delivered: the turned ones
+    with pytest.raises(ValueError, match="delivered_bins"):
+        baselines.Proposals.from_raw(room, graph, raw, raw_bins, raw, np.zeros((1, 3), int))

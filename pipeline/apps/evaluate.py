@@ -293,7 +293,7 @@ def _score_graph(acc: _Scores, graph: SceneGraph, ref: Layout, exempt: np.ndarra
         prop.raw_boxes[0], prop.angle_bins[0], room, graph,
         relation_settings=settings.relation_settings, settings=ms))
     acc.acc_delivered.append(metrics.raw_scene_graph_accuracy(
-        prop.delivered_boxes[0], prop.angle_bins[0], room, graph,
+        prop.delivered_boxes[0], prop.delivered_bins[0], room, graph,
         relation_settings=settings.relation_settings, settings=ms))
     gt = ref.normalized_boxes()  # (O, 6)
     raw_norm = prop.normalized()  # (S, O, 6)
@@ -305,8 +305,8 @@ def _score_graph(acc: _Scores, graph: SceneGraph, ref: Layout, exempt: np.ndarra
     if with_diversity:
         acc.std.append(metrics.diversity_std(raw_norm, prop.angle_bins, ddof=ms.std_ddof))
         acc.std_delivered_position.append(metrics.diversity_std(
-            delivered_norm, prop.angle_bins, ddof=ms.std_ddof).position)
-    for boxes, bins in zip(prop.delivered_boxes, prop.angle_bins):
+            delivered_norm, prop.delivered_bins, ddof=ms.std_ddof).position)
+    for boxes, bins in zip(prop.delivered_boxes, prop.delivered_bins):
         hit = metrics.collisions(boxes, bins, exempt=exempt, min_fraction=ms.collision_fraction)
         acc.pairs_hit += len(hit.pairs)
         acc.pairs_checked += hit.num_checked
@@ -314,10 +314,11 @@ def _score_graph(acc: _Scores, graph: SceneGraph, ref: Layout, exempt: np.ndarra
     acc.objects_seen += in_room.size
     classes = [o.cls for o in graph.objects]
     exempt_all = exempt | metrics.graph_overlap_exempt(graph, ms.collision_free_classes)
-    for kind, all_boxes, first in (("raw", prop.raw_boxes, acc.acc[-1]),
-                                   ("delivered", prop.delivered_boxes, acc.acc_delivered[-1])):
+    for kind, all_boxes, all_bins, first in (
+            ("raw", prop.raw_boxes, prop.angle_bins, acc.acc[-1]),
+            ("delivered", prop.delivered_boxes, prop.delivered_bins, acc.acc_delivered[-1])):
         phys = acc.physical[kind]
-        for boxes, bins in zip(all_boxes, prop.angle_bins):
+        for boxes, bins in zip(all_boxes, all_bins):
             phys.add(boxes, bins, classes, exempt_all, settings.size_ranges, ms.collision_fraction)
         phys.add_accuracy(graph.num_objects, first.satisfied)
 

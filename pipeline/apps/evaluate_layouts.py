@@ -57,7 +57,7 @@ class PeerTally:
             self.out += int(oob.sum())
             self.objects += len(oob)
             self.walkable.append(pm.layout_walkable_rate(
-                prop.delivered_boxes[s], prop.angle_bins[s], prop.classes, room))
+                prop.delivered_boxes[s], prop.delivered_bins[s], prop.classes, room))
             self.classes.update(prop.classes)
         got = pm.constraint_accuracy(
             graph, prop.raw_boxes[0], prop.angle_bins[0],

@@ -42,7 +42,7 @@ class Proposals:
         room_size: (3,) metres.
         classes, attributes: the O objects (graph order).
         raw_boxes: (S, O, 6) boxes in metres as proposed (possibly partly outside the room).
-        angle_bins: (S, O) int64 yaw bins.
+        angle_bins: (S, O) int64 yaw bins as proposed.
         delivered_boxes: (S, O, 6) what a user receives: for the baselines the raw boxes
             translated into the room (:func:`pipeline.data.layout.clip_boxes_to_room`); for a
             generator the boxes of the layouts its ``sample`` returns (its post-processing:
@@ -50,6 +50,9 @@ class Proposals:
             clip). Kept as arrays, not
             :class:`Layout` objects, because a baseline's box whose rotated footprint is larger
             than the room cannot be made valid and must still be scored.
+        delivered_bins: (S, O) int64 yaw bins of the delivered boxes: the proposed ones, but a
+            generator's post-processing may turn an object a quarter
+            (:func:`pipeline.post.repair.post_process_turning`).
 
     All arrays are read-only private copies.
     """
@@ -60,14 +63,18 @@ class Proposals:
     raw_boxes: np.ndarray
     angle_bins: np.ndarray
     delivered_boxes: np.ndarray
+    delivered_bins: np.ndarray
 
     @classmethod
     def from_raw(cls, room_size, graph: SceneGraph, raw_boxes: np.ndarray,
-                 angle_bins: np.ndarray, delivered_boxes: np.ndarray | None = None) -> "Proposals":
+                 angle_bins: np.ndarray, delivered_boxes: np.ndarray | None = None,
+                 delivered_bins: np.ndarray | None = None) -> "Proposals":
         """Build from raw metre boxes (S, O, 6) and bins (S, O).
 
         ``delivered_boxes`` (S, O, 6): what the method hands to a user, when it post-processes
         more than the clip into the room (the generator's settling); default: the clip alone.
+        ``delivered_bins`` (S, O): their bins when the post-processing turned some; default:
+        ``angle_bins``.
         """
         raw = np.array(raw_boxes, dtype=np.float64)  # a private copy
         bins = np.asarray(angle_bins, dtype=np.int64) % vocab.NUM_ANGLE_BINS
@@ -83,10 +90,14 @@ class Proposals:
             delivered = np.array(delivered_boxes, dtype=np.float64)
             if delivered.shape != raw.shape:
                 raise ValueError(f"delivered_boxes {delivered.shape} must match raw_boxes {raw.shape}")
-        for arr in (raw, bins, delivered):
+        turned = bins if delivered_bins is None else (
+            np.asarray(delivered_bins, dtype=np.int64) % vocab.NUM_ANGLE_BINS)
+        if turned.shape != bins.shape:
+            raise ValueError(f"delivered_bins {turned.shape} must match angle_bins {bins.shape}")
+        for arr in (raw, bins, delivered, turned):
             arr.setflags(write=False)
         return cls(tuple(float(v) for v in room_size), classes,
-                   tuple(o.attribute for o in graph.objects), raw, bins, delivered)
+                   tuple(o.attribute for o in graph.objects), raw, bins, delivered, turned)
 
     @classmethod
     def from_layouts(cls, layouts: Sequence[Layout]) -> "Proposals":
@@ -99,7 +110,7 @@ class Proposals:
         bins.setflags(write=False)
         first = layouts[0]
         return cls(first.room_size, tuple(first.classes),
-                   tuple(o.attribute for o in first.objects), raw, bins, raw)
+                   tuple(o.attribute for o in first.objects), raw, bins, raw, bins)
 
     @property
     def num_samples(self) -> int:
@@ -109,7 +120,7 @@ class Proposals:
         """Delivered proposal ``s`` as a validated :class:`Layout` (InputError when one of its
         boxes cannot fit the room at its rotation)."""
         return Layout.from_arrays(self.room_size, self.classes, self.delivered_boxes[s],
-                                  self.angle_bins[s], self.attributes)
+                                  self.delivered_bins[s], self.attributes)
 
     def normalized(self, delivered: bool = False) -> np.ndarray:
         """(S, O, 6) raw (or delivered) boxes divided by the room size per axis."""
@@ -289,7 +300,8 @@ class GeneratorLayouts:
             # The generator's own post-processing, so "delivered" is what its sample() returns.
             delivered = [gen.to_layout(graph, per_boxes[r], per_logp[r], ref.room_size)
                          for r in rows]
-            bins = np.stack([lay.angle_bins for lay in delivered])  # (n, O) argmax bins
+            bins = np.stack([per_logp[r].argmax(-1).cpu().numpy() for r in rows])  # (n, O)
             out.append(Proposals.from_raw(ref.room_size, graph, raw, bins,
-                                          np.stack([lay.boxes for lay in delivered])))
+                                          np.stack([lay.boxes for lay in delivered]),
+                                          np.stack([lay.angle_bins for lay in delivered])))
         return out
