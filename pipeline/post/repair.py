@@ -500,7 +500,7 @@ def repair_relations_batch(boxes: Sequence[np.ndarray], angle_bins: Sequence[np.
     stale = [j for j in done if j.groups.moved and not j.fresh]
     after = {id(j): p for j, p in zip(stale, _judge(stale, [j.boxes() for j in stale]))}
     out: list[np.ndarray | None] = [j.repaired() for j in jobs]
-    fallback, kept = [], {}  # kept: job index -> (colliding pairs, relations held) of out[k]
+    fallback, kept = [], {}  # kept: job index -> relations held (T,) by out[k]
     for k, job in enumerate(jobs):
         if job.trivial:
             continue
@@ -513,8 +513,8 @@ def repair_relations_batch(boxes: Sequence[np.ndarray], angle_bins: Sequence[np.
             # Keep the result when it breaks no relation that held, is no worse overall and
             # leaves no collision; otherwise compare it with the other candidates below.
             if _keeps_what_held(held, before):
-                kept[k] = (job.colliding_pairs(out[k]), int(held.sum()))
-                if kept[k][0] == 0:
+                kept[k] = held
+                if job.colliding_pairs(out[k]) == 0:
                     continue
             fallback.append(k)
         elif held.sum() < before.sum():
@@ -542,16 +542,13 @@ def repair_relations_batch(boxes: Sequence[np.ndarray], angle_bins: Sequence[np.
             # ... and the collisions resolved after the relations were repaired alone.
             candidates.append(repair_relations_batch(relations_only, *args[1:], pushes,
                                                      pinned=pins))
-        held = [_judge([jobs[k] for k in fallback], c) for c in candidates]
+        preds = [_judge([jobs[k] for k in fallback], c) for c in candidates]
         for n, k in enumerate(fallback):
             job = jobs[k]
-            before = job.pred_start == job.plan.wanted
-            scores = [(kept[k][0], -kept[k][1], 0, out[k])] if k in kept else []
-            for i, (c, h) in enumerate(zip(candidates, held)):
-                ok = h[n] == job.plan.wanted
-                if _keeps_what_held(ok, before):
-                    scores.append((job.colliding_pairs(c[n]), -int(ok.sum()), i + 1, c[n]))
-            out[k] = min(scores, key=lambda t: t[:3])[3] if scores else job.start
+            boxes = ([out[k]] if k in kept else []) + [c[n] for c in candidates]
+            held = ([kept[k]] if k in kept else []) + [p[n] == job.plan.wanted for p in preds]
+            best = _least_colliding(job, job.pred_start == job.plan.wanted, boxes, held)
+            out[k] = job.start if best is None else best
     if size_floor is not None:
         out = _shrink_where_crowded(jobs, out, s, size_floor)
     return out
@@ -608,11 +605,31 @@ def _shrink_where_crowded(jobs: Sequence[_Job], out: list[np.ndarray], s: Repair
     out = list(out)
     for k, boxes, pred in zip(crowded, again, _judge([jobs[k] for k in crowded], again)):
         job = jobs[k]
-        held = pred == job.plan.wanted
-        if (_keeps_what_held(held, job.pred_start == job.plan.wanted)
-                and job.colliding_pairs(boxes) < job.colliding_pairs(out[k])):
-            out[k] = boxes
+        best = _least_colliding(job, job.pred_start == job.plan.wanted, [boxes],
+                                [pred == job.plan.wanted], job.colliding_pairs(out[k]))
+        if best is not None:
+            out[k] = best
     return out
+
+
+def _least_colliding(job: _Job, before: np.ndarray, boxes: Sequence[np.ndarray],
+                     held: Sequence[np.ndarray], fewer_than: int | None = None
+                     ) -> np.ndarray | None:
+    """Of the candidate ``boxes[i] (O, 6)`` of ``job``'s layout, whose relations hold as
+    ``held[i] (T,)``, those that keep every relation holding ``before (T,)`` (and, with
+    ``fewer_than``, have fewer colliding pairs than that): the one with the fewest colliding
+    pairs, then the most relations held, then the earliest; None when no candidate qualifies.
+    A wardrobe inside the desk is worse than a missed "left of"."""
+    best = None  # (colliding pairs, -relations held, index, boxes)
+    for i, (b, h) in enumerate(zip(boxes, held)):
+        if not _keeps_what_held(h, before):
+            continue
+        pairs = job.colliding_pairs(b)
+        if fewer_than is not None and pairs >= fewer_than:
+            continue
+        if best is None or (pairs, -int(h.sum()), i) < best[:3]:
+            best = (pairs, -int(h.sum()), i, b)
+    return None if best is None else best[3]
 
 
 def _keeps_what_held(held: np.ndarray, before: np.ndarray) -> bool:
@@ -726,7 +743,7 @@ def post_process_turning(boxes: np.ndarray, angle_bins: np.ndarray, graphs: Sequ
     counts = [g.num_objects for g in graphs]
     spans = [(e - n, e) for n, e in zip(counts, np.cumsum(counts).tolist())]
     rooms = np.asarray(room_sizes, dtype=np.float64).reshape(-1, 3)
-    todo = []  # (layout index, turned bins, its colliding pairs now)
+    todo = []  # (layout index, turned bins, its colliding pairs now, its relations held now)
     for k, (g, (a, e)) in enumerate(zip(graphs, spans)):
         first = _Job(out[a:e], bins[a:e], g, rooms[k], RepairSettings())
         pairs = first.colliding(out[a:e])
@@ -734,13 +751,14 @@ def post_process_turning(boxes: np.ndarray, angle_bins: np.ndarray, graphs: Sequ
             continue
         turned = _turned_bins(out[a:e], bins[a:e], g, rooms[k], np.unique(pairs))
         if turned is not None:
-            todo.append((k, turned, len(pairs)))
+            held = _judge([first], [out[a:e]])[0] == first.plan.wanted
+            todo.append((k, turned, len(pairs), held))
     if not todo:
         return out, bins
     inputs = np.asarray(boxes, dtype=np.float64).reshape(-1, 6)
-    turned_bins = np.concatenate([t for _, t, _ in todo])
-    turned_graphs, turned_rooms = [graphs[k] for k, _, _ in todo], rooms[[k for k, _, _ in todo]]
-    once = post_process_batch(np.concatenate([inputs[slice(*spans[k])] for k, _, _ in todo]),
+    turned_bins = np.concatenate([t[1] for t in todo])
+    turned_graphs, turned_rooms = [graphs[t[0]] for t in todo], rooms[[t[0] for t in todo]]
+    once = post_process_batch(np.concatenate([inputs[slice(*spans[t[0]])] for t in todo]),
                               turned_bins, turned_graphs, turned_rooms, settle=settle,
                               size_floor=size_floor)
     # From the turned input the repair frees the room first; a relation it then left a few
@@ -749,23 +767,16 @@ def post_process_turning(boxes: np.ndarray, angle_bins: np.ndarray, graphs: Sequ
     twice = post_process_batch(once, turned_bins, turned_graphs, turned_rooms, settle=settle,
                                size_floor=size_floor)
     row = 0
-    for k, turned, pairs_first in todo:
+    for k, turned, pairs_first, held_first in todo:
         (a, e), g = spans[k], graphs[k]
         rows = slice(row, row + e - a)
         row += e - a
-        first = _Job(out[a:e], bins[a:e], g, rooms[k], RepairSettings())
-        held_first = _judge([first], [out[a:e]])[0] == first.plan.wanted
         job = _Job(once[rows], turned, g, rooms[k], RepairSettings())
-        best = None  # (colliding pairs, -relations held, boxes)
-        for cand in (once[rows], twice[rows]):
-            held = _judge([job], [cand])[0] == job.plan.wanted
-            pairs = len(job.colliding(cand))
-            if _keeps_what_held(held, held_first) and pairs < pairs_first:
-                score = (pairs, -int(held.sum()))
-                if best is None or score < best[:2]:
-                    best = (*score, cand)
+        candidates = [once[rows], twice[rows]]
+        held = [p == job.plan.wanted for p in _judge([job, job], candidates)]
+        best = _least_colliding(job, held_first, candidates, held, pairs_first)
         if best is not None:
-            out[a:e], bins[a:e] = best[2], turned
+            out[a:e], bins[a:e] = best, turned
     return out, bins
 
 
