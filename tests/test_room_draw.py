@@ -97,3 +97,28 @@ def test_the_cli_prints_the_room_warning_and_records_it(tiny_run, tmp_path, caps
     assert "warning" not in capsys.readouterr().err
     summary = json.loads((tmp_path / "big" / "summary.json").read_text())
     assert summary["room_warning"] is None
+
+
+def test_an_exemplar_in_its_own_room_gets_no_room_warning(tiny_run, tmp_path):  # noqa: F811
+    """The example's room holds the example's furniture, whatever the share at median sizes;
+    a smaller room the user gives is checked."""
+    import warnings
+
+    from pipeline.apps.exemplar import exemplar_graph, run_exemplar
+    from pipeline.data.layout import Layout
+    from pipeline.errors import InputWarning
+    from pipeline.resources import shipped
+
+    # A limit so low that the example's own room is over it: only the given room is checked.
+    gen = _generator(tiny_run, max_floor_occupancy=0.05)
+    example = shipped("layouts", "bedroom_13.json")
+    own = Layout.from_json(__import__("json").loads(example.read_text())).room_size
+    assert gen.room_warning(exemplar_graph(example).graph, own) is not None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", InputWarning)
+        _, result = run_exemplar(example, tmp_path / "own", n=1, generator=gen)
+    assert result.room_warning is None and tuple(result.layouts[0].room_size) == tuple(own)
+    with pytest.warns(InputWarning, match="is small for this graph"):
+        _, result = run_exemplar(example, tmp_path / "small", n=1, generator=gen,
+                                 room_size=(2.0, 2.0, 2.6))
+    assert result.room_warning is not None

@@ -69,7 +69,8 @@ def run_exemplar(input_path: str | Path, out: str | Path, *, n: int = 6, seed: i
     Writes the folder of :func:`pipeline.apps.generation.generate_to_dir` plus ``exemplar.json``
     (the fitted or given layout), ``exemplar.png`` (its top-down view) and
     ``exemplar_notes.txt`` when fitting dropped or merged
-    anything. The room size defaults to the example's. Returns (ExemplarFit, GenerationResult).
+    anything. The room size defaults to the example's (which holds its furniture, so only a
+    given ``room_size`` is checked for being too small). Returns (ExemplarFit, GenerationResult).
     """
     from .generation import generate_to_dir
 
@@ -82,5 +83,6 @@ def run_exemplar(input_path: str | Path, out: str | Path, *, n: int = 6, seed: i
                                                f"{len(fit.graph.relations)} relations"])}
     result = generate_to_dir(fit.graph, out, n=n, seed=seed, checkpoint=checkpoint,
                              room_size=size, prior=prior, extra_files=extra,
-                             extra_sheets=sheets, overwrite=overwrite, generator=generator)
+                             extra_sheets=sheets, overwrite=overwrite, generator=generator,
+                             check_room=room_size is not None)
     return fit, result

@@ -93,6 +93,7 @@ def generate_to_dir(
     sheet_titles: Callable[[Sequence[Layout], Sequence[float]], Sequence[str]] | None = None,
     sheet_columns: int | None = None,
     raw: bool = False,
+    check_room: bool = True,
 ) -> GenerationResult:
     """Sample ``n`` layouts of ``graph`` (seeded) and write them with a top-down sheet.
 
@@ -114,6 +115,8 @@ def generate_to_dir(
             share of satisfied relations). sheet_columns: its columns (default ``min(3, n)``).
         raw: write the decoder's own output (denormalized, no shrink, clip, repair or settle;
             boxes may leave the room or interpenetrate), to see what the model itself does.
+        check_room: warn when ``room_size`` is too small for the graph (False where the room is
+            known to hold it: an exemplar's own room).
     """
     from ..graph.text import graph_to_text
     from ..render import plot
@@ -124,7 +127,7 @@ def generate_to_dir(
         raise InputError(f"--prior must be one of {', '.join(map(repr, PRIORS))}, got {prior!r}")
     size = check_room_size(room_size)
     gen = generator if generator is not None else load_generator(checkpoint, device)
-    room_warning = gen.room_warning(graph, size) if size is not None else None
+    room_warning = gen.room_warning(graph, size) if size is not None and check_room else None
     if room_warning is not None:
         warnings.warn(room_warning, InputWarning, stacklevel=2)
     layouts = tuple(gen.sample(graph, n, seed, prior=prior, room_size=size, raw=raw))
