@@ -170,6 +170,12 @@ def test_graph_conv_inference_path_is_the_same_function():
     assert_close(out_p, ref_p, 1e-12, "predicate outputs")
     assert_close(last_n, ref_n, 1e-12, "node outputs without predicates")
     assert none is None
+    with torch.no_grad():  # vmap over the nodes alone (weights and predicates shared)
+        batched = torch.stack([nodes, nodes.flip(0)])
+        out_v = torch.func.vmap(lambda x: conv(x, preds, triples, need_preds=False)[0])(batched)
+        ref_flip, _ = reference_graph_conv(conv, nodes.flip(0), preds, triples)
+    assert_close(out_v[0], ref_n, 1e-12, "vmapped node outputs")
+    assert_close(out_v[1], ref_flip, 1e-12, "vmapped node outputs, second row")
     with torch.enable_grad():  # with autograd: the plain path, predicates always computed
         grad_n, grad_p = conv(nodes, preds, triples, need_preds=False)
     assert grad_p is not None

@@ -347,14 +347,19 @@ class TripleGraphConv(nn.Module):
         applied once per node (N rows) instead of once per triple (T, about 2N); with
         ``need_preds=False`` the predicate columns of the second linear skipped. The same
         function to float rounding (tests/test_model.py); 128 graphs decode about 16 % faster
-        (in-process A/B on the 2-core CPU: 137 -> 116 ms)."""
+        (in-process A/B on the 2-core CPU: 137 -> 116 ms), and about 10 % more with the
+        per-node products gathered by ``index_select`` and added in place (docs/model.md,
+        "Speed")."""
         d, p = self.node_dim, self.pred_dim
         (w1, b1), (w2, b2) = _folded(self.net1[0], self.net1[1]), _folded(self.net1[3], self.net1[4])
-        hidden = w1.shape[0]
         s, o = triples[:, 0], triples[:, 2]
-        per_node = nodes @ torch.cat([w1[:, :d], w1[:, d + p:]], 0).T  # (N, 2 hidden)
-        h = torch.addmm(b1, preds, w1[:, d:d + p].T) + per_node[s, :hidden] + per_node[o, hidden:]
-        h = h.relu_()  # (T, hidden)
+        # index_select of contiguous (N, hidden) products: the same sums as gathering slices of
+        # one (N, 2 hidden) product, with fewer passes over (T, hidden). The first sum is out of
+        # place: under vmap over the nodes alone the predicate term is not batched, and an
+        # in-place add of a batched tensor into it would fail.
+        h = torch.addmm(b1, preds, w1[:, d:d + p].T) \
+            + (nodes @ w1[:, :d].T).index_select(0, s)  # (T, hidden)
+        h.add_((nodes @ w1[:, d + p:].T).index_select(0, o)).relu_()
         if need_preds:
             new_s, new_p, new_o = torch.addmm(b2, h, w2.T).relu_().split([d, p, d], 1)
         else:
