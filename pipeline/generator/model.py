@@ -348,8 +348,8 @@ class TripleGraphConv(nn.Module):
         ``need_preds=False`` the predicate columns of the second linear skipped. The same
         function to float rounding (tests/test_model.py); 128 graphs decode about 16 % faster
         (in-process A/B on the 2-core CPU: 137 -> 116 ms), and about 10 % more with the
-        per-node products gathered by ``index_select`` and added in place (docs/model.md,
-        "Speed")."""
+        per-node products gathered by ``index_select`` and summed with one temporary fewer
+        (docs/model.md, "Speed")."""
         d, p = self.node_dim, self.pred_dim
         (w1, b1), (w2, b2) = _folded(self.net1[0], self.net1[1]), _folded(self.net1[3], self.net1[4])
         s, o = triples[:, 0], triples[:, 2]
