@@ -18,7 +18,9 @@ sample (rooms drawn from the training room sizes, or ``--room-size``):
   range (0.5-99.5 percentile, widened 10 %);
 * ``floating``: share of objects resting on nothing.
 
-``--per-graph`` adds one line per graph. Prints the load average: the numbers are not timings.
+``--per-graph`` adds one line per graph; ``--per-predicate`` a table of how often each predicate
+holds and, where it fails, what the rules read instead (``in front of`` read as ``behind
+touching``: the pair ended touching). Prints the load average: the numbers are not timings.
 """
 from __future__ import annotations
 
@@ -58,6 +60,35 @@ def layout_scores(layout, graph, ranges: dict) -> dict:
             "collides": bool(len(hit.pairs))}
 
 
+def relation_readings(layout, graph) -> list[tuple[str, str]]:
+    """``(asked, read)`` per relation of ``graph``: the predicate the graph asks for and the one
+    the relation rules read off ``layout`` for that ordered pair (equal exactly when it holds,
+    as :func:`pipeline.eval.metrics.relations_satisfied` judges)."""
+    from pipeline.data import relations
+    from pipeline.graph import vocab
+
+    if not graph.relations:
+        return []
+    m = relations.relation_matrix(layout.boxes, layout.angle_bins)  # (O, O)
+    return [(p, vocab.PREDICATES[m[s, o]]) for s, p, o in graph.relations]
+
+
+def summarize_predicates(readings: list[tuple[str, str]]) -> dict:
+    """``{asked: {"relations", "held", "read_as": {read: count}}}`` pooled over ``readings``;
+    ``read_as`` counts the failures only, most frequent first."""
+    out: dict[str, dict] = {}
+    for asked, read in readings:
+        row = out.setdefault(asked, {"relations": 0, "held": 0, "read_as": {}})
+        row["relations"] += 1
+        if read == asked:
+            row["held"] += 1
+        else:
+            row["read_as"][read] = row["read_as"].get(read, 0) + 1
+    for row in out.values():
+        row["read_as"] = dict(sorted(row["read_as"].items(), key=lambda kv: (-kv[1], kv[0])))
+    return dict(sorted(out.items()))
+
+
 def summarize(scores: list[dict]) -> dict:
     """Pooled shares of :func:`layout_scores` rows."""
     total = {k: sum(s[k] for s in scores) for k in scores[0] if k != "collides"}
@@ -71,13 +102,15 @@ def summarize(scores: list[dict]) -> dict:
 
 def evaluate(checkpoint: str, graph_paths: list[Path], *, samples: int, seeds: list[int],
              room_size=None) -> dict:
-    """{"raw": summary, "delivered": summary, "per_graph": {name: {"raw", "delivered"}}}."""
+    """{"raw": summary, "delivered": summary, "per_graph": {name: {"raw", "delivered"}},
+    "by_predicate": {"raw": ..., "delivered": ...} (:func:`summarize_predicates`)}."""
     from pipeline.generator.sampling import LayoutGenerator
     from pipeline.graph.scene_graph import load_scene_graph
 
     gen = LayoutGenerator.load(checkpoint)
     ranges = gen.meta["size_ranges"]
     pooled = {"raw": [], "delivered": []}
+    readings = {"raw": [], "delivered": []}
     per_graph = {}
     for path in graph_paths:
         graph = load_scene_graph(path)
@@ -87,11 +120,31 @@ def evaluate(checkpoint: str, graph_paths: list[Path], *, samples: int, seeds: l
                 for lay in gen.sample(graph, samples, seed=seed, raw=kind == "raw",
                                       room_size=room_size):
                     rows[kind].append(layout_scores(lay, graph, ranges))
+                    readings[kind] += relation_readings(lay, graph)
         for kind in rows:
             pooled[kind] += rows[kind]
         per_graph[path.stem] = {k: summarize(v) for k, v in rows.items()}
     return {"raw": summarize(pooled["raw"]), "delivered": summarize(pooled["delivered"]),
-            "per_graph": per_graph}
+            "per_graph": per_graph,
+            "by_predicate": {k: summarize_predicates(v) for k, v in readings.items()}}
+
+
+def format_predicates(name: str, by_predicate: dict) -> str:
+    """Markdown table of :func:`summarize_predicates` for raw and delivered layouts."""
+    def cell(row):
+        if row is None:
+            return "- | -"
+        wrong = ", ".join(f"{read} {n}" for read, n in list(row["read_as"].items())[:3])
+        return f"{100 * row['held'] / row['relations']:.1f} | {wrong or '-'}"
+
+    lines = [f"{name}, by predicate (failures: what the rules read instead, and how often)",
+             "| predicate | relations | raw held % | raw read as | delivered held % | "
+             "delivered read as |", "|---|---:|---:|---|---:|---|"]
+    raw, delivered = by_predicate["raw"], by_predicate["delivered"]
+    for pred in sorted(set(raw) | set(delivered)):
+        total = (raw.get(pred) or delivered.get(pred))["relations"]
+        lines.append(f"| {pred} | {total} | {cell(raw.get(pred))} | {cell(delivered.get(pred))} |")
+    return "\n".join(lines)
 
 
 def _row(name: str, kind: str, s: dict) -> str:
@@ -109,6 +162,8 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     p.add_argument("--room-size", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"))
     p.add_argument("--per-graph", action="store_true")
+    p.add_argument("--per-predicate", action="store_true",
+                   help="also print, per predicate, how often it holds and what fails read as")
     p.add_argument("--json", default=None)
     args = p.parse_args(argv)
     args.graphs = args.graphs or str(default_graphs())
@@ -136,6 +191,10 @@ def main(argv=None) -> int:
             for g, pg in r["per_graph"].items():
                 print(_row(f"{name} {g}", "raw", pg["raw"]))
                 print(_row(f"{name} {g}", "delivered", pg["delivered"]))
+    if args.per_predicate:
+        for c, r in results.items():
+            print()
+            print(format_predicates(os.path.basename(c), r["by_predicate"]))
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results, f, indent=1)

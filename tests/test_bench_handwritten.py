@@ -4,7 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bench.handwritten import default_graphs, layout_scores, summarize
+from bench.handwritten import (default_graphs, format_predicates, layout_scores,
+                               relation_readings, summarize, summarize_predicates)
 from pipeline.data.layout import Layout
 from pipeline.graph.scene_graph import SceneGraph, load_scene_graph
 
@@ -31,6 +32,35 @@ def test_counts_of_one_layout():
     s = layout_scores(lay, GRAPH, RANGES)
     assert s == {"held": 1, "relations": 2, "colliding": 2, "objects": 3, "plausible": 2,
                  "floating": 0, "collides": True}
+
+
+def test_relation_readings_name_what_the_rules_read():
+    # The layout of test_counts_of_one_layout: the night stand's relation holds; the wardrobe
+    # overlaps the bed's left side, so "left of" is read as the touching predicate of a
+    # subject on the left ("right touching": its right side against the bed).
+    lay = _layout([[1.0, 2.0, 0.0, 2.6, 4.0, 0.5],
+                   [2.6, 3.5, 0.0, 3.1, 4.0, 0.55],
+                   [0.0, 2.0, 0.0, 1.6, 2.6, 3.0]])
+    assert relation_readings(lay, GRAPH) == [("left touching", "left touching"),
+                                             ("left of", "right touching")]
+    # Moved 20 cm clear of the bed, the wardrobe is "left of" it.
+    apart = _layout([[1.0, 2.0, 0.0, 2.6, 4.0, 0.5],
+                     [2.6, 3.5, 0.0, 3.1, 4.0, 0.55],
+                     [0.0, 2.0, 0.0, 0.8, 2.6, 2.0]])
+    assert relation_readings(apart, GRAPH)[1] == ("left of", "left of")
+
+
+def test_predicate_summary_counts_failures_by_reading():
+    readings = [("left of", "left of"), ("left of", "right touching"), ("left of", "in front of"),
+                ("left of", "right touching"), ("on", "on")]
+    s = summarize_predicates(readings)
+    assert s == {"left of": {"relations": 4, "held": 1,
+                             "read_as": {"right touching": 2, "in front of": 1}},
+                 "on": {"relations": 1, "held": 1, "read_as": {}}}
+    assert list(s["left of"]["read_as"]) == ["right touching", "in front of"]  # most first
+    table = format_predicates("ck", {"raw": s, "delivered": summarize_predicates(readings[:1])})
+    assert "| left of | 4 | 25.0 | right touching 2, in front of 1 | 100.0 | - |" in table
+    assert "| on | 1 | 100.0 | - | - | - |" in table
 
 
 def test_pooled_shares():

@@ -374,6 +374,41 @@ def test_diversity_term_adds_a_second_prior_decode_and_trains():
     assert none.diversity is None
 
 
+def test_aggregate_prior_latents_are_the_posterior_latents_shuffled_among_objects():
+    from pipeline.generator.model import LayoutModel
+
+    obj = torch.tensor([True, True, False, True, True, True, False])  # two graphs' rooms: False
+    z = torch.randn(7, 5, generator=torch.Generator().manual_seed(1)).requires_grad_()
+    normal = LayoutModel._prior_latents(z, obj, torch.Generator().manual_seed(0), "normal")
+    # "normal" is the plain draw the loss always made, so earlier runs resume unchanged
+    assert torch.equal(normal, torch.randn(7, 5, generator=torch.Generator().manual_seed(0)))
+    agg = LayoutModel._prior_latents(z, obj, torch.Generator().manual_seed(0), "aggregate")
+    assert not agg.requires_grad  # the prior terms train the decoder, not the encoder
+    assert torch.equal(agg[~obj], normal[~obj])  # room nodes keep the noise
+    rows = {tuple(r) for r in z.detach()[obj].tolist()}
+    assert {tuple(r) for r in agg[obj].tolist()} == rows  # a permutation of the object rows
+    again = LayoutModel._prior_latents(z, obj, torch.Generator().manual_seed(0), "aggregate")
+    assert torch.equal(agg, again)  # seeded
+    other = LayoutModel._prior_latents(z, obj, torch.Generator().manual_seed(5), "aggregate")
+    assert not torch.equal(agg, other)
+
+
+def test_aggregate_prior_latents_reach_the_loss_and_are_validated():
+    from pipeline.errors import InputError
+    from pipeline.generator.model import GeometryWeights
+    from pipeline.generator.train import TrainSettings, geometry_weights
+
+    model, batch, off, on = _losses_without_and_with(4, prior_latents="aggregate", diversity=1.0)
+    assert float(on.collision.detach()) != float(off.collision.detach())  # another prior decode
+    on.total.backward()
+    assert all(torch.isfinite(p.grad).all() for p in model.parameters() if p.grad is not None)
+    assert geometry_weights(TrainSettings(prior_latents="aggregate")).prior_latents == "aggregate"
+    with pytest.raises(InputError, match="--prior-latents"):
+        TrainSettings(prior_latents="fitted")
+    with pytest.raises(ValueError, match="prior_latents"):
+        GeometryWeights(prior_latents="uniform")
+
+
 def test_free_bits_floor_the_kl_of_each_dimension():
     rng = np.random.default_rng(2)
     lays = [bedroom_layout(rng) for _ in range(4)]

@@ -76,6 +76,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--diversity-margin", type=float, default=0.15,
                         help="plan distance (fraction of the room) the term asks two samples' "
                              "objects to keep apart")
+    parser.add_argument("--prior-latents", choices=("normal", "aggregate"), default="normal",
+                        help="latents of the prior samples the hinges and the diversity term "
+                             "see: N(0, I), or the batch's posterior latents shuffled among "
+                             "its objects (what the fitted prior of sampling approximates)")
     parser.add_argument("--no-prior-geometry", action="store_true",
                         help="apply the hinges to posterior decodes only, not to prior samples")
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
@@ -108,6 +112,7 @@ def run(args: argparse.Namespace) -> int:
                              neighbour_fraction=args.neighbour_fraction,
                              free_bits=args.free_bits, geometry_weight=args.geometry_weight,
                              geometry_prior_samples=not args.no_prior_geometry,
+                             prior_latents=args.prior_latents,
                              contact_weight=args.contact_weight,
                              collision_factor=args.collision_factor,
                              unrelated_collision_factor=args.unrelated_collision_factor,

@@ -195,6 +195,10 @@ def same_graph_pairs(num_objects, offsets=None, device="cpu") -> torch.Tensor:
     return torch.cat(rows).to(device)
 
 
+# Sources of the latents of the prior decodes in training (GeometryWeights.prior_latents).
+PRIOR_LATENTS = ("normal", "aggregate")
+
+
 @dataclass(frozen=True)
 class GeometryWeights:
     """Weights of the differentiable plausibility terms in the training loss (0: off).
@@ -218,6 +222,12 @@ class GeometryWeights:
             pushed too far apart. The collision metric ignores overlaps under 5 % of the
             smaller box's volume (2.5 cm into a night stand's side), so 1 cm costs nothing there.
         prior_samples: also decode a prior sample per step and apply the terms to it.
+        prior_latents: where those prior samples' latents come from: ``"normal"``, z ~ N(0, I);
+            ``"aggregate"``, the step's posterior latents of the batch's objects, detached and
+            shuffled among the objects: draws of the aggregate posterior, the distribution the
+            fitted prior of sampling is moment-matched to (its covariance is far from I: a few
+            directions vary 2-4 times as much), so the terms train the decoder where
+            sampling will take it.
         contact: factor on the hinges of the contact predicates (the touching ones, "on",
             "inside", "surrounding") inside the relation mean. They are a few percent of the
             triples and need centimetre precision, so at factor 1 the far more numerous
@@ -248,12 +258,17 @@ class GeometryWeights:
     floor: float = 1.0
     overlap_tolerance: float = 0.01
     prior_samples: bool = True
+    prior_latents: str = "normal"
     contact: float = 1.0
     diversity: float = 0.0
     diversity_margin: float = 0.15
     unrelated: float = 1.0
     unrelated_clearance: float = 0.0
     relative: float = 0.0
+
+    def __post_init__(self):
+        if self.prior_latents not in PRIOR_LATENTS:
+            raise ValueError(f"prior_latents: one of {PRIOR_LATENTS}, got {self.prior_latents!r}")
 
     @property
     def enabled(self) -> bool:

@@ -747,6 +747,20 @@ class LayoutModel(nn.Module):
                                              unrelated_factor=geometry.unrelated,
                                              unrelated_clearance=geometry.unrelated_clearance)
 
+    @staticmethod
+    def _prior_latents(z: torch.Tensor, obj: torch.Tensor, generator: torch.Generator | None,
+                       source: str) -> torch.Tensor:
+        """(N, 64) latents of a prior decode in training, given the step's posterior latents
+        ``z (N, 64)`` and the object mask ``obj (N,)``: fresh N(0, I) noise, or for
+        ``"aggregate"`` the objects' rows of ``z``, detached (the terms train the decoder, not
+        the encoder) and shuffled among the batch's objects (room nodes keep the noise)."""
+        fresh = torch.randn(z.shape, generator=generator, device=z.device)
+        if source == "normal":
+            return fresh
+        rows = obj.nonzero()[:, 0]  # (M,)
+        order = torch.randperm(len(rows), generator=generator, device=z.device)
+        return fresh.index_put((rows,), z.detach()[rows[order]])
+
     def loss(self, batch: GraphBatch, kl_weight: float = 0.1,
              generator: torch.Generator | None = None, *, free_bits: float = 0.0,
              geometry: GeometryWeights | None = None) -> LossTerms:
@@ -792,7 +806,7 @@ class LayoutModel(nn.Module):
             on_floor = obj & (gt_m[:, 2] < 0.01) if geometry.floor > 0 else None
         terms = list(self._geometry(batch, params, angle_logp, pairs, allowed, on_floor, geometry))
         if geometry.prior_samples:
-            z_prior = torch.randn(n, self.cfg.latent_dim, generator=generator, device=eps.device)
+            z_prior = self._prior_latents(z, obj, generator, geometry.prior_latents)
             p_params, p_logp = self._decoder(batch, z_prior)
             terms = [a + b for a, b in zip(terms, self._geometry(batch, p_params, p_logp, pairs,
                                                                  allowed, on_floor, geometry))]
@@ -807,7 +821,7 @@ class LayoutModel(nn.Module):
         if geometry.prior_samples and geometry.diversity > 0:
             # A second prior sample of the same graphs; only the pair's distance is trained
             # (the hinges above already reach every prior sample, the two being alike in law).
-            z_other = torch.randn(n, self.cfg.latent_dim, generator=generator, device=eps.device)
+            z_other = self._prior_latents(z, obj, generator, geometry.prior_latents)
             o_params, _ = self._decoder(batch, z_other)
             first = self.params_to_boxes(batch, p_params.float())
             other = self.params_to_boxes(batch, o_params.float())

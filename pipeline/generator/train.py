@@ -48,6 +48,7 @@ from ..data.layout import Layout
 from ..resources import WORK_ROOT
 from .checkpoint import CHECKPOINT_FORMAT, atomic_save, load_checkpoint_file, model_from_checkpoint
 from .model import GeometryWeights, GraphBatch, LayoutModel, SLNConfig, collate
+from .box_losses import PRIOR_LATENTS
 from .prior import autocast
 from .validation import ValidationResult, validate, validation_graphs
 
@@ -105,7 +106,11 @@ class TrainSettings:
         free_bits: nats per latent dimension below which the KL term stops pushing (0: off).
         geometry_weight: weight of the differentiable relation, non-penetration, in-room,
             size-range and floor hinges (:class:`pipeline.generator.model.GeometryWeights`; 0: off).
-        geometry_prior_samples: apply those hinges also to a decode of ``z ~ N(0, I)``.
+        geometry_prior_samples: apply those hinges also to a decode of a prior sample.
+        prior_latents: that prior sample's latents, ``"normal"`` (z ~ N(0, I)) or
+            ``"aggregate"`` (the step's posterior latents shuffled among the batch's objects;
+            :attr:`pipeline.generator.box_losses.GeometryWeights.prior_latents`); the
+            diversity term's second sample too.
         contact_weight: factor on the touching / on / inside / surrounding hinges within the
             relation term (:attr:`pipeline.generator.box_losses.GeometryWeights.contact`);
             4 lifted raw "on" accuracy from 15 % to 39 % in a short ablation (docs/model.md).
@@ -150,6 +155,7 @@ class TrainSettings:
     free_bits: float = 0.05
     geometry_weight: float = 1.0
     geometry_prior_samples: bool = True
+    prior_latents: str = "normal"
     contact_weight: float = 4.0
     collision_factor: float = 1.0
     unrelated_collision_factor: float = 1.0
@@ -175,6 +181,9 @@ class TrainSettings:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
                     or v < 0:
                 raise InputError(f"--{name.replace('_', '-')}: must be a number >= 0, got {v!r}")
+        if self.prior_latents not in PRIOR_LATENTS:
+            raise InputError(f"--prior-latents: one of {', '.join(PRIOR_LATENTS)}, got "
+                             f"{self.prior_latents!r}")
         if not (self.geometry_weight >= 0 and math.isfinite(self.geometry_weight)):
             raise InputError(f"--geometry-weight: must be a number >= 0, got {self.geometry_weight!r}")
         if self.relative_weight > 0 and self.geometry_weight == 0:
@@ -407,6 +416,7 @@ def geometry_weights(settings: TrainSettings) -> GeometryWeights:
     w = settings.geometry_weight
     return GeometryWeights(relation=w, collision=w * settings.collision_factor, room=w, size=w,
                            floor=w, prior_samples=settings.geometry_prior_samples,
+                           prior_latents=settings.prior_latents,
                            contact=settings.contact_weight, diversity=settings.diversity_weight,
                            diversity_margin=settings.diversity_margin,
                            unrelated=settings.unrelated_collision_factor,
