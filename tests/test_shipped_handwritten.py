@@ -7,32 +7,22 @@ post-processing, and fails when the pooled 240 layouts fall below floors set und
 numbers (delivered: collision-free 97.1 %, Col_obj 1.6 %, relations 95.7 %; raw relations
 82.0 %), or when any object floats. For comparison, the previous
 checkpoint with the post-processing before the room draw, the repair candidates and the refit of
-crowded layouts gave 82 % collision-free at this seed, and holds 75 % of relations raw.
+crowded layouts gave 82 % collision-free at seed 0, and holds 75 % of relations raw.
 ``python -m bench.handwritten`` prints the full table; the held-out graphs are not used here.
 """
-from bench.handwritten import layout_scores, summarize
+from bench.handwritten import evaluate
 from pipeline.generator.checkpoint import DEFAULT_CHECKPOINT
-from pipeline.generator.sampling import LayoutGenerator
-from pipeline.graph.scene_graph import load_scene_graph
 from pipeline.resources import shipped
 
-SEEDS = (0, 1, 2, 3)
+SEEDS = [0, 1, 2, 3]
 
 
 def test_delivered_hand_written_layouts_are_collision_free_and_keep_their_relations():
-    gen = LayoutGenerator.load(DEFAULT_CHECKPOINT)
-    ranges = gen.meta["size_ranges"]
-    rows, raw_rows = [], []
-    for path in sorted(shipped("graphs", "handwritten", "dev").glob("*.json")):
-        graph = load_scene_graph(path)
-        for seed in SEEDS:
-            rows += [layout_scores(lay, graph, ranges)
-                     for lay in gen.sample(graph, 10, seed=seed)]
-            raw_rows += [layout_scores(lay, graph, ranges)
-                         for lay in gen.sample(graph, 10, seed=seed, raw=True)]
-    raw = summarize(raw_rows)
+    graphs = sorted(shipped("graphs", "handwritten", "dev").glob("*.json"))
+    result = evaluate(DEFAULT_CHECKPOINT, graphs, samples=10, seeds=SEEDS)
+    raw = result["raw"]
     assert raw["accuracy"] >= 0.80, raw  # the model's own relations, before any repair
-    s = summarize(rows)
+    s = result["delivered"]
     assert s["layouts"] == 60 * len(SEEDS)
     assert s["collision_free"] >= 0.93, s
     assert s["col_obj"] <= 0.03, s
