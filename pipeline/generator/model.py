@@ -55,6 +55,7 @@ Shapes: N nodes in a batch (objects plus one room node per graph), T triples, G 
 """
 from __future__ import annotations
 
+import weakref
 from dataclasses import asdict, dataclass, fields
 from typing import Sequence
 
@@ -301,6 +302,38 @@ def _folded(linear: nn.Linear, norm: nn.BatchNorm1d) -> tuple[torch.Tensor, torc
     return linear.weight * scale[:, None], (linear.bias - norm.running_mean) * scale + norm.bias
 
 
+# Folded (weight, bias) of eval-mode Linear -> BatchNorm pairs, per Linear module and dtype,
+# with a stamp of the six tensors they came from. Outside the modules, so that pickling (worker
+# processes) and deep copies (refinement's decoder copies) never carry it.
+_FOLDED_CACHE: "weakref.WeakKeyDictionary[nn.Linear, dict]" = weakref.WeakKeyDictionary()
+
+
+def _folded_cached(linear: nn.Linear, norm: nn.BatchNorm1d, dtype: torch.dtype):
+    """:func:`_folded` in ``dtype``, computed once while the layer's tensors are unchanged.
+
+    A cached pair is reused only if each of the six source tensors is the same object at the
+    same version (an optimizer step or ``load_state_dict`` bumps it; ``functional_call``
+    swaps in other objects), so a stale fold is never used. Not for tensors batched by vmap.
+    """
+    sources = (linear.weight, linear.bias, norm.weight, norm.bias, norm.running_mean,
+               norm.running_var)
+    per_dtype = _FOLDED_CACHE.setdefault(linear, {})
+    hit = per_dtype.get(dtype)
+    if hit is not None and all(ref() is t and version == t._version
+                               for (ref, version), t in zip(hit[0], sources)):
+        return hit[1], hit[2]
+    weight, bias = _folded(linear, norm)
+    weight, bias = weight.to(dtype), bias.to(dtype)
+    per_dtype[dtype] = (tuple((weakref.ref(t), t._version) for t in sources), weight, bias)
+    return weight, bias
+
+
+def _inference_dtype(x: torch.Tensor) -> torch.dtype:
+    """The dtype the linears of an inference pass compute in: autocast's, else ``x``'s."""
+    device = x.device.type
+    return torch.get_autocast_dtype(device) if torch.is_autocast_enabled(device) else x.dtype
+
+
 class TripleGraphConv(nn.Module):
     """One sg2im-style graph convolution over ``(subject, predicate, object)`` triples.
 
@@ -327,9 +360,14 @@ class TripleGraphConv(nn.Module):
         return torch.split(out, [self.node_dim, self.pred_dim, self.node_dim], dim=1)
 
     def forward(self, nodes: torch.Tensor, preds: torch.Tensor, triples: torch.Tensor,
-                need_preds: bool = True):
+                need_preds: bool = True, shared: dict | None = None):
+        """``shared``: an empty dict handed to every layer of one pass over the same triples;
+        the inference path keeps its pooling index there (:meth:`_forward_inference`)."""
         if not self.training and not torch.is_grad_enabled():
-            return self._forward_inference(nodes, preds, triples, need_preds)
+            if _vmapped(nodes):
+                return self._forward_inference_gathered(nodes, preds, triples, need_preds)
+            return self._forward_inference(nodes, preds, triples, need_preds,
+                                           {} if shared is None else shared)
         new_s, new_p, new_o = self.messages(nodes, preds, triples)
         return self.net2(self._pool(nodes.shape[0], triples, new_s, new_o)), new_p
 
@@ -341,22 +379,62 @@ class TripleGraphConv(nn.Module):
         counts = torch.bincount(torch.cat([s, o]), minlength=n).clamp(min=1)  # (N,)
         return pooled / counts.to(pooled.dtype)[:, None]
 
-    def _forward_inference(self, nodes, preds, triples, need_preds: bool):
-        """:meth:`forward` in eval mode without autograd, with fewer FLOPs and passes: the
-        batch norms folded into their linears; the first linear's subject and object thirds
-        applied once per node (N rows) instead of once per triple (T, about 2N); with
-        ``need_preds=False`` the predicate columns of the second linear skipped. The same
-        function to float rounding (tests/test_model.py); 128 graphs decode about 16 % faster
-        (in-process A/B on the 2-core CPU: 137 -> 116 ms), and about 10 % more with the
-        per-node products gathered by ``index_select`` and summed with one temporary fewer
-        (docs/model.md, "Speed")."""
+    def _forward_inference(self, nodes, preds, triples, need_preds: bool, shared: dict):
+        """:meth:`forward` in eval mode without autograd, with fewer FLOPs and passes over
+        memory, the same function to float rounding (tests/test_model.py; timings in
+        docs/model.md, "Speed"):
+
+        * the batch norms folded into their linears, once while the weights are unchanged
+          (:func:`_folded_cached`), in the pass's dtype (no per-call autocast copies);
+        * the first linear's subject and object thirds applied once per node (N rows) instead
+          of once per triple (T, about 2N), a triple's two rows gathered and summed by one
+          ``embedding_bag``;
+        * with ``need_preds=False`` the predicate columns of the second linear skipped;
+        * the messages averaged into their nodes by an ``embedding_bag`` in mean mode over
+          each node's message rows (a gather: index_add's scatter is several times slower on
+          the strided bfloat16 message columns).
+        """
+        d, p = self.node_dim, self.pred_dim
+        dtype = _inference_dtype(nodes)
+        with torch.autocast(device_type=nodes.device.type, enabled=False):
+            nodes, preds = nodes.to(dtype), preds.to(dtype)
+            (w1, b1), (w2, b2) = (_folded_cached(self.net1[0], self.net1[1], dtype),
+                                  _folded_cached(self.net1[3], self.net1[4], dtype))
+            s, o = triples[:, 0], triples[:, 2]
+            n = nodes.shape[0]
+            # Rows 0..N-1: each node's subject product (bias included), rows N..2N-1: its
+            # object product; triple t sums rows s_t and N + o_t.
+            table = torch.cat([torch.addmm(b1, nodes, w1[:, :d].T), nodes @ w1[:, d + p:].T])
+            h = F.embedding_bag(torch.stack([s, o + n], 1), table, mode="sum")  # (T, hidden)
+            h = torch.addmm(h, preds, w1[:, d:d + p].T).relu_()
+            if need_preds:
+                out = torch.addmm(b2, h, w2.T).relu_()  # (T, D + P + D)
+                new_p = out[:, d:d + p]
+                rows, stride = ((out.view(-1, d), 3) if p == d else
+                                (torch.cat([out[:, :d], out[:, d + p:]], 1).view(-1, d), 2))
+            else:
+                w_so, b_so = torch.cat([w2[:d], w2[d + p:]], 0), torch.cat([b2[:d], b2[d + p:]])
+                rows, stride, new_p = torch.addmm(b_so, h, w_so.T).relu_().view(-1, d), 2, None
+            # rows: (stride T, D), triple t's subject message at stride t, its object message
+            # at stride t + stride - 1.
+            if stride not in shared:
+                shared[stride] = _pool_index(n, triples, stride)
+            index, offsets = shared[stride]
+            pooled = F.embedding_bag(index, rows, offsets, mode="mean")  # (N, D)
+            (w3, b3), (w4, b4) = (_folded_cached(self.net2[0], self.net2[1], dtype),
+                                  _folded_cached(self.net2[3], self.net2[4], dtype))
+            x = torch.addmm(b3, pooled, w3.T).relu_()
+            return torch.addmm(b4, x, w4.T).relu_(), new_p
+
+    def _forward_inference_gathered(self, nodes, preds, triples, need_preds: bool):
+        """:meth:`_forward_inference` under ``torch.func.vmap`` (refinement's attempts), where
+        ``embedding_bag`` has no batching rule: the per-node products gathered by
+        ``index_select`` and summed."""
         d, p = self.node_dim, self.pred_dim
         (w1, b1), (w2, b2) = _folded(self.net1[0], self.net1[1]), _folded(self.net1[3], self.net1[4])
         s, o = triples[:, 0], triples[:, 2]
-        # index_select of contiguous (N, hidden) products: the same sums as gathering slices of
-        # one (N, 2 hidden) product, with fewer passes over (T, hidden). The first sum is out of
-        # place: under vmap over the nodes alone the predicate term is not batched, and an
-        # in-place add of a batched tensor into it would fail.
+        # The first sum is out of place: under vmap over the nodes alone the predicate term is
+        # not batched, and an in-place add of a batched tensor into it would fail.
         h = torch.addmm(b1, preds, w1[:, d:d + p].T) \
             + (nodes @ w1[:, :d].T).index_select(0, s)  # (T, hidden)
         h.add_((nodes @ w1[:, d + p:].T).index_select(0, o)).relu_()
@@ -369,6 +447,25 @@ class TripleGraphConv(nn.Module):
         (w3, b3), (w4, b4) = _folded(self.net2[0], self.net2[1]), _folded(self.net2[3], self.net2[4])
         x = torch.addmm(b3, self._pool(nodes.shape[0], triples, new_s, new_o), w3.T).relu_()
         return torch.addmm(b4, x, w4.T).relu_(), new_p
+
+
+def _pool_index(n: int, triples: torch.Tensor, stride: int):
+    """``embedding_bag`` input and offsets that average, for each of the ``n`` nodes, the
+    message rows of the triples it is subject or object of, when triple t's subject message is
+    row ``stride * t`` and its object message row ``stride * t + stride - 1``: (2T,), (N,)."""
+    t = torch.arange(triples.shape[0], device=triples.device)
+    node = torch.cat([triples[:, 0], triples[:, 2]])  # (2T,)
+    row = torch.cat([stride * t, stride * t + stride - 1])
+    order = torch.argsort(node, stable=True)
+    counts = torch.bincount(node, minlength=n)
+    return row[order], torch.cumsum(counts, 0) - counts
+
+
+def _vmapped(x: torch.Tensor) -> bool:
+    """Whether ``x`` is batched by ``torch.func.vmap`` (whose fallback for ``embedding_bag``
+    loops over the batch)."""
+    is_batched = getattr(getattr(torch._C, "_functorch", None), "is_batchedtensor", None)
+    return bool(is_batched(x)) if is_batched is not None else True
 
 
 class GraphConvStack(nn.Module):
@@ -385,8 +482,10 @@ class GraphConvStack(nn.Module):
         """``need_preds=False``: the caller discards the last layer's predicates (then None in
         inference mode, see :class:`TripleGraphConv`)."""
         last = len(self.layers) - 1
+        shared: dict = {}
         for i, layer in enumerate(self.layers):
-            nodes, preds = layer(nodes, preds, triples, need_preds=need_preds or i < last)
+            nodes, preds = layer(nodes, preds, triples, need_preds=need_preds or i < last,
+                                 shared=shared)
         return nodes, preds
 
 
@@ -516,7 +615,8 @@ class PairPlacement(nn.Module):
         return rel
 
     def forward(self, nodes: torch.Tensor, centre_m: torch.Tensor, half_m: torch.Tensor,
-                z_range: torch.Tensor, pairs, relation: torch.Tensor) -> torch.Tensor:
+                z_range: torch.Tensor, pairs, relation: torch.Tensor,
+                shared: dict | None = None) -> torch.Tensor:
         """(N, 2) plan moves in metres.
 
         Args:
@@ -524,15 +624,21 @@ class PairPlacement(nn.Module):
             half_m: (N, 2) rotated footprint half extents; z_range: (N, 2) bottom and top, all
             metres. pairs: ``(i, j)`` of :func:`graph_object_pairs`; relation: (P,) of
             :meth:`pair_relations`.
+            shared: an empty dict handed to every layer of one decode; the inference path keeps
+                in it what depends only on ``half_m``, ``z_range`` and the pairs (the layers
+                move centres only), so the later layers skip recomputing it.
         """
         i, j = pairs
+        if not self.training and not torch.is_grad_enabled() and not _vmapped(nodes):
+            return self._moves_inference(nodes, centre_m, half_m, z_range, i, j, relation,
+                                         {} if shared is None else shared)
         d = centre_m[i] - centre_m[j]  # (P, 2)
         gap = d.abs() - half_m[i] - half_m[j]  # (P, 2) < 0: overlapping on that axis
         z_overlap = (torch.minimum(z_range[i, 1], z_range[j, 1])
                      - torch.maximum(z_range[i, 0], z_range[j, 0]))
         geo = torch.cat([d, half_m[i], half_m[j], gap, z_overlap[:, None]], 1)  # (P, 9)
         if not self.training and not torch.is_grad_enabled():
-            return self._moves_inference(nodes, geo, i, j, relation)
+            return self._moves_inference_gathered(nodes, geo, i, j, relation)
         hidden = (self.subject(nodes)[i] + self.other(nodes)[j] + self.geometry(geo)
                   + self.relation(relation))
         # Out of place: refinement decodes its attempts under torch.func.vmap.
@@ -540,11 +646,45 @@ class PairPlacement(nn.Module):
                              device=hidden.device).index_add(0, i, self.message(hidden))
         return self.move(summed)
 
-    def _moves_inference(self, nodes, geo, i, j, relation):
+    def _moves_inference(self, nodes, centre_m, half_m, z_range, i, j, relation, shared: dict):
         """:meth:`forward`'s moves in eval mode without autograd (sampling, evaluation): the
-        same function with the (P, hidden) pair tensors written in place, five of them instead
-        of about ten; with 20,000 pairs (128 graphs) those passes over memory are most of a
-        layer's time (tests/test_pair_placement.py checks it against the plain path)."""
+        same function with one pass where the plain path makes about ten over the (P, hidden)
+        pair tensors, which with 20,000 pairs (128 graphs) are most of a layer's time.
+
+        The geometry columns linear in one box (centre offset, half extents) become per-node
+        rows of a table, beside the relation embeddings and one row per non-linear column (the
+        two gaps, the height overlap); one weighted ``embedding_bag`` sums each pair's six
+        rows: subject, other, relation with weight 1, the three columns' rows weighted by the
+        pair's values (tests/test_pair_placement.py checks it against the plain path)."""
+        n, w_geo = nodes.shape[0], self.geometry.weight  # (H, 9)
+        if not shared:
+            rows = 2 * n + self.relation.weight.shape[0]  # first row of the non-linear columns
+            column_rows = torch.arange(rows, rows + 3, device=i.device).expand(len(i), 3)
+            shared["index"] = torch.cat([torch.stack([i, j + n, relation + 2 * n], 1),
+                                         column_rows], 1)  # (P, 6)
+            shared["half_sum"] = half_m[i] + half_m[j]  # (P, 2)
+            shared["z_overlap"] = (torch.minimum(z_range[i, 1], z_range[j, 1])
+                                   - torch.maximum(z_range[i, 0], z_range[j, 0]))  # (P,)
+            shared["ones"] = torch.ones(len(i), 3, dtype=nodes.dtype, device=nodes.device)
+        offset = centre_m @ w_geo[:, 0:2].T  # (N, H): d = centre_i - centre_j is linear
+        per_subject = torch.addmm(self.subject.bias, nodes, self.subject.weight.T) + offset \
+            + half_m @ w_geo[:, 2:4].T
+        per_other = nodes @ self.other.weight.T - offset + half_m @ w_geo[:, 4:6].T
+        table = torch.cat([per_subject, per_other, self.relation.weight, w_geo[:, 6:9].T])
+        gap = (centre_m[i] - centre_m[j]).abs_().sub_(shared["half_sum"])  # (P, 2)
+        weights = torch.cat([shared["ones"], gap, shared["z_overlap"][:, None]], 1)  # (P, 6)
+        hidden = F.embedding_bag(shared["index"], table, mode="sum",
+                                 per_sample_weights=weights.to(table.dtype)).relu_()  # (P, H)
+        linear = self.message[1]
+        message = torch.addmm(linear.bias, hidden, linear.weight.T).relu_()
+        summed = torch.zeros(n, message.shape[1], dtype=message.dtype,
+                             device=message.device).index_add_(0, i, message)
+        return self.move(summed)
+
+    def _moves_inference_gathered(self, nodes, geo, i, j, relation):
+        """:meth:`_moves_inference` under ``torch.func.vmap`` (refinement's attempts), where
+        ``embedding_bag`` has no batching rule: the pair tensors gathered by ``index_select``
+        and written in place, five of them instead of the plain path's ten."""
         # Under torch.func.vmap (refinement's attempts) an in-place op needs its target batched
         # whenever its operand is: the node features always are, so they come first, and the
         # sum over pairs stays out of place.
@@ -605,8 +745,9 @@ class Decoder(nn.Module):
             bottom = params[:, 2] * room[:, 2]
             z_range = torch.stack([bottom, bottom + size[:, 2]], 1)
             centre = params[:, :2] * room[:, :2]  # (N, 2) metres
+            shared: dict = {}
             for layer in self.pairs:
-                centre = centre + layer(nodes, centre, half, z_range, pairs, relation)
+                centre = centre + layer(nodes, centre, half, z_range, pairs, relation, shared)
             return torch.cat([centre / room[:, :2], params[:, 2:]], 1)
 
 
