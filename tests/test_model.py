@@ -182,6 +182,55 @@ def test_graph_conv_inference_path_is_the_same_function():
     assert_close(grad_n, ref_n, 1e-12, "autograd path")
 
 
+def test_graph_conv_inference_path_sees_every_weight_change():
+    """The inference path folds its batch norms once per weight version: an in-place update
+    (an optimizer step), a loaded state dict and weights swapped in by ``functional_call``
+    are all used at once, never a stale fold. Node and predicate widths are equal here, the
+    case where the messages are pooled from a view of the product."""
+    from torch.func import functional_call
+
+    torch.manual_seed(7)
+    conv = TripleGraphConv(node_dim=6, pred_dim=6, hidden_dim=10).double()
+    with torch.no_grad():
+        for m in conv.modules():
+            if isinstance(m, torch.nn.BatchNorm1d):
+                m.running_mean.uniform_(-1, 1)
+                m.running_var.uniform_(0.5, 2.0)
+    conv.eval()
+    triples = torch.tensor([[0, 1, 1], [1, 2, 0], [2, 0, 3], [3, 4, 2], [0, 2, 3]])
+    nodes = torch.randn(5, 6, dtype=torch.double)  # node 4 receives no message
+    preds = torch.randn(len(triples), 6, dtype=torch.double)
+
+    def check(what):
+        ref_n, ref_p = reference_graph_conv(conv, nodes, preds, triples)
+        with torch.no_grad():
+            out_n, out_p = conv(nodes, preds, triples)
+        assert_close(out_n, ref_n, 1e-12, what)
+        assert_close(out_p, ref_p, 1e-12, what)
+        return out_n
+
+    first = check("fresh")
+    assert torch.equal(first, check("cached"))
+    with torch.no_grad():
+        conv.net1[0].weight.mul_(1.5)
+        conv.net2[1].running_var.add_(0.3)
+    changed = check("after in-place updates")
+    assert not torch.allclose(changed, first)
+    conv.load_state_dict({k: v * 0.9 if v.is_floating_point() else v
+                          for k, v in conv.state_dict().items()})
+    check("after load_state_dict")
+    swapped = {k: v.detach() + 0.05 for k, v in conv.named_parameters()}
+    with torch.no_grad():
+        out_swapped, _ = functional_call(conv, swapped, (nodes, preds, triples))
+    other = TripleGraphConv(node_dim=6, pred_dim=6, hidden_dim=10).double()
+    other.load_state_dict(conv.state_dict())
+    other.load_state_dict(swapped, strict=False)
+    other.eval()
+    assert_close(out_swapped, reference_graph_conv(other, nodes, preds, triples)[0], 1e-12,
+                 "weights swapped in by functional_call")
+    check("the module's own weights again")
+
+
 def test_model_encodes_and_decodes_the_same_with_and_without_autograd():
     torch.manual_seed(5)
     model = LayoutModel(SLNConfig()).eval()
