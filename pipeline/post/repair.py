@@ -64,7 +64,11 @@ class RepairSettings:
 
     Members:
         max_sweeps: Gauss-Seidel sweeps over the relations at most (stops early when all
-            repairable relations hold).
+            repairable relations hold and nothing collides). In a crowded room relation fixes
+            and collision pushes take turns for many sweeps before both settle: with 24 instead
+            of 12, the shipped checkpoint's delivered layouts of the held-out hand-written
+            graphs collide half as often (docs/model.md, thirteenth round), for about 25 ms
+            more per 128 sampled layouts; 50 gain almost nothing more and cost 110 ms.
         sector_margin_m: the centre offset is put this far inside the predicate's sector (its
             along-axis part exceeds the perpendicular part by this much), so rounding does not
             flip it back.
@@ -82,7 +86,7 @@ class RepairSettings:
             collisions together fails, see :func:`repair_relations_batch`).
     """
 
-    max_sweeps: int = 12
+    max_sweeps: int = 24
     sector_margin_m: float = 0.02
     gap_margin_m: float = 0.01
     relations: RelationSettings = RelationSettings()
