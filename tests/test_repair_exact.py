@@ -56,8 +56,9 @@ def _mirrored(boxes, flip=True):
 # ============================================================================ settings, errors
 def test_repair_settings_defaults_are_the_documented_ones():
     """The defaults the evaluation numbers (docs/evaluation.md, 'repaired') were measured with:
-    24 sweeps (12 until the thirteenth round), 2 cm into the sector, 1 cm beyond the touch margin, collisions resolved to 1 cm
-    apart in up to 30 passes per sweep, judged by the default relation rules."""
+    24 sweeps (12 until the thirteenth round), 2 cm into the sector, 1 cm beyond the touch
+    margin, collisions resolved to 1 cm apart in up to 30 passes per sweep, judged by the
+    default relation rules."""
     s = RepairSettings()
     assert (s.max_sweeps, s.sector_margin_m, s.gap_margin_m, s.resolve_collisions,
             s.collision_margin_m, s.collision_passes) == (24, 0.02, 0.01, True, 0.01, 30)

@@ -413,7 +413,7 @@ class TripleGraphConv(nn.Module):
                 rows, stride = ((out.view(-1, d), 3) if p == d else
                                 (torch.cat([out[:, :d], out[:, d + p:]], 1).view(-1, d), 2))
             else:
-                w_so, b_so = torch.cat([w2[:d], w2[d + p:]], 0), torch.cat([b2[:d], b2[d + p:]])
+                w_so, b_so = _without_predicate_rows(w2, b2, d, p)
                 rows, stride, new_p = torch.addmm(b_so, h, w_so.T).relu_().view(-1, d), 2, None
             # rows: (stride T, D), triple t's subject message at stride t, its object message
             # at stride t + stride - 1.
@@ -441,12 +441,18 @@ class TripleGraphConv(nn.Module):
         if need_preds:
             new_s, new_p, new_o = torch.addmm(b2, h, w2.T).relu_().split([d, p, d], 1)
         else:
-            w_so, b_so = torch.cat([w2[:d], w2[d + p:]], 0), torch.cat([b2[:d], b2[d + p:]])
+            w_so, b_so = _without_predicate_rows(w2, b2, d, p)
             new_s, new_o = torch.addmm(b_so, h, w_so.T).relu_().split([d, d], 1)
             new_p = None
         (w3, b3), (w4, b4) = _folded(self.net2[0], self.net2[1]), _folded(self.net2[3], self.net2[4])
         x = torch.addmm(b3, self._pool(nodes.shape[0], triples, new_s, new_o), w3.T).relu_()
         return torch.addmm(b4, x, w4.T).relu_(), new_p
+
+
+def _without_predicate_rows(w2: torch.Tensor, b2: torch.Tensor, d: int, p: int):
+    """The second triple linear's weight (2D, hidden) and bias (2D,) without its P predicate
+    rows (the layer whose new predicates nobody reads)."""
+    return torch.cat([w2[:d], w2[d + p:]], 0), torch.cat([b2[:d], b2[d + p:]])
 
 
 def _pool_index(n: int, triples: torch.Tensor, stride: int):
@@ -574,6 +580,13 @@ def graph_object_pairs(batch: GraphBatch) -> tuple[torch.Tensor, torch.Tensor]:
     return obj[i_local[keep]], obj[j_local[keep]]
 
 
+def _height_overlap(z_range: torch.Tensor, i: torch.Tensor, j: torch.Tensor) -> torch.Tensor:
+    """(P,) overlap in height of the boxes of pairs ``(i, j)``, ``z_range (N, 2)`` bottom and
+    top in metres (< 0: one above the other)."""
+    return torch.minimum(z_range[i, 1], z_range[j, 1]) - torch.maximum(z_range[i, 0],
+                                                                       z_range[j, 0])
+
+
 class PairPlacement(nn.Module):
     """One all-pairs placement layer: moves each object's plan centre given every other object
     of its graph (see :attr:`SLNConfig.pair_layers`).
@@ -634,8 +647,7 @@ class PairPlacement(nn.Module):
                                          {} if shared is None else shared)
         d = centre_m[i] - centre_m[j]  # (P, 2)
         gap = d.abs() - half_m[i] - half_m[j]  # (P, 2) < 0: overlapping on that axis
-        z_overlap = (torch.minimum(z_range[i, 1], z_range[j, 1])
-                     - torch.maximum(z_range[i, 0], z_range[j, 0]))
+        z_overlap = _height_overlap(z_range, i, j)
         geo = torch.cat([d, half_m[i], half_m[j], gap, z_overlap[:, None]], 1)  # (P, 9)
         if not self.training and not torch.is_grad_enabled():
             return self._moves_inference_gathered(nodes, geo, i, j, relation)
@@ -663,8 +675,7 @@ class PairPlacement(nn.Module):
             shared["index"] = torch.cat([torch.stack([i, j + n, relation + 2 * n], 1),
                                          column_rows], 1)  # (P, 6)
             shared["half_sum"] = half_m[i] + half_m[j]  # (P, 2)
-            shared["z_overlap"] = (torch.minimum(z_range[i, 1], z_range[j, 1])
-                                   - torch.maximum(z_range[i, 0], z_range[j, 0]))  # (P,)
+            shared["z_overlap"] = _height_overlap(z_range, i, j)  # (P,)
             shared["ones"] = torch.ones(len(i), 3, dtype=nodes.dtype, device=nodes.device)
         offset = centre_m @ w_geo[:, 0:2].T  # (N, H): d = centre_i - centre_j is linear
         per_subject = torch.addmm(self.subject.bias, nodes, self.subject.weight.T) + offset \
