@@ -50,12 +50,14 @@ import time
 from pathlib import Path
 
 VARIANTS = {
-    "ours": ({}, "ours: prior start, 3D point warm-up + term, projective gradients, "
-                 "latent + decoder"),
+    "ours": ({}, "ours: prior start, 3D point warm-up + term, fitted-box term, projective "
+                 "gradients, latent + decoder"),
+    "nofitbox": ({"fit_box_weight": 0.0}, "ours without the fitted-box term (prior start)"),
     "aov": ({"integrator": "aov"}, "baseline: same loop, aov integrator (no silhouette gradients)"),
-    "paperloss": ({"point_weight": 0.0, "point_warmup_steps": 0, "beta": 1.0, "delta": 0.0},
-                  "ours with the paper's loss only (class-conditioned depth, no 3D point term "
-                  "or warm-up)"),
+    "paperloss": ({"point_weight": 0.0, "point_warmup_steps": 0, "beta": 1.0, "delta": 0.0,
+                   "fit_box_weight": 0.0},
+                  "ours with the paper's loss only (class-conditioned depth, no 3D point or "
+                  "fitted-box term, no warm-up)"),
     "latent": ({"optimize": "latent"}, "ours, latent codes only"),
     "sil4": ({"silhouette_spp": None},
              "ours with spp (4) edge samples per pixel in the silhouette pass, not 1"),

@@ -23,6 +23,29 @@ def test_default_camera_is_the_papers():
     assert np.all(z > 0) and np.all((uv >= 0) & (uv <= 96))
 
 
+
+@pytest.mark.parametrize("wall, eye, forward", [
+    ("near", (2.0, 0.02), (0.0, 1.0)),
+    ("far", (2.0, 3.58), (0.0, -1.0)),
+    ("left", (0.02, 1.8), (1.0, 0.0)),
+    ("right", (3.98, 1.8), (-1.0, 0.0)),
+])
+def test_the_camera_at_each_wall_looks_across_the_room(wall, eye, forward):
+    cam = Camera.for_room(ROOM, 32, wall=wall)
+    assert cam.origin == pytest.approx((*eye, 1.35))
+    _, _, f = cam.basis()
+    c = math.cos(0.4)
+    assert f == pytest.approx([forward[0] * c, forward[1] * c, -math.sin(0.4)])
+    # the floor's far edge, across the room from the wall, is in view
+    far = np.array([[eye[0] + forward[0] * 3.5, eye[1] + forward[1] * 3.5, 0.0]])
+    uv, z = cam.project(far)
+    assert z[0] > 0 and np.all((uv >= 0) & (uv <= 32))
+
+
+def test_an_unknown_wall_is_refused():
+    with pytest.raises(InputError, match="wall must be one of near, far, left, right"):
+        Camera.for_room(ROOM, 8, wall="ceiling")
+
 def test_matrices_are_consistent():
     cam = Camera(origin=(1.0, 0.5, 1.2), target=(2.5, 3.0, 0.8), fov_deg=80, width=64, height=48)
     w2c = cam.world_to_camera()

@@ -1048,3 +1048,67 @@ def test_keep_graph_is_on_for_the_fit_start_unless_set():
     assert RefineSettings(init="prior", keep_graph=True).keeps_graph
     with pytest.raises(InputError, match="keep_graph"):
         RefineSettings(keep_graph="yes")
+
+
+def test_box_term_hand_computed():
+    import math
+
+    import pipeline.refine.decoding as decoding
+    from pipeline.refine.decoding import box_term
+
+    centers = torch.tensor([[[1.0, 1.0, 0.5], [2.0, 2.0, 0.5]],
+                            [[1.0, 1.0, 0.5], [2.0, 2.0, 0.5]]])  # (A=2, O=2, 3)
+    sizes = torch.ones(2, 2, 3)
+    yaw = torch.tensor([[0.0, math.pi], [0.0, math.pi / 2]])  # the same box; a quarter turn
+    targets = (torch.tensor([[[1.0, 1.3, 0.5], [2.0, 2.0, 0.9]]] * 2),  # 0.3 off; 0.4 off
+               torch.tensor([[[1.0, 1.0, 1.0], [1.0, 1.5, 1.0]]] * 2),  # 0.5 too short
+               torch.zeros(2, 2),
+               torch.tensor([[True, True], [False, True]]))
+    out = box_term(centers, sizes, yaw, targets)
+    turn = decoding.BOX_TERM_YAW_WEIGHT  # a quarter turn costs it in full
+    np.testing.assert_allclose(out.numpy(), [(0.09 + 0.16 + 0.25) / 2, 0.16 + 0.25 + turn],
+                               rtol=1e-6, atol=1e-7)
+    none = box_term(centers, sizes, yaw, (*targets[:3], torch.zeros(2, 2, dtype=bool)))
+    assert torch.equal(none, torch.zeros(2))
+
+
+def test_the_box_term_pulls_a_prior_start_to_the_fitted_boxes_and_keeps_its_before():
+    """fit_box_weight: the warm-up moves each attempt's boxes (codes and offsets) towards the
+    boxes fitted to the target; the "before" layouts stay the prior samples."""
+    from types import SimpleNamespace
+
+    truth = Layout.from_arrays(ROOM, [o.cls for o in GRAPH.objects],
+                               [[0.6, 0.6, 0.0, 1.6, 1.8, 0.75], [2.4, 2.0, 0.0, 3.4, 3.2, 0.75]],
+                               [0, 0])
+    fitted = SimpleNamespace(layout=truth, source=(0, 1), free_points=None)
+    points = _points_of(truth)
+    base = RefineSettings(steps=0, attempts=2, resolution=16, pool_scales=(1, 2),
+                          progress=False, point_warmup_steps=30, box_offsets=True,
+                          init="prior", coarse_fraction=0.0, keep_attempts=0)
+    plain, _, _ = _fake_refine(base, points=points)
+    pulled, _, _ = _fake_refine(dataclasses.replace(base, fit_box_weight=20.0), points=points,
+                                fitted=fitted)
+    for a, b in zip(plain.attempts, pulled.attempts):
+        np.testing.assert_array_equal(a.initial.boxes, b.initial.boxes)  # the same before
+
+    def error(layout):  # mean distance of the box corners to the truth's
+        return float(np.abs(layout.boxes - truth.boxes).mean())
+
+    assert max(error(a.refined) for a in pulled.attempts) < \
+        0.5 * min(error(a.refined) for a in plain.attempts)
+
+
+def test_the_box_term_moves_batched_attempts_as_sequential_ones(float64_default):
+    from types import SimpleNamespace
+
+    truth = Layout.from_arrays(ROOM, [o.cls for o in GRAPH.objects],
+                               [[0.6, 0.6, 0.0, 1.6, 1.8, 0.75], [2.4, 2.0, 0.0, 3.4, 3.2, 0.75]],
+                               [0, 0])
+    fitted = SimpleNamespace(layout=truth, source=(0, 1), free_points=None)
+    points, base = _lockstep_case("latent+decoder", fit_box_weight=5.0)
+    seq, _, _ = _fake_refine(RefineSettings(**base, batched=False), points=points, fitted=fitted)
+    bat, _, _ = _fake_refine(RefineSettings(**base, batched=True), points=points, fitted=fitted)
+    np.testing.assert_allclose(bat.losses, seq.losses, rtol=1e-9, atol=1e-12)
+    for a, b in zip(bat.attempts, seq.attempts):
+        np.testing.assert_allclose(a.terms["box"], b.terms["box"], rtol=1e-9, atol=1e-12)
+        assert a.terms["box"][-1] < a.terms["box"][0]  # the boxes went towards their fits

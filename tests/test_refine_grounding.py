@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from pipeline.graph.scene_graph import GraphObject, SceneGraph
-from pipeline.refine.decoding import ground_objects, height_plan
+from pipeline.refine.decoding import ground_objects, height_plan, refine_height_plan
 
 
 def _graph():
@@ -45,6 +45,46 @@ def test_ground_objects_hand_computed_and_differentiable():
     np.testing.assert_allclose(g_s[:, 2].numpy(), [0, 1.0, 1.0, 0, 0, 0, 0.5])
 
 
+def test_hanging_lamps_hang_from_the_ceiling():
+    plan = refine_height_plan(_graph(), (4.0, 3.6, 2.7))
+    assert plan[2:] == ((3,), 2.7)
+    centers = torch.tensor([[1.0, 1.0, 0.7], [0.2, 1.0, 0.1], [0.2, 1.0, 0.9],
+                            [1.0, 1.0, 1.5], [1.0, 0.5, 0.3], [1.0, 0.5, 0.8],
+                            [0.2, 1.0, 3.0]], dtype=torch.float64, requires_grad=True)
+    sizes = torch.full((7, 3), 0.4, dtype=torch.float64, requires_grad=True)
+    out = ground_objects(centers, sizes, plan)
+    assert float(out[3, 2].detach()) == pytest.approx(2.7 - 0.2)  # its top at the ceiling
+    torch.testing.assert_close(out[:3], ground_objects(centers, sizes, height_plan(_graph()))[:3])
+    g_s, = torch.autograd.grad(out[3, 2], (sizes,))
+    assert float(g_s[3, 2]) == -0.5 and float(g_s.abs().sum()) == 0.5
+
+
+def test_a_fitted_start_hangs_its_lamps_from_the_ceiling():
+    from pipeline.data.layout import Layout, LayoutObject
+    from pipeline.refine.decoding import fitted_start_layouts
+    from pipeline.render.lift import ExemplarFit
+
+    room = (4.0, 3.6, 2.7)
+    graph = SceneGraph([GraphObject("double_bed"), GraphObject("pendant_lamp"),
+                        GraphObject("ceiling_lamp")], [])
+    # the view's top edge cut the pendant lamp: seen from 1.6 m to 2.1 m
+    seen = Layout(room, (LayoutObject("double_bed", (1.2, 1.5, 0.0, 2.8, 3.5, 1.0), 0),
+                         LayoutObject("pendant_lamp", (1.8, 1.8, 1.6, 2.2, 2.2, 2.1), 0)))
+    fit = ExemplarFit(seen, graph, (500, 40), source=(0, 1))
+
+    class Prior:  # the prior sample: the unseen ceiling lamp 0.3 m tall, 1 m below the ceiling
+        def to_layout(self, graph, boxes, logits, room_size):
+            return Layout(room, (LayoutObject("double_bed", (0.5, 0.5, 0.0, 2.1, 2.5, 1.0), 0),
+                                 LayoutObject("pendant_lamp", (1.0, 1.0, 1.0, 1.4, 1.4, 1.6), 0),
+                                 LayoutObject("ceiling_lamp", (3.0, 3.0, 1.4, 3.5, 3.5, 1.7), 0)))
+
+    start, = fitted_start_layouts(Prior(), graph, torch.zeros(1, 3, 6), torch.zeros(1, 3, 24),
+                                  fit, ground=True)
+    np.testing.assert_allclose(start.boxes[1], [1.8, 1.8, 1.6, 2.2, 2.2, 2.7])
+    np.testing.assert_allclose(start.boxes[2], [3.0, 3.0, 2.4, 3.5, 3.5, 2.7])
+    np.testing.assert_allclose(start.boxes[0], seen.boxes[0])
+
+
 def test_ground_objects_batched_and_no_plan():
     plan = height_plan(_graph())
     centers = torch.rand(3, 7, 3, dtype=torch.float64)
@@ -70,3 +110,4 @@ def test_refined_standing_objects_stay_grounded(batched):
         np.testing.assert_allclose(lay.boxes[:, 2], 0.0, atol=1e-6)  # bed and wardrobe
     # the toy decoder puts box centres at 0.2..0.8 of the room height: off the floor
     assert np.all(free.initial.boxes[:, 2] > 0.1)
+

@@ -167,7 +167,12 @@ def test_refinement_loss_is_the_weighted_sum_of_its_parts():
     parts = full.as_floats()
     assert parts == pytest.approx({"total": float(full.total), "size": 0.2, "depth": 0.625,
                                    "plain_depth": 0.0, "semantic": sem, "points": 0.5, "relation": 0.1,
-                                   "penetration": 0.2, "outside": 0.3})
+                                   "penetration": 0.2, "outside": 0.3, "box": 0.0})
+    # The fitted-box term, times fit_box_weight.
+    boxed = refinement_loss(cand, probs, sizes, s0, depth, labels, settings, cand_labels=labels,
+                            box=t(0.25))
+    assert float(boxed.total) == pytest.approx(float(terms.total) + settings.fit_box_weight * 0.25)
+    assert boxed.as_floats()["box"] == pytest.approx(0.25)
 
 
 def test_loss_parts_of_unused_terms_are_zero():
@@ -177,9 +182,10 @@ def test_loss_parts_of_unused_terms_are_zero():
                             cand_labels=labels)
     floats = terms.as_floats()
     assert floats["points"] == 0.0 and floats["relation"] == 0.0 and floats["size"] == 0.0
+    assert floats["box"] == 0.0
     per = LossTerms(t([1.0, 2.0]), t([0.0, 0.5]), t([0.0, 0.0]), t([1.0, 1.5])).per_candidate()
-    assert set(per) == {"total", "size", "depth", "plain_depth", "semantic", "points", "relation",
-                        "penetration", "outside"}
+    assert set(per) == {"total", "size", "depth", "plain_depth", "semantic", "points", "box",
+                        "relation", "penetration", "outside"}
     assert per["total"].tolist() == [1.0, 2.0] and per["size"].tolist() == [0.0, 0.5]
     assert per["points"].tolist() == [0.0, 0.0] and per["outside"].dtype == np.float64
     partial = LossTerms(t(1.0), t(0.0), t(0.0), t(0.0), physics={"relation": t(0.25)})

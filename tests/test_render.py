@@ -330,6 +330,21 @@ def test_objects_around_the_camera():
     assert objects_around_camera(layout, Camera.for_room(ROOM, 8)) == [0]
 
 
+def test_objects_just_in_front_of_the_camera_count_with_a_clearance():
+    from pipeline.data.layout import Layout, LayoutObject
+    from pipeline.render.renderer import objects_around_camera
+
+    layout = Layout(ROOM, (
+        LayoutObject("wardrobe", (1.4, 0.25, 0.0, 2.6, 0.85, 2.1), 12),  # 0.23 m from the eye
+        LayoutObject("double_bed", (1.2, 1.5, 0.0, 2.8, 3.6, 1.05), 0),
+        LayoutObject("nightstand", (1.7, 0.0, 0.0, 2.2, 0.4, 0.55), 0),  # below the eye
+    ))
+    cam = Camera.for_room(ROOM, 8)  # eye (2.0, 0.02, 1.35)
+    assert objects_around_camera(layout, cam) == []
+    assert objects_around_camera(layout, cam, clearance_m=0.3) == [0]
+    assert objects_around_camera(layout, cam, clearance_m=0.2) == []
+
+
 def test_bad_inputs(mitsuba_variant):
     from pipeline.render.renderer import LayoutParams, LayoutRenderer, RenderSettings
 
@@ -380,3 +395,23 @@ def test_render_command_errors_leave_no_output(tmp_path, mitsuba_variant, capsys
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 3 and all(line.startswith("error: ") for line in err)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_targets_keep_the_papers_camera_unless_an_object_blocks_it():
+    from pipeline.data.layout import Layout, LayoutObject
+    from pipeline.render.targets import clear_camera
+
+    bed = LayoutObject("double_bed", (1.2, 1.5, 0.0, 2.8, 3.6, 1.05), 0)
+    near_wardrobe = LayoutObject("wardrobe", (1.4, 0.0, 0.0, 2.6, 0.6, 2.1), 12)
+    far_wardrobe = LayoutObject("wardrobe", (1.4, 3.0, 0.0, 2.6, 3.6, 2.1), 0)
+    assert clear_camera(Layout(ROOM, (bed,)), 8) == Camera.for_room(ROOM, 8)
+    assert clear_camera(Layout(ROOM, (bed, near_wardrobe)), 8) == \
+        Camera.for_room(ROOM, 8, wall="far")
+    # near and far both blocked: the left wall's camera
+    assert clear_camera(Layout(ROOM, (near_wardrobe, far_wardrobe)), 8) == \
+        Camera.for_room(ROOM, 8, wall="left")
+    # every wall blocked: the paper's camera after all
+    walls = (near_wardrobe, far_wardrobe,
+             LayoutObject("wardrobe", (0.0, 1.2, 0.0, 0.6, 2.4, 2.1), 0),
+             LayoutObject("wardrobe", (3.4, 1.2, 0.0, 4.0, 2.4, 2.1), 0))
+    assert clear_camera(Layout(ROOM, walls), 8) == Camera.for_room(ROOM, 8)

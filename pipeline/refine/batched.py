@@ -34,8 +34,8 @@ import torch
 import torch.nn.functional as F
 
 from ..graph.scene_graph import SceneGraph
-from .decoding import (AttemptDecoders, adam, apply_offsets, ground_objects, height_plan,
-                       keep_optimizer_rows, layout_from_tensors)
+from .decoding import (AttemptDecoders, adam, apply_offsets, box_term, ground_objects,
+                       keep_optimizer_rows, layout_from_tensors, refine_height_plan)
 from .losses import PHYSICS_TERMS, refinement_loss
 from .physics import GraphGeometry, physical_terms
 from .points import TargetPoints, point_box_terms
@@ -43,7 +43,7 @@ from .records import AttemptRecord, detached_views
 from .selection import iterate_choice
 from .settings import RefineSettings, render_seed
 
-TERM_NAMES = ("size", "depth", "plain_depth", "semantic", "points") + PHYSICS_TERMS
+TERM_NAMES = ("size", "depth", "plain_depth", "semantic", "points", "box") + PHYSICS_TERMS
 
 
 def resample_target(depth: torch.Tensor, labels: torch.Tensor, resolution: int
@@ -96,14 +96,18 @@ def optimizer_step(optimizer, total: torch.Tensor, clock: StepClock) -> None:
 def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: torch.Tensor,
                    make_renderer: Callable, params_type: Callable, settings: RefineSettings, *,
                    room_size: Sequence[float], z_prior: torch.Tensor, z_start: torch.Tensor,
-                   start_offsets: torch.Tensor | None, points: TargetPoints | None, object_classes: torch.Tensor,
+                   start_offsets: torch.Tensor | None, initial_offsets: torch.Tensor | None,
+                   points: TargetPoints | None, object_classes: torch.Tensor, box_targets=None,
                    geometry: GraphGeometry | None, bar=None):
     """Run all attempts in lock step.
 
     Args: as :func:`pipeline.refine.loop.refine`, plus ``z_prior`` (A, O, 64), the attempts'
     starts as drawn (their decode is each attempt's "initial" layout), ``z_start`` (A, O, 64)
     after the point warm-up, ``start_offsets`` (A, O, 7) per-object box offsets to start from
-    (None: no offsets, :func:`pipeline.refine.decoding.apply_offsets`), ``object_classes``
+    (None: no offsets, :func:`pipeline.refine.decoding.apply_offsets`), ``initial_offsets``
+    (A, O, 7) those of the "initial" layouts (before the warm-up moved them), ``box_targets``
+    the box term's targets (:func:`pipeline.refine.decoding.fitted_box_targets`; None: no box
+    term), ``object_classes``
     (O,) and ``geometry`` (None: no hinges).
     ``make_renderer(sizes, resolution=r)`` is called with ``resolution`` only for the coarse
     phase.
@@ -126,14 +130,14 @@ def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: 
         groups.append({"params": decoders.parameters(),
                        "lr": settings.lr_decoder * settings.lr_scale})
     optimizer = adam(groups, lambda t: lr_factor(settings, t))
-    plan = height_plan(graph) if settings.ground_objects else ((), ())
+    plan = refine_height_plan(graph, room_size) if settings.ground_objects else ((), ())
     frozen_decode = None
     if not settings.refines_latents and not decoders.train:
         with torch.no_grad():  # (A, O, 3), (A, O, 3), (A, O): the same every step
             frozen_decode = tuple(t.detach() for t in decoders(graph, z, room_size, settings))
     with torch.no_grad():  # each attempt's start: its prior sample (before any warm-up)
         c0, s0, y0 = apply_offsets(*decoders(graph, z_prior, room_size, settings),
-                                   offsets)  # (A, O, 3), (A, O)
+                                   initial_offsets)  # (A, O, 3), (A, O)
         c0 = ground_objects(c0, s0, plan)
     initial_sizes = s0.detach().clone()
     initial = [layout_from_tensors(c0[a], s0[a], y0[a], graph, room_size) for a in range(a_count)]
@@ -194,13 +198,15 @@ def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: 
                 point_term = point_box_terms(points, centers, sizes, yaw, object_classes)
             physics = physical_terms(geometry, centers, sizes, yaw) if geometry is not None \
                 else None
+            box = None if box_targets is None else box_term(
+                centers, sizes, yaw, tuple(x[live] for x in box_targets))
             td, tl = targets[res]
             lt = refinement_loss(torch.stack([v.depth for v in views]),
                                  torch.stack([v.semantics for v in views]),
                                  sizes, initial_sizes[live], td, tl, settings,
                                  cand_labels=torch.stack([torch.as_tensor(v.labels)
                                                           for v in views]),
-                                 point_term=point_term, physics=physics)
+                                 point_term=point_term, physics=physics, box=box)
             clock.lap("loss")
         return centers, sizes, yaw, views, lt
 

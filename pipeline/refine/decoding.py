@@ -136,7 +136,10 @@ def fitted_start_layouts(generator, graph: SceneGraph, boxes_norm: torch.Tensor,
             class (Hungarian assignment on footprint-centre distance, per class).
         ground: extend each fitted box of a standing object down to what it stands on
             (:func:`~pipeline.post.settle.height_plan`; the camera rarely sees a plant's pot or a
-            stand's feet), its top kept, as refinement with ``ground_objects`` will hold it.
+            stand's feet), its top kept, and each fitted hanging lamp up to the ceiling (the
+            view's top edge often cuts it), its bottom kept; an unseen hanging lamp keeps its
+            height and hangs from the ceiling: as refinement with ``ground_objects`` will
+            hold them (:func:`refine_height_plan`).
         place_unseen: move the objects the target does not show so that the graph's relations
             with the shown ones hold and they do not interpenetrate them
             (:func:`pipeline.post.repair.repair_relations` with the fitted objects pinned, then
@@ -146,12 +149,8 @@ def fitted_start_layouts(generator, graph: SceneGraph, boxes_norm: torch.Tensor,
             ``free_points``) takes the nearest place out of sight that overlaps nothing
             (:func:`pipeline.render.lift.hidden_shift`).
     """
-    from scipy.optimize import linear_sum_assignment
-
     classes = [o.cls for o in graph.objects]
     room = fitted.layout.room_size
-    fit_boxes = np.asarray(fitted.layout.boxes, np.float64)  # (F, 6)
-    fit_bins = np.asarray(fitted.layout.angle_bins, np.int64)
     space = None
     free = getattr(fitted, "free_points", None)
     if place_unseen and free is not None and len(free):
@@ -161,26 +160,7 @@ def fitted_start_layouts(generator, graph: SceneGraph, boxes_norm: torch.Tensor,
     out = []
     for a in range(boxes_norm.shape[0]):
         start = generator.to_layout(graph, boxes_norm[a], angle_logits[a], room)
-        boxes = np.array(start.boxes, np.float64)
-        bins = np.array(start.angle_bins, np.int64)
-        taken = np.zeros(len(classes), bool)
-        rest = []
-        for f, (cls, src) in enumerate(zip(fitted.layout.classes, fitted.source)):
-            if 0 <= src < len(classes) and classes[src] == cls and not taken[src]:
-                boxes[src], bins[src], taken[src] = fit_boxes[f], fit_bins[f], True
-            else:
-                rest.append(f)
-        for cls in sorted(set(fitted.layout.classes[f] for f in rest)):
-            fs = [f for f in rest if fitted.layout.classes[f] == cls]
-            nodes = [i for i, c in enumerate(classes) if c == cls and not taken[i]]
-            if not nodes:
-                continue
-            fc = (fit_boxes[fs, :2] + fit_boxes[fs, 3:5]) / 2
-            nc = (boxes[nodes, :2] + boxes[nodes, 3:5]) / 2
-            rows, cols = linear_sum_assignment(((fc[:, None] - nc[None]) ** 2).sum(-1))
-            for r, c in zip(rows, cols):
-                i = nodes[c]
-                boxes[i], bins[i], taken[i] = fit_boxes[fs[r]], fit_bins[fs[r]], True
+        boxes, bins, taken = match_fitted(classes, start.boxes, start.angle_bins, fitted)
         if ground:
             floor, stacked = height_plan(graph)
             bottoms = {i: 0.0 for i in floor}
@@ -189,6 +169,12 @@ def fitted_start_layouts(generator, graph: SceneGraph, boxes_norm: torch.Tensor,
             for i, bottom in bottoms.items():
                 if taken[i]:
                     boxes[i, 2] = min(bottom, boxes[i, 5] - 0.02)
+            ceiling = float(room[2])
+            for i in refine_height_plan(graph, room)[2]:
+                if taken[i]:
+                    boxes[i, 5] = max(ceiling, boxes[i, 2] + 0.02)
+                else:
+                    boxes[i, 2], boxes[i, 5] = ceiling - (boxes[i, 5] - boxes[i, 2]), ceiling
         if place_unseen and taken.any() and not taken.all():
             boxes = _place_unseen(boxes, bins, graph, room, taken)
             if space is not None:
@@ -196,6 +182,83 @@ def fitted_start_layouts(generator, graph: SceneGraph, boxes_norm: torch.Tensor,
         out.append(Layout.from_arrays(room, classes, boxes, bins,
                                       [o.attribute for o in graph.objects], clip_to_room=True))
     return out
+
+
+def match_fitted(classes: Sequence[str], boxes: np.ndarray, bins: np.ndarray, fitted
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``boxes (O, 6)`` and ``bins (O,)`` of a layout of the graph's ``classes`` with each
+    object the fit (``fitted``, a :class:`pipeline.render.lift.ExemplarFit`) found replaced by
+    its fitted box, and ``taken (O,)`` marking those; new arrays.
+
+    A fitted object goes to the node its instance id names when that node has its class (a
+    target rendered from the graph's own layout), else to the nearest unmatched node of its
+    class (Hungarian assignment on footprint-centre distance, per class)."""
+    from scipy.optimize import linear_sum_assignment
+
+    fit_boxes = np.asarray(fitted.layout.boxes, np.float64)  # (F, 6)
+    fit_bins = np.asarray(fitted.layout.angle_bins, np.int64)
+    boxes = np.array(boxes, np.float64)
+    bins = np.array(bins, np.int64)
+    taken = np.zeros(len(classes), bool)
+    rest = []
+    for f, (cls, src) in enumerate(zip(fitted.layout.classes, fitted.source)):
+        if 0 <= src < len(classes) and classes[src] == cls and not taken[src]:
+            boxes[src], bins[src], taken[src] = fit_boxes[f], fit_bins[f], True
+        else:
+            rest.append(f)
+    for cls in sorted(set(fitted.layout.classes[f] for f in rest)):
+        fs = [f for f in rest if fitted.layout.classes[f] == cls]
+        nodes = [i for i, c in enumerate(classes) if c == cls and not taken[i]]
+        if not nodes:
+            continue
+        fc = (fit_boxes[fs, :2] + fit_boxes[fs, 3:5]) / 2
+        nc = (boxes[nodes, :2] + boxes[nodes, 3:5]) / 2
+        rows, cols = linear_sum_assignment(((fc[:, None] - nc[None]) ** 2).sum(-1))
+        for r, c in zip(rows, cols):
+            i = nodes[c]
+            boxes[i], bins[i], taken[i] = fit_boxes[fs[r]], fit_bins[fs[r]], True
+    return boxes, bins, taken
+
+
+def fitted_box_targets(generator, graph: SceneGraph, z: torch.Tensor, fitted,
+                       room_size: Sequence[float], settings: RefineSettings
+                       ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """What the box term (``RefineSettings.fit_box_weight``) pulls each attempt's decoded
+    boxes to: for the latents ``z`` (A, O, 64), the fitted box of every object the fit found
+    (:func:`match_fitted`, matched against that attempt's decode): centres and local sizes
+    (A, O, 3) metres, yaws (A, O) radians and a mask (A, O) of the matched objects."""
+    classes = [o.cls for o in graph.objects]
+    with torch.no_grad():
+        centers, sizes, _ = decoded_params(generator, graph, z, room_size, settings)
+    decoded = torch.cat([centers - sizes / 2, centers + sizes / 2], -1).double().numpy()
+    boxes, bins, masks = [], [], []
+    for a in range(z.shape[0]):
+        b, n, taken = match_fitted(classes, decoded[a], np.zeros(len(classes), np.int64),
+                                   fitted)
+        boxes.append(b)
+        bins.append(n)
+        masks.append(taken)
+    b = torch.tensor(np.stack(boxes), dtype=torch.float32)  # (A, O, 6)
+    yaw = torch.tensor(np.stack(bins), dtype=torch.float32) * (2 * np.pi / vocab.NUM_ANGLE_BINS)
+    return ((b[..., :3] + b[..., 3:]) / 2, b[..., 3:] - b[..., :3], yaw,
+            torch.tensor(np.stack(masks)))
+
+
+BOX_TERM_YAW_WEIGHT = 0.1  # m^2 for a box turned 90 degrees from its fit
+
+
+def box_term(centers: torch.Tensor, sizes: torch.Tensor, yaw: torch.Tensor, targets
+             ) -> torch.Tensor:
+    """Mean over the matched objects of the squared centre distance plus the squared size
+    difference (m^2) to the fitted boxes ``targets`` (:func:`fitted_box_targets`), plus
+    ``BOX_TERM_YAW_WEIGHT * (1 - cos 2 dyaw) / 2`` for the turn away from the fitted yaw (a box
+    is the same box half a turn round; the sizes are compared in its own frame, so a quarter
+    turn is the farthest); (A,)."""
+    t_centers, t_sizes, t_yaw, mask = targets
+    err = (((centers - t_centers) ** 2).sum(-1) + ((sizes - t_sizes) ** 2).sum(-1)
+           + BOX_TERM_YAW_WEIGHT * (1 - torch.cos(2 * (yaw - t_yaw))) / 2)  # (A, O)
+    m = mask.to(err.dtype)
+    return (err * m).sum(-1) / m.sum(-1).clamp(min=1)
 
 
 def _place_unseen(boxes: np.ndarray, bins: np.ndarray, graph: SceneGraph, room,
@@ -255,19 +318,31 @@ def apply_offsets(centers: torch.Tensor, sizes: torch.Tensor, yaw: torch.Tensor,
             yaw + offsets[..., 6])
 
 
+def refine_height_plan(graph: SceneGraph, room_size: Sequence[float]) -> tuple:
+    """:func:`~pipeline.post.settle.height_plan`'s ``(floor, stacked)`` plus ``hung`` (the
+    objects that hang from the ceiling: every training room hangs its ceiling and pendant
+    lamps with their tops at the ceiling) and the ceiling's height, for
+    :func:`ground_objects`."""
+    floor, stacked = height_plan(graph)
+    hung = tuple(i for i, o in enumerate(graph.objects) if o.cls in vocab.HANGING_CLASSES)
+    return floor, stacked, hung, float(room_size[2])
+
+
 def ground_objects(centers: torch.Tensor, sizes: torch.Tensor, plan) -> torch.Tensor:
     """Centres (..., O, 3) with every standing object's bottom on what it stands on.
 
-    ``plan`` is :func:`~pipeline.post.settle.height_plan`'s: floor objects get
-    ``z = height / 2``, a stacked object ``z = top of its support + height / 2``, hanging ones
-    keep theirs. Differentiable in both
+    ``plan`` is :func:`~pipeline.post.settle.height_plan`'s ``(floor, stacked)``, or
+    :func:`refine_height_plan`'s ``(floor, stacked, hung, ceiling)``: floor objects get
+    ``z = height / 2``, a stacked object ``z = top of its support + height / 2``, a hung one
+    ``z = ceiling - height / 2``; the others keep theirs. Differentiable in both
     inputs; heights still change, only the vertical position is implied. Without it
     refinement lifts night stands and TV stands a few centimetres off the floor to match the
     depth at their outlines (30 validation targets from the fit start at 0.3x rates: 3D IoU
     0.404 -> 0.374 with heights free, 0.412 -> 0.386 grounded).
     """
-    floor, stacked = plan
-    if not floor and not stacked:
+    floor, stacked = plan[0], plan[1]
+    hung, ceiling = (plan[2], plan[3]) if len(plan) > 2 else ((), None)
+    if not floor and not stacked and not hung:
         return centers
     z = list(centers[..., 2].unbind(-1))
     h = sizes[..., 2]
@@ -275,6 +350,8 @@ def ground_objects(centers: torch.Tensor, sizes: torch.Tensor, plan) -> torch.Te
         z[i] = h[..., i] / 2
     for s, o in stacked:
         z[s] = z[o] + (h[..., o] + h[..., s]) / 2
+    for i in hung:
+        z[i] = ceiling - h[..., i] / 2
     return torch.cat([centers[..., :2], torch.stack(z, -1)[..., None]], -1)
 
 
@@ -386,13 +463,19 @@ def decoder_copy(generator):
 
 
 def point_warmup(generator, graph: SceneGraph, z: torch.Tensor, points: TargetPoints,
-                 settings: RefineSettings, room_size: Sequence[float]) -> torch.Tensor:
+                 settings: RefineSettings, room_size: Sequence[float],
+                 offsets: torch.Tensor | None = None, box_targets=None
+                 ) -> tuple[torch.Tensor, torch.Tensor | None]:
     """Latent codes ``z`` (A, O, 64) moved by ``settings.point_warmup_steps`` Adam steps on
-    ``alpha * size L1 + point term`` (no render), a new (A, O, 64) tensor.
+    ``alpha * size L1 + point term`` (no render): new ``(z (A, O, 64), offsets)``.
 
-    The decoder is a frozen copy of ``generator``'s (no weight gradients: half the backward
-    cost), and all A attempts decode in one batched pass; their losses are summed, and Adam is
-    elementwise, so each attempt moves exactly as it would alone.
+    With ``box_targets`` (:func:`fitted_box_targets`) the loss adds ``fit_box_weight`` times
+    the box term (:func:`box_term`), and the box ``offsets`` (A, O, 7; :func:`apply_offsets`)
+    move too, at ``settings.point_warmup_lr_offsets``, with the boxes grounded as refinement
+    grounds them; else the offsets are returned as given. The decoder is a frozen copy of
+    ``generator``'s (no weight gradients: half the backward cost), and all A attempts decode
+    in one batched pass; their losses are summed, and Adam is elementwise, so each attempt
+    moves exactly as it would alone.
     """
     frozen = decoder_copy(generator)
     for p in decoder_parameters(frozen):
@@ -401,15 +484,26 @@ def point_warmup(generator, graph: SceneGraph, z: torch.Tensor, points: TargetPo
     with torch.no_grad():
         _, start_sizes, _ = decoded_params(frozen, graph, z, room_size, settings)  # (A, O, 3)
     latents = torch.nn.Parameter(z.detach().clone())
-    optimizer = adam([{"params": [latents], "lr": settings.point_warmup_lr}])
+    groups = [{"params": [latents], "lr": settings.point_warmup_lr}]
+    moving, plan = None, ((), ())
+    if box_targets is not None and offsets is not None and settings.point_warmup_lr_offsets > 0:
+        moving = torch.nn.Parameter(offsets.detach().clone())
+        groups.append({"params": [moving], "lr": settings.point_warmup_lr_offsets})
+        if settings.ground_objects:
+            plan = refine_height_plan(graph, room_size)
+    optimizer = adam(groups)
     for _ in range(settings.point_warmup_steps):
-        centers, sizes, yaw = decoded_params(frozen, graph, latents, room_size, settings)
+        centers, sizes, yaw = apply_offsets(
+            *decoded_params(frozen, graph, latents, room_size, settings), moving)
+        centers = ground_objects(centers, sizes, plan)
         loss = (settings.alpha * size_l1(sizes, start_sizes)  # (A,) each
-                + point_box_terms(points, centers, sizes, yaw, object_classes)).sum()
+                + point_box_terms(points, centers, sizes, yaw, object_classes))
+        if box_targets is not None:
+            loss = loss + settings.fit_box_weight * box_term(centers, sizes, yaw, box_targets)
         optimizer.zero_grad(set_to_none=True)
-        loss.backward()
+        loss.sum().backward()
         optimizer.step()
-    return latents.detach()
+    return latents.detach(), (offsets if moving is None else moving.detach())
 
 
 def keep_optimizer_rows(optimizer: Adam, rows: Sequence[int]) -> dict:

@@ -18,9 +18,9 @@ from ..errors import InputError
 from ..graph.scene_graph import SceneGraph
 from .batched import TERM_NAMES, StepClock, lr_factor, optimizer_step, refine_batched
 from .decoding import (  # noqa: F401  (re-exported: the loop's public helpers)
-    adam, apply_offsets, boxes_to_metric, decoded_params, decoder_copy, decoder_parameters,
-    ground_objects, height_plan, initial_latents, layout_from_tensors, object_class_indices,
-    offsets_to, point_warmup)
+    adam, apply_offsets, box_term, boxes_to_metric, decoded_params, decoder_copy,
+    decoder_parameters, fitted_box_targets, ground_objects, height_plan, initial_latents,
+    layout_from_tensors, object_class_indices, offsets_to, point_warmup, refine_height_plan)
 from .losses import refinement_loss
 from .physics import graph_geometry, physical_terms
 from .points import TargetPoints, point_box_terms
@@ -51,7 +51,7 @@ def refine(generator, graph: SceneGraph, target_depth, target_labels, make_rende
         points: the target's object pixels in 3D (:func:`target_points`); needed when
             ``settings.point_weight`` or ``settings.point_warmup_steps`` is non-zero.
         fitted: boxes fitted to the target (:func:`pipeline.render.lift.fit_views`); needed by
-            ``init="fit"``.
+            ``init="fit"``, and by the box term of another start (``fit_box_weight``).
     """
     from tqdm.auto import tqdm
 
@@ -72,23 +72,31 @@ def refine(generator, graph: SceneGraph, target_depth, target_labels, make_rende
     z_all = initial_latents(generator, graph, settings, ground_truth, fitted)  # (A, O, 64)
     fit_start = settings.init == "fit" and fitted is not None and fitted is not False
     z_start = z_all
-    if settings.point_warmup_steps and not (fit_start and settings.box_offsets):
-        z_start = point_warmup(generator, graph, z_all, points, settings, room_size)
     start_offsets = None  # (A, O, 7)
     if settings.box_offsets:
         start_offsets = torch.zeros(settings.attempts, graph.num_objects, 7)
-        if fit_start:  # the offsets put every attempt's start exactly on its fitted layout
-            layouts = initial_latents(generator, graph, settings, ground_truth, fitted,
-                                      return_layouts=True)
-            with torch.no_grad():
-                c, s, y = decoded_params(decoder_copy(generator), graph, z_start, room_size,
-                                         settings)
-            start_offsets = offsets_to(layouts, c, s, y)
+    initial_offsets = start_offsets  # where each attempt's "before" layout stands
+    box_targets = None
+    if settings.fit_box_weight > 0 and not fit_start and fitted is not None \
+            and fitted is not False:
+        box_targets = fitted_box_targets(generator, graph, z_all, fitted, room_size, settings)
+    if settings.point_warmup_steps and not (fit_start and settings.box_offsets):
+        z_start, start_offsets = point_warmup(generator, graph, z_all, points, settings,
+                                              room_size, start_offsets, box_targets)
+    if fit_start and settings.box_offsets:
+        # the offsets put every attempt's start exactly on its fitted layout
+        layouts = initial_latents(generator, graph, settings, ground_truth, fitted,
+                                  return_layouts=True)
+        with torch.no_grad():
+            c, s, y = decoded_params(decoder_copy(generator), graph, z_start, room_size,
+                                     settings)
+        start_offsets = initial_offsets = offsets_to(layouts, c, s, y)
     t_warm = time.perf_counter() - t_start
     bar = tqdm(total=settings.attempts * settings.steps, disable=not settings.progress,
                desc="refine", unit="step", dynamic_ncols=True, mininterval=0.5)
     common = dict(room_size=room_size, z_prior=z_all, z_start=z_start,
-                  start_offsets=start_offsets, points=points,
+                  start_offsets=start_offsets, initial_offsets=initial_offsets,
+                  box_targets=box_targets, points=points,
                   object_classes=object_classes, geometry=geometry, bar=bar)
     try:
         run = refine_batched if settings.batched else refine_sequential
@@ -130,12 +138,13 @@ def _render_layout(renderer, layout: Layout, params_type, seed: int, settings: R
 
 def refine_sequential(generator, graph: SceneGraph, tdepth, tlabels, make_renderer, params_type,
                       settings: RefineSettings, *, room_size, z_prior, z_start, start_offsets,
-                      points, object_classes, geometry, bar=None):
+                      initial_offsets, points, object_classes, geometry, box_targets=None,
+                      bar=None):
     """The attempts one after another, each with its own decoder copy and optimizer (same
     returns as :func:`pipeline.refine.batched.refine_batched`; no coarse phase or dropping)."""
     records, step_seconds, final_views, start_views, renderers = [], [], [], [], []
     clock = StepClock()
-    plan = height_plan(graph) if settings.ground_objects else ((), ())
+    plan = refine_height_plan(graph, room_size) if settings.ground_objects else ((), ())
     for a in range(settings.attempts):
         gen = decoder_copy(generator)  # per attempt: never touch the caller's weights or grads
         z = torch.nn.Parameter(z_start[a].clone(), requires_grad=settings.refines_latents)
@@ -154,7 +163,8 @@ def refine_sequential(generator, graph: SceneGraph, tdepth, tlabels, make_render
         optimizer = adam(groups, lambda t: lr_factor(settings, t))  # once per attempt
         with torch.no_grad():  # the attempt's start: the prior sample (before any warm-up)
             c0, s0, y0 = apply_offsets(*decoded_params(gen, graph, z_prior[a], room_size,
-                                                       settings), offsets)
+                                                       settings),
+                                       None if initial_offsets is None else initial_offsets[a])
             c0 = ground_objects(c0, s0, plan)
         initial_sizes = s0.detach().clone()
         renderer = make_renderer(initial_sizes.cpu().numpy().astype(np.float64))
@@ -177,10 +187,12 @@ def refine_sequential(generator, graph: SceneGraph, tdepth, tlabels, make_render
                     if settings.point_weight > 0 else None
                 physics = physical_terms(geometry, centers, sizes, yaw) if geometry is not None \
                     else None
+                box = None if box_targets is None else box_term(
+                    centers, sizes, yaw, tuple(x[a] for x in box_targets))
                 lt = refinement_loss(views.depth, views.semantics, sizes, initial_sizes,
                                      tdepth, tlabels, settings,
                                      cand_labels=torch.as_tensor(views.labels),
-                                     point_term=point_term, physics=physics)
+                                     point_term=point_term, physics=physics, box=box)
                 clock.lap("loss")
             values = lt.as_floats()
             if step == 0:

@@ -145,10 +145,11 @@ class LossTerms:
     points: torch.Tensor | None = None  # the 3D point term, when used
     physics: dict | None = None  # PHYSICS_TERMS -> hinge (metres), when used
     plain_depth: torch.Tensor | None = None  # the per-pixel depth MSE, when used (delta > 0)
+    box: torch.Tensor | None = None  # the box term, when used (fit_box_weight > 0)
 
     def _parts(self) -> dict[str, torch.Tensor | None]:
         parts = {k: getattr(self, k)
-                 for k in ("total", "size", "depth", "plain_depth", "semantic", "points")}
+                 for k in ("total", "size", "depth", "plain_depth", "semantic", "points", "box")}
         for k in PHYSICS_TERMS:
             parts[k] = None if self.physics is None else self.physics.get(k)
         return parts
@@ -183,12 +184,13 @@ def candidate_class_weights(cand_semantics: torch.Tensor, cand_labels: torch.Ten
 
 def refinement_loss(cand_depth, cand_semantics, sizes, initial_sizes, target_depth, target_labels,
                     settings: RefineSettings, cand_labels=None, point_term=None,
-                    physics: dict | None = None) -> LossTerms:
+                    physics: dict | None = None, box=None) -> LossTerms:
     """``alpha * size L1 + beta * class-conditioned depth L2 + delta * per-pixel depth L2 +
     gamma * semantic CE`` (defaults: beta 0, delta 1), ``+ point_weight * point_term`` when a
     3D point term is given, ``+ relation_weight * relation + penetration_weight * penetration
     + outside_weight * outside`` when the physical hinges of
-    :func:`pipeline.refine.physics.physical_terms` are given.
+    :func:`pipeline.refine.physics.physical_terms` are given, ``+ fit_box_weight * box`` when
+    the box term (:func:`pipeline.refine.decoding.box_term`) is given.
 
     Shapes: cand_depth (H, W); cand_semantics (C, H, W); sizes, initial_sizes (O, 3);
     target_depth (H, W); target_labels (H, W); cand_labels (H, W) (needed unless
@@ -213,7 +215,9 @@ def refinement_loss(cand_depth, cand_semantics, sizes, initial_sizes, target_dep
     if physics is not None:
         for name in PHYSICS_TERMS:
             total = total + getattr(settings, f"{name}_weight") * physics[name]
-    return LossTerms(total, size, depth, sem, point_term, physics, plain_depth)
+    if box is not None:
+        total = total + settings.fit_box_weight * box
+    return LossTerms(total, size, depth, sem, point_term, physics, plain_depth, box)
 
 
 # --------------------------------------------------------------------------- image metrics

@@ -86,7 +86,7 @@ def _label_image(labels: np.ndarray) -> np.ndarray:
     return colours[np.clip(labels, 0, len(colours) - 1)]
 
 
-def _topdown(ax, layout: Layout | None, title: str) -> None:
+def _topdown(ax, layout: Layout | None, title: str, camera=None) -> None:
     from ..render.plot import plot_layout
 
     if layout is None:
@@ -95,13 +95,14 @@ def _topdown(ax, layout: Layout | None, title: str) -> None:
                 transform=ax.transAxes, fontsize=8)
         ax.set_axis_off()
         return
-    plot_layout(layout, ax, title, legend=False)
+    plot_layout(layout, ax, title, legend=False, camera=camera)
     ax.title.set_fontsize(9)
 
 
 def write_sheet(path: Path, tdepth, tlabels, result: RefineResult, metrics: dict,
-                ground_truth: Layout | None) -> None:
-    """PNG: rows semantics | depth | top-down; columns target | initial | refined."""
+                ground_truth: Layout | None, camera=None) -> None:
+    """PNG: rows semantics | depth | top-down; columns target | initial | refined. ``camera``
+    (the target's) is marked in the top-down plans."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.patches import Patch
@@ -129,11 +130,11 @@ def write_sheet(path: Path, tdepth, tlabels, result: RefineResult, metrics: dict
     fig.colorbar(im, cax=cax)
     cax.tick_params(labelsize=7)
     fmt = lambda v: "n/a" if v is None else f"{v:.3f}"  # noqa: E731
-    _topdown(axes[2, 0], ground_truth, "ground truth (top-down)")
+    _topdown(axes[2, 0], ground_truth, "ground truth (top-down)", camera)
     _topdown(axes[2, 1], result.initial,
-             f"initial: IoU {fmt(b['iou_3d'])}, SG acc {fmt(b['scene_graph_accuracy'])}")
+             f"initial: IoU {fmt(b['iou_3d'])}, SG acc {fmt(b['scene_graph_accuracy'])}", camera)
     _topdown(axes[2, 2], result.refined,
-             f"refined: IoU {fmt(a['iou_3d'])}, SG acc {fmt(a['scene_graph_accuracy'])}")
+             f"refined: IoU {fmt(a['iou_3d'])}, SG acc {fmt(a['scene_graph_accuracy'])}", camera)
     present = sorted(set(np.unique(labels[0]).tolist()) | set(np.unique(labels[1]).tolist()) | set(np.unique(labels[2]).tolist()))
     colours = _label_image(np.array(present))
     handles = [Patch(color=colours[i], label=vocab.OBJECT_CLASSES[k] if k else "room shell")

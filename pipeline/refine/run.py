@@ -209,7 +209,7 @@ def refine_inputs(inputs: RefineInputs, generator, settings: RefineSettings
     points = fitted = None
     if settings.point_weight > 0 or settings.point_warmup_steps > 0:
         points = target_points(inputs.depth, inputs.labels, inputs.camera, seed=settings.seed)
-    if settings.init == "fit":
+    if settings.init == "fit" or settings.fit_box_weight > 0:
         fitted = fitted_target(inputs, generator.typical_sizes()
                                if settings.fit_hidden_sides else None,
                                generator.size_ranges() if settings.fit_size_ranges else None)
@@ -298,7 +298,7 @@ def refine_target(target_path: str | Path | None = None, graph_path: str | Path 
             write_target(tmp / f"{name}.exr",
                          _target_image(views, inputs.graph, inputs.room_size, lay))
         write_sheet(tmp / "sheet.png", inputs.depth, inputs.labels, result, metrics,
-                    inputs.ground_truth)
+                    inputs.ground_truth, inputs.camera)
         metrics["seconds_total"] = _num(time.perf_counter() - t0)
         (tmp / "metrics.json").write_text(json.dumps(metrics, indent=1))
     return RefineRun(out, OUTPUT_FILES, metrics, result)

@@ -111,6 +111,25 @@ class RefineSettings:
             1e-3) pulled boxes to the points at the cost of the scene graph (8 test rooms,
             64^2, 30 x 3: scene-graph accuracy 0.79 -> 0.48, 3D IoU 0.18 -> 0.14).
         point_warmup_lr: Adam learning rate of those steps.
+        fit_box_weight: from a start other than the fit, the weight of the box term
+            (:func:`pipeline.refine.decoding.box_term`: each object the exemplar fit found in
+            the target, matched to a node as ``init="fit"`` matches it, pulls its decoded box
+            towards the fitted box: squared centre distance plus squared size difference,
+            plus a small cost for turning away from the fitted yaw), in the warm-up and in
+            every rendering step; 0: off. It needs the ``fitted``
+            argument of :func:`refine` (``refine_inputs`` fits the target when it is on).
+            The image terms only see where boxes overlap on screen and the point term only
+            pulls a class's boxes to its points; the fit says which box goes where, and how
+            big the side the camera cannot see is. Validation targets (val 0-29, clear
+            cameras, 6 x 60 at 128^2, prior start; 3D IoU / scene-graph accuracy /
+            objects in collision after): 0 (off) 0.339 / 0.946 / 0.000; in the warm-up only
+            (weight 20) 0.321; in both, without the yaw part: 5 0.438 / 0.931 / 0.020, 10
+            0.440 / 0.915 / 0.038, 20 0.455 / 0.910 / 0.044 (with relation weight 30: 0.436 /
+            0.924 / 0.064); weight 5 with the yaw part (the default) 0.474 / 0.938 / 0.022.
+        point_warmup_lr_offsets: with the box term and ``box_offsets``, the warm-up also
+            moves the per-object box offsets at this rate (the codes move objects as the
+            decoder couples them; the offsets let each box go on to its own fit). The
+            attempts' "before" layouts stay the prior samples.
 
             Measured on those 8 rooms (test 20-27; final mean 3D IoU / depth-MSE improvement /
             scene-graph accuracy): paper's loss alone 0.180 / 88 % / 0.79; + point term
@@ -159,7 +178,9 @@ class RefineSettings:
         fit_posterior_scale: with ``init="fit"``, the posterior noise scale of the starts
             (0: every attempt starts at the posterior mean of its start layout).
         ground_objects: keep every standing object's bottom on the floor or on its ``on``
-            support (:func:`pipeline.refine.decoding.ground_objects`); hanging lamps move freely.
+            support and every hanging lamp's top at the ceiling
+            (:func:`pipeline.refine.decoding.ground_objects`); with ``init="fit"`` the start
+            is grounded and hung the same way.
         fit_hidden_sides: with ``init="fit"``, complete the plan sides the camera could not
             see to the generator's typical size of the class
             (:func:`pipeline.render.lift.complete_hidden_sides`); False keeps the boxes as seen.
@@ -205,6 +226,8 @@ class RefineSettings:
     point_weight: float = 5.0
     point_warmup_steps: int = 50
     point_warmup_lr: float = 0.08
+    fit_box_weight: float = 5.0
+    point_warmup_lr_offsets: float = 0.05
     batched: bool = True
     coarse_fraction: float = 0.5
     coarse_factor: int = 2
@@ -305,7 +328,8 @@ class RefineSettings:
             )
         for name in ("lr_latent", "lr_decoder", "alpha", "beta", "gamma", "yaw_temperature",
                      "min_size_m", "semantic_temperature", "lr_final_fraction", "delta",
-                     "point_weight", "point_warmup_lr",
+                     "point_weight", "point_warmup_lr", "fit_box_weight",
+                     "point_warmup_lr_offsets",
                      "metric_semantic_temperature", "relation_weight", "penetration_weight",
                      "outside_weight", "fit_posterior_scale", "lr_offsets", "fit_lr_scale"):
             value = getattr(self, name)

@@ -35,6 +35,7 @@ CAMERA_FORMAT = "sln-camera/1"
 DEFAULT_FOV_DEG = 104.0  # horizontal, as the authors' refinement camera
 DEFAULT_PITCH_RAD = 0.4  # downwards
 DEFAULT_WALL_OFFSET_M = 0.02  # in front of the y = 0 wall, so the wall itself is behind the lens
+CAMERA_WALLS = ("near", "far", "left", "right")  # Camera.for_room(wall=...)
 
 
 def _vec3(value: Any, name: str) -> tuple[float, float, float]:
@@ -104,6 +105,7 @@ class Camera:
         height_fraction: float = 0.5,
         wall_offset_m: float = DEFAULT_WALL_OFFSET_M,
         height: int | None = None,
+        wall: str = "near",
     ) -> "Camera":
         """The paper's camera for a room of size ``(X, Y, Z)`` metres.
 
@@ -113,19 +115,30 @@ class Camera:
             fov_deg: horizontal field of view.
             pitch_rad: downward pitch of the view direction.
             height_fraction: eye height as a fraction of the room height (0.5 = mid height).
-            wall_offset_m: distance of the eye in front of the ``y = 0`` wall.
+            wall_offset_m: distance of the eye in front of its wall.
+            wall: which wall the camera stands at, looking across the room: ``"near"`` (the
+                paper's: ``y = 0``, looking along +y), ``"far"`` (``y = Y``, along -y),
+                ``"left"`` (``x = 0``, along +x) or ``"right"`` (``x = X``, along -x); centred
+                on that wall.
         """
         size = np.asarray(room_size, dtype=np.float64)
         if size.shape != (3,) or not np.all(np.isfinite(size)) or np.any(size <= 0):
             raise InputError(f"camera: room size must be three positive numbers, got {room_size!r}")
         if not 0 < height_fraction < 1:
             raise InputError(f"camera: height_fraction must be in (0, 1), got {height_fraction!r}")
-        if not 0 < wall_offset_m < size[1]:
+        if wall not in CAMERA_WALLS:
+            raise InputError(f"camera: wall must be one of {', '.join(CAMERA_WALLS)}, got {wall!r}")
+        across = 0 if wall in ("left", "right") else 1  # the axis the camera looks along
+        if not 0 < wall_offset_m < size[across]:
             raise InputError(
-                f"camera: wall_offset_m must be in (0, room depth {size[1]}), got {wall_offset_m!r}"
+                f"camera: wall_offset_m must be in (0, room depth {size[across]}), got "
+                f"{wall_offset_m!r}"
             )
-        origin = np.array([size[0] / 2, wall_offset_m, size[2] * height_fraction])
-        direction = np.array([0.0, math.cos(pitch_rad), -math.sin(pitch_rad)])
+        sign = 1.0 if wall in ("near", "left") else -1.0  # looking along +axis or -axis
+        origin = np.array([size[0] / 2, size[1] / 2, size[2] * height_fraction])
+        origin[across] = wall_offset_m if sign > 0 else size[across] - wall_offset_m
+        direction = np.array([0.0, 0.0, -math.sin(pitch_rad)])
+        direction[across] = sign * math.cos(pitch_rad)
         return cls(
             origin=tuple(origin), target=tuple(origin + direction), up=(0.0, 0.0, 1.0),
             fov_deg=fov_deg, width=resolution, height=resolution if height is None else height,

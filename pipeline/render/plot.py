@@ -40,8 +40,11 @@ def _draw_rank(layout: Layout, i: int) -> int:
 
 
 def plot_layout(layout: Layout, ax=None, title: str | None = None, *, legend: bool = True,
-                ticks: bool = True):
-    """Draw one layout top-down on ``ax`` (a new Figure's axes when None); returns the axes."""
+                ticks: bool = True, camera=None):
+    """Draw one layout top-down on ``ax`` (a new Figure's axes when None); returns the axes.
+
+    ``camera`` (a :class:`pipeline.render.camera.Camera`): mark its eye and view direction;
+    None: label the near wall, where the paper's default camera stands."""
     from matplotlib.figure import Figure
     from matplotlib.patches import Polygon, Rectangle
 
@@ -80,8 +83,18 @@ def plot_layout(layout: Layout, ax=None, title: str | None = None, *, legend: bo
     ax.set_xlim(-pad, X + pad)
     ax.set_ylim(-pad - 0.15, Y + pad)
     ax.set_aspect("equal")
-    ax.text(X / 2, -0.05, "camera wall (y = 0)", ha="center", va="top", fontsize=7,
-            color="#555555")
+    if camera is None:
+        ax.text(X / 2, -0.05, "camera wall (y = 0)", ha="center", va="top", fontsize=7,
+                color="#555555")
+    else:
+        eye = np.asarray(camera.origin, np.float64)[:2]
+        view = np.asarray(camera.target, np.float64)[:2] - eye
+        view = 0.35 * view / max(float(np.linalg.norm(view)), 1e-9)
+        ax.annotate("", xy=eye + view, xytext=eye, zorder=30,
+                    arrowprops=dict(arrowstyle="-|>", color="#d62728", linewidth=1.4))
+        ax.plot(*eye, marker="o", color="#d62728", markersize=4, zorder=30)
+        ax.text(X / 2, -0.05, "the dot and arrow: camera", ha="center", va="top",
+                fontsize=7, color="#555555")
     ax.set_xlabel("x (m)", fontsize=8)
     ax.set_ylabel("y (m)", fontsize=8)
     ax.tick_params(labelsize=7)

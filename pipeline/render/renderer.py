@@ -467,9 +467,14 @@ def primary_silhouette_backward(integrator, scene, sensor, grad_image, seed: int
     dr.backward_from(motion * weight)
 
 
-def objects_around_camera(layout: Layout, camera: Camera) -> list[int]:
+def objects_around_camera(layout: Layout, camera: Camera, clearance_m: float = 0.0
+                          ) -> list[int]:
     """Indices of the objects whose (rotated) box contains the camera's eye: their inside is all
-    that camera sees (e.g. a wardrobe against the near wall in front of the default camera)."""
+    that camera sees (e.g. a wardrobe against the near wall in front of the default camera).
+
+    With ``clearance_m`` > 0 an object also counts when the eye, at a height within its box's,
+    is less than that far from its footprint in plan: an object a few centimetres in front of
+    the lens (a TV's back, a wardrobe standing just off the wall) fills the image as well."""
     from ..data.layout import footprint_corners
 
     eye = np.asarray(camera.origin)
@@ -480,8 +485,15 @@ def objects_around_camera(layout: Layout, camera: Camera) -> list[int]:
             continue
         edges = np.roll(quad, -1, 0) - quad  # counter-clockwise: inside = left of every edge
         rel = eye[:2] - quad
-        if np.all(edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0] >= 0):
+        cross = edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0]
+        if np.all(cross >= 0):
             out.append(i)
+            continue
+        if clearance_m > 0:
+            t = np.clip((rel * edges).sum(1) / np.maximum((edges ** 2).sum(1), 1e-12), 0, 1)
+            gap = np.linalg.norm(rel - t[:, None] * edges, axis=1).min()  # eye to the outline
+            if gap < clearance_m:
+                out.append(i)
     return out
 
 

@@ -34,16 +34,41 @@ def make_target(layout: Layout, graph: SceneGraph | None = None, *, resolution: 
 
     Args:
         layout: the known layout. graph: its scene graph (None: :func:`target_graph`).
-        resolution: image side; camera: None for ``Camera.for_room(room, resolution)``.
+        resolution: image side; camera: None for :func:`clear_camera` (the paper's camera,
+            or the first other wall's whose view no object blocks).
     """
     from .camera import Camera
     from .exr import TargetImage
     from .renderer import RenderSettings, render_layout
 
     graph = graph if graph is not None else target_graph(layout, seed)
-    camera = camera if camera is not None else Camera.for_room(layout.room_size, resolution)
+    camera = camera if camera is not None else clear_camera(layout, resolution)
     views = render_layout(layout, camera, RenderSettings(spp=spp, seed=seed))
     return TargetImage.from_views(views, graph, layout.room_size, layout)
+
+
+CAMERA_CLEARANCE_M = 0.3  # an object nearer the eye than this fills the target image
+
+
+def clear_camera(layout: Layout, resolution: int = 128,
+                 clearance_m: float = CAMERA_CLEARANCE_M):
+    """The paper's camera (``Camera.for_room``, at the near wall) unless an object blocks it,
+    else the same camera at the first of the far, left and right walls that no object blocks
+    (the near camera when every wall is blocked).
+
+    Blocked: the eye is inside an object's box or, at a height within it, less than
+    ``clearance_m`` from its footprint (:func:`pipeline.render.renderer.objects_around_camera`).
+    Rooms put wardrobes, shelves and TVs against the near wall too, and a target seen from
+    inside a wardrobe shows nothing of the room: 3 of the first 30 validation rooms (an
+    unblocked room keeps the paper's camera exactly)."""
+    from .camera import CAMERA_WALLS, Camera
+    from .renderer import objects_around_camera
+
+    cameras = [Camera.for_room(layout.room_size, resolution, wall=w) for w in CAMERA_WALLS]
+    for camera in cameras:
+        if not objects_around_camera(layout, camera, clearance_m):
+            return camera
+    return cameras[0]
 
 
 def held_out_layouts(n: int, start: int = 0, split: str = "test") -> list[Layout]:
