@@ -35,9 +35,8 @@ def make_target(layout: Layout, graph: SceneGraph | None = None, *, resolution: 
     Args:
         layout: the known layout. graph: its scene graph (None: :func:`target_graph`).
         resolution: image side; camera: None for :func:`clear_camera` (the paper's camera,
-            or the first other wall's whose view no object blocks).
+            or the same camera at the first other wall that no object blocks).
     """
-    from .camera import Camera
     from .exr import TargetImage
     from .renderer import RenderSettings, render_layout
 
