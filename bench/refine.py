@@ -298,6 +298,12 @@ def run_benchmark(*, targets: str | Path | None = None, n: int | None = None, st
     out = Path(out)
     checkpoint = str(checkpoint or DEFAULT_CHECKPOINT)
     load_generator(checkpoint, "cpu", kind="sln")  # fail early, in this process, on a bad checkpoint
+    # Every row starts from the prior sample (the paper's start) unless it says otherwise
+    # (``fit``, ``paper``); run_refine.py's default start is the fit.
+    # (checked before any target is rendered: a bad --set leaves nothing behind)
+    base = RefineSettings(steps=steps, attempts=attempts, resolution=resolution, seed=seed,
+                          progress=False, **({} if spp is None else {"spp": spp}),
+                          **{"init": "prior", **(overrides or {})})
     if n is not None:
         from pipeline.render.targets import write_held_out_targets
 
@@ -312,11 +318,6 @@ def run_benchmark(*, targets: str | Path | None = None, n: int | None = None, st
                              "target EXRs")
     for p in paths:  # validate every target before spending time
         load_inputs(p, resolution=resolution)
-    # Every row starts from the prior sample (the paper's start) unless it says otherwise
-    # (``fit``, ``paper``); run_refine.py's default start is the fit.
-    base = RefineSettings(steps=steps, attempts=attempts, resolution=resolution, seed=seed,
-                          progress=False, **({} if spp is None else {"spp": spp}),
-                          **{"init": "prior", **(overrides or {})})
     jobs = []
     for v in variants:
         for i, p in enumerate(paths):
