@@ -55,8 +55,8 @@ def layout_scores(layout, graph, ranges: dict) -> dict:
     return {"held": int(held.sum()), "relations": int(held.size),
             "colliding": int(colliding.sum()), "objects": len(classes),
             "plausible": int(metrics.sizes_plausible(classes, layout.boxes, ranges).sum()),
-            "floating": int(metrics.unsupported_objects(layout.boxes, layout.angle_bins,
-                                                        classes).sum()),
+            "floating": int(metrics.unsupported_objects(
+                layout.boxes, layout.angle_bins, classes, ceiling=layout.room_size[2]).sum()),
             "collides": bool(len(hit.pairs))}
 
 

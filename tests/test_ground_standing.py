@@ -47,3 +47,42 @@ def test_post_processing_grounds_before_settling():
     raw = post_process_boxes(boxes, np.zeros(2, dtype=int), g, (4.0, 4.0, 2.8), repair=False,
                              settle=False)
     np.testing.assert_array_equal(raw, boxes)
+
+
+def test_hanging_objects_are_hung_from_the_ceiling_when_it_is_given():
+    from pipeline.post.settle import hanging_objects
+
+    graph = _graph()
+    assert hanging_objects(graph) == (3,)
+    boxes = np.array([[1.0, 0.0, 1.5, 3.0, 2.0, 2.1],
+                      [0.0, 0.0, 0.2, 0.5, 0.5, 0.8],
+                      [0.1, 0.1, 1.0, 0.3, 0.3, 1.3],
+                      [2.0, 2.0, 2.2, 2.3, 2.3, 2.6],   # pendant lamp 0.4 m tall, 0.2 m short
+                      [0.5, 2.5, 0.0, 2.5, 3.5, 0.01],
+                      [3.0, 3.0, -0.1, 3.5, 3.5, 0.8]])
+    out = ground_standing_objects(boxes, graph, ceiling=2.8)
+    np.testing.assert_allclose(out[3], [2.0, 2.0, 2.4, 2.3, 2.3, 2.8])
+    np.testing.assert_array_equal(out[:3], ground_standing_objects(boxes, graph)[:3])
+    # Taller than the room: it spans floor to ceiling.
+    tall = ground_standing_objects(boxes, graph, ceiling=0.3)
+    np.testing.assert_allclose(tall[3, [2, 5]], [0.0, 0.3])
+    with pytest.raises(ValueError, match="ceiling"):
+        ground_standing_objects(boxes, graph, ceiling=float("nan"))
+
+
+def test_a_pendant_lamp_the_graph_puts_on_a_table_is_not_hung():
+    from pipeline.post.settle import hanging_objects
+
+    g = SceneGraph([GraphObject("table"), GraphObject("pendant_lamp")], [(1, "on", 0)])
+    assert hanging_objects(g) == ()
+
+
+def test_delivered_layouts_hang_lamps_from_the_ceiling():
+    g = SceneGraph([GraphObject("double_bed"), GraphObject("pendant_lamp")],
+                   [(1, "behind", 0)])
+    boxes = np.array([[1.0, 0.5, 0.0, 2.6, 2.5, 0.9], [1.5, 3.0, 2.0, 1.9, 3.4, 2.4]])
+    out = post_process_boxes(boxes, np.zeros(2, dtype=int), g, (4.0, 4.0, 2.8))
+    assert out[1, 5] == pytest.approx(2.8) and out[1, 2] == pytest.approx(2.4)
+    raw = post_process_boxes(boxes, np.zeros(2, dtype=int), g, (4.0, 4.0, 2.8), repair=False,
+                             settle=False)
+    np.testing.assert_array_equal(raw, boxes)

@@ -336,3 +336,20 @@ def test_unsupported_objects_hand_computed():
                                            ["nightstand", "table_lamp"]).any()
     with pytest.raises(ValueError, match="classes"):
         metrics.unsupported_objects(boxes, np.zeros(6, dtype=int), classes[:2])
+
+
+def test_unsupported_objects_judges_hanging_lamps_by_the_ceiling_when_given():
+    """With the ceiling: a pendant lamp whose top is within 5 cm of it hangs; 10 cm short of
+    it, it floats; one standing on the floor or on a table rests like a table lamp."""
+    boxes = np.array([
+        [2.0, 2.0, 2.0, 2.3, 2.3, 2.76],    # 0 top 4 cm under a 2.8 m ceiling: hangs
+        [1.0, 1.0, 2.0, 1.3, 1.3, 2.7],     # 1 top 10 cm under it: floats
+        [3.0, 3.0, 0.0, 3.3, 3.3, 0.4],     # 2 on the floor: rests
+        [0.0, 0.0, 0.0, 0.8, 0.8, 0.7],     # 3 table
+        [0.2, 0.2, 0.7, 0.5, 0.5, 1.0],     # 4 ceiling lamp set on the table: rests
+    ])
+    classes = ["pendant_lamp", "pendant_lamp", "pendant_lamp", "table", "ceiling_lamp"]
+    bins = np.zeros(5, dtype=int)
+    assert metrics.unsupported_objects(boxes, bins, classes, ceiling=2.8).tolist() == [
+        False, True, False, False, False]
+    assert not metrics.unsupported_objects(boxes, bins, classes).any()  # no ceiling: not judged

@@ -37,7 +37,8 @@ def test_shipped_samples_are_plausible(shipped, which):
             bad = [f"{c} {np.round(lay.boxes[k, 3:] - lay.boxes[k, :3], 2).tolist()}"
                    for k, c in enumerate(classes) if not ok[k]]
             assert not bad, f"{'raw' if raw else 'delivered'} sizes outside their range: {bad}"
-            floating = metrics.unsupported_objects(lay.boxes, lay.angle_bins, classes)
+            floating = metrics.unsupported_objects(lay.boxes, lay.angle_bins, classes,
+                                                   ceiling=lay.room_size[2])
             up = [f"{c} at {lay.boxes[k, 2]:.2f} m" for k, c in enumerate(classes) if floating[k]]
             assert not up, f"{'raw' if raw else 'delivered'} objects resting on nothing: {up}"
             if not raw:

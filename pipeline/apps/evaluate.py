@@ -124,7 +124,8 @@ class MethodScores:
         plausibility: ``{"raw": {...}, "delivered": {...}}`` over all proposals, each with
             ``col_obj`` (share of objects in a colliding pair, PhyScene's Col_obj),
             ``col_scene`` (share of layouts with any), ``floating`` (share of objects resting
-            on nothing, :func:`pipeline.eval.metrics.unsupported_objects`),
+            on nothing, hanging lamps whose tops miss the ceiling included,
+            :func:`pipeline.eval.metrics.unsupported_objects`),
             ``size_plausible`` (share of objects whose three sizes lie in the class's
             training range, 0.5-99.5 % widened 10 %),
             ``size_distance`` (per-class Wasserstein distance of log sizes to the references),
@@ -319,7 +320,8 @@ def _score_graph(acc: _Scores, graph: SceneGraph, ref: Layout, exempt: np.ndarra
             ("delivered", prop.delivered_boxes, prop.delivered_bins, acc.acc_delivered[-1])):
         phys = acc.physical[kind]
         for boxes, bins in zip(all_boxes, all_bins):
-            phys.add(boxes, bins, classes, exempt_all, settings.size_ranges, ms.collision_fraction)
+            phys.add(boxes, bins, classes, exempt_all, settings.size_ranges, ms.collision_fraction,
+                     ceiling=room[2])
         phys.add_accuracy(graph.num_objects, first.satisfied)
 
 

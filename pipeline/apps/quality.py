@@ -20,8 +20,9 @@ and the **delivered** layout (after the post-processing of
 * ``col_obj`` / ``col_scene``: share of objects in a colliding pair / of layouts with any
   (:func:`pipeline.eval.metrics.objects_in_collision`; pairs the ground truth or the graph stacks,
   and rugs, are exempt);
-* ``floating``: share of objects resting on nothing (not hanging, bottom above the floor and
-  over no other object's top; :func:`pipeline.eval.metrics.unsupported_objects`);
+* ``floating``: share of objects resting on nothing (bottom above the floor and over no other
+  object's top) or, for hanging lamps, hanging from nothing (top below the ceiling;
+  :func:`pipeline.eval.metrics.unsupported_objects`);
 * ``size_plausible``: share of objects whose width, depth and height all lie in the class's
   training range (0.5-99.5 percentile widened 10 %, :func:`pipeline.data.sizes.class_size_ranges`);
 * ``size_distance``: per-class Wasserstein distance of log sizes to the reference split's;
@@ -130,7 +131,7 @@ class _Tally:
             t[1] += len(sat)
             self.physical.add_accuracy(graph.num_objects, sat)
         self.physical.add(boxes, bins, classes, exempt, ranges,
-                          metrics.MetricSettings.collision_fraction)
+                          metrics.MetricSettings.collision_fraction, ceiling=room[2])
         inside = metrics.objects_in_room(boxes, bins, room, tolerance)
         self.outside += int((~inside).sum())
 

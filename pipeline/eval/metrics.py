@@ -496,13 +496,17 @@ SUPPORT_TOLERANCE_M = 0.05  # a bottom this close to the floor or to a top rests
 
 def unsupported_objects(boxes: np.ndarray, angle_bins: np.ndarray, classes: Sequence[str], *,
                         tolerance: float = SUPPORT_TOLERANCE_M,
-                        min_overlap: float = 0.1) -> np.ndarray:
-    """(O,) bool: objects that float, resting on nothing.
+                        min_overlap: float = 0.1, ceiling: float | None = None) -> np.ndarray:
+    """(O,) bool: objects that float, resting on nothing and hanging from nothing.
 
     An object floats when its class does not hang from the ceiling
     (:data:`pipeline.graph.vocab.HANGING_CLASSES`), its bottom is more than ``tolerance``
     above the floor, and no other object's top lies within ``tolerance`` of its bottom
-    under at least ``min_overlap`` of its footprint area (rotated footprints). The test needs
+    under at least ``min_overlap`` of its footprint area (rotated footprints). Given the
+    room's ``ceiling`` height (metres), an object of a hanging class floats when its top is
+    more than ``tolerance`` below the ceiling and its bottom more than ``tolerance`` above the
+    floor (a pendant lamp with no cord; one set on the floor or on furniture counts as
+    standing, and is judged as above); without it hanging classes never float. The test needs
     no scene graph, so layouts of other systems are scored alike; a bed 1.5 m in the air is
     implausible whatever the graph said.
 
@@ -515,6 +519,9 @@ def unsupported_objects(boxes: np.ndarray, angle_bins: np.ndarray, classes: Sequ
     if len(classes) != n:
         raise ValueError(f"unsupported_objects: {n} boxes but {len(classes)} classes")
     hangs = np.array([c in vocab.HANGING_CLASSES for c in classes], dtype=bool)
+    if ceiling is not None:
+        # Hung: top at the ceiling. Otherwise a hanging lamp must stand like anything else.
+        hangs &= b[:, 5] >= float(ceiling) - tolerance
     out = ~hangs & (b[:, 2] > tolerance)
     if not out.any():
         return out

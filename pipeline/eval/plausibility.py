@@ -21,13 +21,18 @@ class PlausibilityTally:
         self.sizes: dict[str, list] = {}
         self.by_size: dict[str, list[int]] = {}
 
-    def add(self, boxes, bins, classes, exempt, ranges, min_fraction) -> None:
+    def add(self, boxes, bins, classes, exempt, ranges, min_fraction,
+            ceiling: float | None = None) -> None:
+        """One layout: ``boxes (O, 6)``, ``bins (O,)``, ``classes`` (O names), ``exempt (O, O)``
+        pairs allowed to overlap, the size ``ranges`` (or None), the collision threshold and
+        the room's ``ceiling`` height (hanging lamps must reach it; None: not judged)."""
         hit = metrics.objects_in_collision(boxes, bins, exempt=exempt, min_fraction=min_fraction)
         self.objects += len(hit)
         self.colliding += int(hit.sum())
         self.scenes += 1
         self.colliding_scenes += int(hit.any())
-        self.floating += int(metrics.unsupported_objects(boxes, bins, classes).sum())
+        self.floating += int(metrics.unsupported_objects(boxes, bins, classes,
+                                                         ceiling=ceiling).sum())
         if ranges is not None:
             self.plausible += int(metrics.sizes_plausible(classes, boxes, ranges).sum())
         for cls, size in zip(classes, boxes[:, 3:] - boxes[:, :3]):

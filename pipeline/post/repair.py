@@ -702,14 +702,15 @@ def post_process_batch(boxes: np.ndarray, angle_bins: np.ndarray, graphs: Sequen
     room = np.repeat(np.asarray(room_sizes, dtype=np.float64).reshape(-1, 3), counts, axis=0)
     spans = [(e - n, e) for n, e in zip(counts, np.cumsum(counts).tolist())]
     if settle:
-        # Standing objects go down to the floor first: the collisions a lifted bed hides must
-        # be there for the repair to resolve them. Objects the graph stands on others are set
+        # Standing objects go down to the floor first (and hanging lamps up to the ceiling):
+        # the collisions a lifted bed hides must be there for the repair to resolve them. Objects the graph stands on others are set
         # onto them too, so that a lamp overhanging its night stand does not make the repair
         # push the stand (the lamp's rigid group) away from the bed it must touch.
         from .settle import ground_standing_objects
 
-        for g, (a, e) in zip(graphs, spans):
-            out[a:e] = ground_standing_objects(out[a:e], g)
+        ceilings = np.asarray(room_sizes, dtype=np.float64).reshape(-1, 3)[:, 2].tolist()
+        for g, (a, e), ceiling in zip(graphs, spans, ceilings):
+            out[a:e] = ground_standing_objects(out[a:e], g, ceiling=ceiling)
             if repair and support_edges(g):
                 out[a:e] = settle_supported_objects(out[a:e], bins[a:e], g)
     if repair:

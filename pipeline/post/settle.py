@@ -96,13 +96,27 @@ def height_plan(graph: SceneGraph) -> tuple[tuple[int, ...], tuple[tuple[int, in
     return floor, tuple(stacked)
 
 
-def ground_standing_objects(boxes: np.ndarray, graph: SceneGraph) -> np.ndarray:
-    """Boxes (O, 6) in metres with every floor object of :func:`height_plan` moved vertically
-    so its bottom is at z = 0 (heights and plan positions unchanged); a new array.
+def hanging_objects(graph: SceneGraph) -> tuple[int, ...]:
+    """Objects that hang from the ceiling: those of
+    :data:`pipeline.graph.vocab.HANGING_CLASSES` that the graph does not stand on something
+    (a graph that puts a pendant lamp on a table gets it on the table). Every training room
+    hangs them with their tops at the ceiling."""
+    stacked = {s for s, _ in height_plan(graph)[1]}
+    return tuple(i for i, o in enumerate(graph.objects)
+                 if o.cls in vocab.HANGING_CLASSES and i not in stacked)
 
-    A decoder may leave a bed or sofa in the air (it is a regression of six numbers per box);
-    nothing in a graph asks for that, and a lifted object hides collisions in plan, so the
-    delivered layouts set standing objects down before collisions are resolved.
+
+def ground_standing_objects(boxes: np.ndarray, graph: SceneGraph,
+                            ceiling: float | None = None) -> np.ndarray:
+    """Boxes (O, 6) in metres with every floor object of :func:`height_plan` moved vertically
+    so its bottom is at z = 0 and, given the room's ``ceiling`` height (metres), every
+    :func:`hanging_objects` one so its top is at the ceiling (heights and plan positions
+    unchanged; a hanging object taller than the room spans it); a new array.
+
+    A decoder may leave a bed or sofa in the air (it is a regression of six numbers per box)
+    and a pendant lamp a hand's width under the ceiling with nothing holding it; nothing in a
+    graph asks for either, and a lifted object hides collisions in plan, so the delivered
+    layouts set standing objects down and hang lamps up before collisions are resolved.
     """
     out = np.array(boxes, dtype=np.float64)
     if out.shape != (graph.num_objects, 6):
@@ -111,6 +125,12 @@ def ground_standing_objects(boxes: np.ndarray, graph: SceneGraph) -> np.ndarray:
     if floor:
         out[floor, 5] -= out[floor, 2]
         out[floor, 2] = 0.0
+    hung = list(hanging_objects(graph)) if ceiling is not None else []
+    if hung:
+        if not (math.isfinite(ceiling) and ceiling > 0):
+            raise ValueError(f"ceiling must be a positive height in metres, got {ceiling!r}")
+        height = np.minimum(out[hung, 5] - out[hung, 2], ceiling)
+        out[hung, 2], out[hung, 5] = ceiling - height, ceiling
     return out
 
 

@@ -18,7 +18,7 @@ from ..data.layout import Layout, footprint_bounds, yaw_to_bin
 from ..errors import InputError
 from ..graph import vocab
 from ..graph.scene_graph import SceneGraph
-from ..post.settle import height_plan
+from ..post.settle import hanging_objects, height_plan
 from .adam import Adam
 from .losses import circular_soft_argmax, size_l1
 from .points import TargetPoints, point_box_terms
@@ -324,8 +324,7 @@ def refine_height_plan(graph: SceneGraph, room_size: Sequence[float]) -> tuple:
     lamps with their tops at the ceiling) and the ceiling's height, for
     :func:`ground_objects`."""
     floor, stacked = height_plan(graph)
-    hung = tuple(i for i, o in enumerate(graph.objects) if o.cls in vocab.HANGING_CLASSES)
-    return floor, stacked, hung, float(room_size[2])
+    return floor, stacked, hanging_objects(graph), float(room_size[2])
 
 
 def ground_objects(centers: torch.Tensor, sizes: torch.Tensor, plan) -> torch.Tensor:
