@@ -619,3 +619,29 @@ def test_repair_settings_accept_zero_everywhere():
     s = RepairSettings(max_sweeps=0, collision_passes=0, sector_margin_m=0, gap_margin_m=0.0,
                        collision_margin_m=0, resolve_collisions=False)
     assert (s.max_sweeps, s.collision_passes, s.sector_margin_m) == (0, 0, 0)
+
+
+def test_push_passes_that_cycle_end_where_running_every_pass_ends(monkeypatch):
+    """Three wardrobes 4.8 m in a row in a 4 m room (too deep to pass each other in y): the
+    pushes cannot clear them, and the centres cycle. The repair takes the end of the cycle
+    instead of running it; the centres and the count of pushing passes are those of running
+    all 30 passes one by one."""
+    import pipeline.post.repair as repair
+
+    graph = _graph(["wardrobe"] * 3)
+    boxes = np.array([_box(1.4, 2.0, 0.8, 1.5), _box(2.0, 2.0, 0.8, 1.5),
+                      _box(2.6, 2.0, 0.8, 1.5)])
+    jumps = []
+    jump_to = repair._Groups.jump_to
+    monkeypatch.setattr(repair._Groups, "jump_to",
+                        lambda self, c: (jumps.append(len(c)), jump_to(self, c))[1])
+    for passes in (3, 4, 7, 30):
+        fast = repair._Job(boxes, _bins(3), graph, ROOM, RepairSettings())
+        slow = repair._Job(boxes, _bins(3), graph, ROOM, RepairSettings())
+        pushed = fast._push_passes(passes)
+        ran = 0
+        while ran < passes and slow.push_apart():
+            ran += 1
+        assert pushed == ran == passes
+        assert fast.groups.c == slow.groups.c  # the same floats
+    assert jumps  # the cycle was found and skipped

@@ -243,6 +243,12 @@ class _Groups:
             cm[0] += dx
             cm[1] += dy
 
+    def jump_to(self, centres: Sequence[Sequence[float]]) -> None:
+        """Put every centre where a later pass of a cycle of pushes would have put it
+        (:meth:`_Job._push_passes`); counts as a move."""
+        self.c = [list(c) for c in centres]
+        self.moves += 1
+
     def shift_pair(self, i: int, j: int, cx: float, cy: float) -> None:
         """Change the offset centre[i] - centre[j] by (cx, cy), shared by mobility; what a wall
         keeps one of them from taking, the other takes."""
@@ -391,12 +397,7 @@ class _Job:
         if not len(violated):
             # Pushes ripple through chains (a stand between a wardrobe at the wall and the
             # bed): several cheap passes per sweep.
-            moved = 0
-            for _ in range(s.collision_passes):
-                if not self.push_apart():
-                    break
-                moved += 1
-            self.stopped = not moved
+            self.stopped = not self._push_passes(s.collision_passes)
             return
         for t in violated.tolist():
             i, j, a, p, touching = plan.edges[t]
@@ -405,6 +406,32 @@ class _Job:
             groups.fix(i, j, a, p, touching, s)
         self.fresh = False
         self.push_apart()
+
+    def _push_passes(self, passes: int) -> int:
+        """Up to ``passes`` push-apart passes, stopping at one that pushes nothing; returns how
+        many pushed.
+
+        In a layout the pushes cannot clear (a chain of furniture longer than the room) the
+        centres soon cycle exactly: pass after pass the same few states, a bed pushed against
+        a wall and back. Once a state repeats, the rest of the passes would only go round that
+        cycle, so the state they would end in is taken from it directly: the same floats as
+        running them (tests/test_repair_exact.py), at a few passes' cost instead of 30.
+        """
+        groups = self.groups
+        seen: dict[tuple, int] = {}  # state after a pass -> that pass's index
+        history: list[tuple] = []  # history[p]: the centres after pass p
+        for p in range(passes):
+            if not self.push_apart():
+                return p
+            state = tuple(map(tuple, groups.c))
+            if state in seen:
+                first = seen[state]
+                rest = passes - 1 - p  # passes still to run, each one step round the cycle
+                groups.jump_to(history[first + rest % (p - first)])
+                return passes
+            seen[state] = p
+            history.append(state)
+        return passes
 
     def repaired(self) -> np.ndarray:
         return self.start if self.trivial else self.boxes()
