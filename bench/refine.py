@@ -131,6 +131,10 @@ def _run_job(job: dict) -> dict:
                 "scene_graph_accuracy", "scene_graph_accuracy_with_room", "objects_in_collision"):
         row[f"{key}_pre"] = m["before"][key]
         row[f"{key}_post"] = m["after"][key]
+    unrepaired = m.get("after_unrepaired_layout")  # repair_relations: before the repair
+    if unrepaired is not None:
+        for key in ("iou_3d", "scene_graph_accuracy", "objects_in_collision"):
+            row[f"{key}_refined"] = unrepaired[key]
     for part, sec in m.get("seconds_by_part", {}).items():
         row[f"seconds_{part}"] = sec
     return row
@@ -160,6 +164,9 @@ def summarize(rows: list[dict], variants: list[str]) -> dict:
         entry["scene_graph_accuracy_post"] = _mean(r["scene_graph_accuracy_post"] for r in rs)
         entry["collision_pre"] = _mean(r.get("objects_in_collision_pre") for r in rs)
         entry["collision_post"] = _mean(r.get("objects_in_collision_post") for r in rs)
+        if all("iou_3d_refined" in r for r in rs):  # repaired: the refined layouts too
+            entry["refined"] = {k: _mean(r[f"{k}_refined"] for r in rs) for k in
+                                ("iou_3d", "scene_graph_accuracy", "objects_in_collision")}
         entry["sg_kept_share"] = _mean(float(r["scene_graph_accuracy_post"] >=
                                              r["scene_graph_accuracy_pre"] - 1e-9) for r in rs)
         entry["collision_kept_share"] = _mean(
@@ -201,6 +208,12 @@ def results_markdown(summary: dict, meta: dict) -> str:
                   _f(e["mean_seconds_per_scene"] / meta["workers"], 2),
                   _f(e["median_seconds_per_step"], 3)]
         lines.append("| " + " | ".join(cells) + " |")
+    repaired = [(v, e["refined"]) for v, e in summary.items() if "refined" in e]
+    if repaired:
+        lines += ["", "With `repair_relations` the *post* columns are of the repaired layouts; "
+                  "the refined layouts before the repair (3D IoU / SG acc. / Col_obj): "
+                  + "; ".join(f"`{v}` {_f(r['iou_3d'])} / {_f(r['scene_graph_accuracy'], 3)} / "
+                              f"{_f(r['objects_in_collision'], 3)}" for v, r in repaired) + "."]
     lines += ["", f"*s/scene, machine*: the machine's time per scene with its {meta['workers']} "
               "workers busy (mean seconds of one scene's refinement / workers), i.e. its "
               "throughput; *s/scene (median)*: one scene's latency on one worker.", "",

@@ -111,3 +111,35 @@ def test_iou_ceiling_bounds(tmp_path, mitsuba_variant, shipped_checkpoint):
     assert 0 <= r["prior_iou"] <= r["ceiling_iou"] <= 1
     # nothing covers more than the whole image: the ceiling is the prior sample itself
     assert iou_ceiling(tmp_path, min_coverage=1.1)["ceiling_iou"] == pytest.approx(r["prior_iou"])
+
+
+def _row(variant, scene, iou_post, refined=None):
+    row = {"scene": scene, "target": f"t{scene}", "variant": variant, "objects": 5,
+           "seconds": 2.0, "seconds_per_step": 0.1}
+    for key in ("iou_3d", "depth_mse", "semantic_ce", "semantic_ce_optim"):
+        row[f"{key}_pre"], row[f"{key}_post"] = 0.2, (iou_post if key == "iou_3d" else 0.1)
+    row.update(scene_graph_accuracy_pre=0.9, scene_graph_accuracy_post=1.0,
+               objects_in_collision_pre=0.2, objects_in_collision_post=0.0)
+    if refined is not None:
+        row.update(iou_3d_refined=refined[0], scene_graph_accuracy_refined=refined[1],
+                   objects_in_collision_refined=refined[2])
+    return row
+
+
+def test_summary_reports_the_refined_layouts_beside_the_repaired_ones():
+    """With repair_relations the rows carry the refined (unrepaired) numbers: their means go
+    into the summary and a note under the table; a variant without them gets neither."""
+    from bench.refine import results_markdown, summarize
+
+    rows = [_row("ours", 0, 0.5, (0.6, 0.8, 0.1)), _row("ours", 1, 0.3, (0.4, 0.6, 0.3)),
+            _row("fit", 0, 0.5), _row("fit", 1, 0.5)]
+    s = summarize(rows, ["ours", "fit"])
+    assert s["ours"]["refined"] == pytest.approx(
+        {"iou_3d": 0.5, "scene_graph_accuracy": 0.7, "objects_in_collision": 0.2})
+    assert s["ours"]["iou_3d"]["post"] == pytest.approx(0.4)
+    assert "refined" not in s["fit"]
+    meta = {"scenes": 2, "steps": 1, "attempts": 1, "resolution": 32, "spp": 1, "workers": 1,
+            "threads": 1, "command": "x", "wall_seconds": 1.0}
+    text = results_markdown(s, meta)
+    assert "before the repair (3D IoU / SG acc. / Col_obj): `ours` 0.5000 / 0.700 / 0.200." in text
+    assert "`fit` 0." not in text.split("before the repair")[1].split("\n")[0]
