@@ -217,3 +217,41 @@ def test_a_turned_layout_gets_a_second_pass_that_closes_what_the_first_left_shor
     np.testing.assert_array_equal(bins, turned)
     held, pairs = _check(boxes, bins, TWIN_GRAPH, TWIN2_ROOM)
     assert pairs == [] and held.all()
+
+
+# The sampled layout of the hand-written graph "two single beds, one right of the other" that
+# the post-processing could not satisfy: both beds laid across a 3.19 m room (bins 6 and 18),
+# 3.9 m of beds in a row; the repair separated them front to back ("left touching").
+TWO_BEDS = _graph(["single_bed", "single_bed"], [(1, "right of", 0)])
+TWO_BEDS_ROOM = (3.19, 5.56, 2.73)
+TWO_BEDS_BINS = np.array([6, 18])
+TWO_BEDS_BOXES = np.array([[-0.02, 0.12, 0.0, 1.01, 2.08, 0.8],
+                           [1.94, 0.44, 0.0, 2.99, 2.44, 0.81]])
+
+
+def test_beds_laid_across_are_turned_when_a_relation_fails_without_any_collision():
+    first = post_process_batch(TWO_BEDS_BOXES, TWO_BEDS_BINS, [TWO_BEDS], [TWO_BEDS_ROOM])
+    held_first, pairs_first = _check(first, TWO_BEDS_BINS, TWO_BEDS, TWO_BEDS_ROOM)
+    assert pairs_first == [] and not held_first.any()  # free of collisions, "right of" missed
+    boxes, bins = post_process_turning(TWO_BEDS_BOXES, TWO_BEDS_BINS, [TWO_BEDS],
+                                       [TWO_BEDS_ROOM])
+    assert set(((bins - TWO_BEDS_BINS) % 24).tolist()) == {6, 18}  # both turned a quarter
+    held, pairs = _check(boxes, bins, TWO_BEDS, TWO_BEDS_ROOM)
+    assert held.all() and pairs == []
+    np.testing.assert_allclose(boxes[:, 3:] - boxes[:, :3],
+                               TWO_BEDS_BOXES[:, 3:] - TWO_BEDS_BOXES[:, :3])  # sizes kept
+
+
+def test_plan_floor_allows_shrinking_only_down_to_the_class_floor():
+    """What a turn for a relation may shrink objects to: their size where the class's floor is
+    larger, the floor where it is smaller, nothing with no floor given."""
+    from pipeline.post.repair import _plan_floor
+
+    floor = _floor(single_bed=(0.9, 1.8))
+    got = _plan_floor(TWO_BEDS, TWO_BEDS_BOXES, floor)
+    np.testing.assert_allclose(got, [[0.9, 1.8], [0.9, 1.8]])  # beds 1.03-1.05 x 1.96-2.0
+    small = TWO_BEDS_BOXES.copy()
+    small[:, 3:5] = small[:, :2] + [0.8, 1.7]
+    np.testing.assert_allclose(_plan_floor(TWO_BEDS, small, floor), [[0.8, 1.7], [0.8, 1.7]])
+    np.testing.assert_allclose(_plan_floor(TWO_BEDS, TWO_BEDS_BOXES, None),
+                               TWO_BEDS_BOXES[:, 3:5] - TWO_BEDS_BOXES[:, :2])

@@ -767,6 +767,12 @@ def post_process_turning(boxes: np.ndarray, angle_bins: np.ndarray, graphs: Sequ
     colliding pairs, then more relations held) replaces the first result when it has fewer
     colliding pairs and keeps every relation the first holds. Arguments as
     :func:`post_process_batch`.
+
+    A layout free of collisions whose directional or touching relations do not all hold is
+    tried the same way with the elongated objects of those relations turned: two single beds
+    the graph puts side by side ("right of"), laid across a 3.2 m room, are 3.9 m of beds in
+    a row, and the repair can only separate them front to back. That result replaces the
+    first when it collides no more, keeps every relation the first holds and holds more.
     """
     bins = np.asarray(angle_bins)
     out = post_process_batch(boxes, bins, graphs, room_sizes, settle=settle,
@@ -775,15 +781,26 @@ def post_process_turning(boxes: np.ndarray, angle_bins: np.ndarray, graphs: Sequ
     counts = [g.num_objects for g in graphs]
     spans = [(e - n, e) for n, e in zip(counts, np.cumsum(counts).tolist())]
     rooms = np.asarray(room_sizes, dtype=np.float64).reshape(-1, 3)
+    firsts = [_Job(out[a:e], bins[a:e], g, rooms[k], RepairSettings())
+              for k, (g, (a, e)) in enumerate(zip(graphs, spans))]
+    judged = [k for k, job in enumerate(firsts) if len(job.plan.subjects)]
+    preds = dict(zip(judged, _judge([firsts[k] for k in judged],
+                                    [out[slice(*spans[k])] for k in judged])))
     todo = []  # (layout index, turned bins, its colliding pairs now, its relations held now)
     for k, (g, (a, e)) in enumerate(zip(graphs, spans)):
-        first = _Job(out[a:e], bins[a:e], g, rooms[k], RepairSettings())
+        first = firsts[k]
+        held = preds[k] == first.plan.wanted if k in preds else np.zeros(0, bool)
         pairs = first.colliding(out[a:e])
-        if not len(pairs):
-            continue
-        turned = _turned_bins(out[a:e], bins[a:e], g, rooms[k], np.unique(pairs))
+        if len(pairs):
+            chosen = np.unique(pairs)
+        else:  # no collision: the objects of the directional / touching relations that fail
+            failed = np.flatnonzero(first.plan.repairable & ~held)
+            if not len(failed):
+                continue
+            chosen = np.unique(np.concatenate([first.plan.subjects[failed],
+                                               first.plan.objects[failed]]))
+        turned = _turned_bins(out[a:e], bins[a:e], g, rooms[k], chosen)
         if turned is not None:
-            held = _judge([first], [out[a:e]])[0] == first.plan.wanted
             todo.append((k, turned, len(pairs), held))
     if not todo:
         return out, bins
@@ -806,10 +823,31 @@ def post_process_turning(boxes: np.ndarray, angle_bins: np.ndarray, graphs: Sequ
         job = _Job(once[rows], turned, g, rooms[k], RepairSettings())
         candidates = [once[rows], twice[rows]]
         held = [p == job.plan.wanted for p in _judge([job, job], candidates)]
-        best = _least_colliding(job, held_first, candidates, held, pairs_first)
+        if pairs_first:
+            best = _least_colliding(job, held_first, candidates, held, pairs_first)
+        else:  # turned for relations: no collision, every relation that held, and more,
+            # with no object shrunk below its class's floor (a turned wardrobe too long for
+            # the room's depth is clipped to fit: a worse layout than a missed "left of")
+            floor = _plan_floor(g, out[a:e], size_floor)
+            best = next((b for b, h in sorted(zip(candidates, held), key=lambda c: -c[1].sum())
+                         if h.sum() > held_first.sum() and _keeps_what_held(h, held_first)
+                         and job.colliding_pairs(b) == 0
+                         and np.all(b[:, 3:5] - b[:, :2] >= floor - 1e-9)), None)
         if best is not None:
             out[a:e], bins[a:e] = best, turned
     return out, bins
+
+
+def _plan_floor(graph: SceneGraph, boxes: np.ndarray, size_floor: np.ndarray | None
+                ) -> np.ndarray:
+    """(O, 2) the smallest local width and depth each object of ``boxes (O, 6)`` may be given:
+    its size there, or the class's ``size_floor`` where that is smaller (None: no shrinking)."""
+    sizes = boxes[:, 3:5] - boxes[:, :2]
+    if size_floor is None:
+        return sizes
+    cap = np.asarray(size_floor, dtype=np.float64)[
+        [vocab.CLASS_INDEX[o.cls] for o in graph.objects]]  # (O, 2)
+    return np.minimum(sizes, cap)
 
 
 def _turned_bins(boxes: np.ndarray, bins: np.ndarray, graph: SceneGraph, room_size,
