@@ -46,3 +46,23 @@ def test_shipped_samples_are_plausible(shipped, which):
                                          exempt=metrics.graph_overlap_exempt(graph))
                 pairs = [(classes[i], classes[j]) for i, j in hit.pairs]
                 assert not pairs, f"delivered layout has interpenetrating pairs {pairs}"
+
+
+def test_the_two_hour_checkpoint_is_trained_from_scratch_within_the_budget():
+    """scenes/checkpoints/sln_2h.pt: one `sln train` run from scratch (no --init-from, no
+    parent), at most 2 hours of wall time, its command and commit recorded; its delivered
+    samples of the README graph keep plausible sizes and collide nowhere."""
+    path = shipped_file("checkpoints", "sln_2h.pt")
+    gen = LayoutGenerator.load(path)
+    meta = gen.meta
+    assert meta["command"].startswith("sln train ") and "--init-from" not in meta["command"]
+    assert meta.get("parent") is None
+    assert 0 < meta["wall_time_s"] <= 2 * 3600
+    assert meta["git_commit"] and meta["iterations"] > 0
+    graph = load_scene_graph(shipped_file("graphs", "bedroom.json"))
+    classes = [o.cls for o in graph.objects]
+    for lay in gen.sample(graph, 3, seed=0):
+        assert metrics.sizes_plausible(classes, lay.boxes, meta["size_ranges"]).all()
+        hit = metrics.collisions(lay.boxes, lay.angle_bins,
+                                 exempt=metrics.graph_overlap_exempt(graph))
+        assert not len(hit.pairs)
