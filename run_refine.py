@@ -47,9 +47,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, default=1,
                    help="Dr.Jit render threads (1: reproducible; more: faster, but parallel "
                         "gradient sums change the last bits, and so the result, run to run)")
-    p.add_argument("--repair-relations", action="store_true",
+    p.add_argument("--repair-relations", action=argparse.BooleanOptionalAction, default=None,
                    help="post-process the refined layout like sampled ones (relation repair, "
-                        "settling) and render it again; see README")
+                        "settling) and render it again (default: on for --init prior and "
+                        "posterior, off for fit); see README")
     p.add_argument("--init", choices=("prior", "fit", "posterior"), default=None,
                    help=f"where the attempts start ({d.init}): prior samples given the graph; "
                         "boxes fitted to the target's pixels, encoded (fit); or the paper's "

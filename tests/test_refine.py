@@ -1050,6 +1050,15 @@ def test_keep_graph_is_on_for_the_fit_start_unless_set():
         RefineSettings(keep_graph="yes")
 
 
+def test_the_repair_is_on_for_starts_other_than_the_fit_unless_set():
+    assert not RefineSettings(init="fit").repairs
+    assert RefineSettings(init="prior").repairs and RefineSettings(init="posterior").repairs
+    assert not RefineSettings(init="prior", repair_relations=False).repairs
+    assert RefineSettings(init="fit", repair_relations=True).repairs
+    with pytest.raises(InputError, match="repair_relations"):
+        RefineSettings(repair_relations="yes")
+
+
 def test_box_term_hand_computed():
     import math
 

@@ -730,9 +730,10 @@ def post_process_batch(boxes: np.ndarray, angle_bins: np.ndarray, graphs: Sequen
     spans = [(e - n, e) for n, e in zip(counts, np.cumsum(counts).tolist())]
     if settle:
         # Standing objects go down to the floor first (and hanging lamps up to the ceiling):
-        # the collisions a lifted bed hides must be there for the repair to resolve them. Objects the graph stands on others are set
-        # onto them too, so that a lamp overhanging its night stand does not make the repair
-        # push the stand (the lamp's rigid group) away from the bed it must touch.
+        # the collisions a lifted bed hides must be there for the repair to resolve them.
+        # Objects the graph stands on others are set onto them too, so that a lamp
+        # overhanging its night stand does not make the repair push the stand (the lamp's
+        # rigid group) away from the bed it must touch.
         from .settle import ground_standing_objects
 
         ceilings = np.asarray(room_sizes, dtype=np.float64).reshape(-1, 3)[:, 2].tolist()
@@ -772,7 +773,8 @@ def post_process_turning(boxes: np.ndarray, angle_bins: np.ndarray, graphs: Sequ
     tried the same way with the elongated objects of those relations turned: two single beds
     the graph puts side by side ("right of"), laid across a 3.2 m room, are 3.9 m of beds in
     a row, and the repair can only separate them front to back. That result replaces the
-    first when it collides no more, keeps every relation the first holds and holds more.
+    first when it collides no more, keeps every relation the first holds, holds more, and
+    shrinks no object below ``size_floor`` (nothing at all without one).
     """
     bins = np.asarray(angle_bins)
     out = post_process_batch(boxes, bins, graphs, room_sizes, settle=settle,

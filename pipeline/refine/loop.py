@@ -109,7 +109,7 @@ def refine(generator, graph: SceneGraph, target_depth, target_labels, make_rende
     with torch.no_grad():  # "before": the winner's start as drawn, before any warm-up
         start_views = _render_layout(renderers[best], records[best].initial, params_type,
                                      render_seed(settings.seed, best, 999_979), settings)
-    if settings.repair_relations:
+    if settings.repairs:
         from ..post.repair import repair_layout
 
         unrepaired, refined = refined, repair_layout(refined, graph)

@@ -91,8 +91,14 @@ class RefineSettings:
             settling onto supports, :func:`pipeline.post.repair.repair_layout`) and render it again
             for the "after" images. Refinement trades some relations for the image match; on 8
             test rooms (20-27, 30 x 3 at 64^2) the repair took scene-graph accuracy from 0.784
-            to 0.993 at a 3 % lower mean 3D IoU (0.287 -> 0.278). Off by default (the
-            benchmark's numbers are without it).
+            to 0.993 at a 3 % lower mean 3D IoU (0.287 -> 0.278). None (the default): on for
+            starts other than the fit, off for the fit. On the 30 validation targets (val 0-29,
+            clear cameras, 6 x 60 at 128^2; 3D IoU / scene-graph accuracy / objects in
+            collision after, before -> with the repair): prior start 0.474 / 0.938 / 0.022 ->
+            0.469 / 0.998 / 0.000 (the start's accuracy 0.970 kept in every scene); fit start
+            0.497 / 0.931 / 0.060 -> 0.483 / 0.996 / 0.000, which already keeps the start's
+            accuracy (0.906) and collisions (0.111) without it and loses IoU to it. The
+            layout before the repair is kept (``RefineResult.unrepaired``) and reported.
         metric_semantic_temperature: temperature of the soft semantics that the reported
             semantic CE (``image_metrics``) is computed from: the renderer's default 0.1, sharp,
             so a render that matches the target scores near 0 (0.10-0.23 at the ground truth of
@@ -221,7 +227,7 @@ class RefineSettings:
     keep_best_step: bool = True
     keep_graph: bool | None = None
     candidate_mask: str = "hard"
-    repair_relations: bool = False
+    repair_relations: bool | None = None
     metric_semantic_temperature: float = 0.1
     point_weight: float = 5.0
     point_warmup_steps: int = 50
@@ -252,6 +258,13 @@ class RefineSettings:
     def refines_latents(self) -> bool:
         """Whether the latent codes (and the decoder copies) are optimized."""
         return not (self.init == "fit" and self.box_offsets and self.fit_refines == "offsets")
+
+    @property
+    def repairs(self) -> bool:
+        """Whether the winning layout is post-processed (relation repair, settling)."""
+        if self.repair_relations is None:
+            return self.init != "fit"
+        return bool(self.repair_relations)
 
     @property
     def keeps_graph(self) -> bool:
@@ -292,6 +305,10 @@ class RefineSettings:
         self.validate()
 
     def validate(self) -> None:
+        if self.repair_relations is not None and not isinstance(self.repair_relations,
+                                                                 (bool, np.bool_)):
+            raise InputError(f"refine settings: repair_relations must be None, True or False, "
+                             f"got {self.repair_relations!r}")
         if self.keep_graph is not None and not isinstance(self.keep_graph, (bool, np.bool_)):
             raise InputError(f"refine settings: keep_graph must be None, True or False, got "
                              f"{self.keep_graph!r}")
