@@ -51,7 +51,8 @@ from pathlib import Path
 
 VARIANTS = {
     "ours": ({}, "ours: prior start, 3D point warm-up + term, fitted-box term, projective "
-                 "gradients, latent + decoder"),
+                 "gradients, latent + decoder, the winner repaired (the refined layouts before "
+                 "the repair are reported under the table)"),
     "nofitbox": ({"fit_box_weight": 0.0}, "ours without the fitted-box term (prior start)"),
     "aov": ({"integrator": "aov"}, "baseline: same loop, aov integrator (no silhouette gradients)"),
     "paperloss": ({"point_weight": 0.0, "point_warmup_steps": 0, "beta": 1.0, "delta": 0.0,
