@@ -157,20 +157,19 @@ def fitted_start_layouts(generator, graph: SceneGraph, boxes_norm: torch.Tensor,
         from ..render.lift import FreeSpace
 
         space = FreeSpace(free, room)
+    floor, stacked, hung, ceiling = refine_height_plan(graph, room)
     out = []
     for a in range(boxes_norm.shape[0]):
         start = generator.to_layout(graph, boxes_norm[a], angle_logits[a], room)
         boxes, bins, taken = match_fitted(classes, start.boxes, start.angle_bins, fitted)
         if ground:
-            floor, stacked = height_plan(graph)
             bottoms = {i: 0.0 for i in floor}
             for s, o in stacked:
                 bottoms[s] = float(boxes[o, 5])  # supports come first: o is already final
             for i, bottom in bottoms.items():
                 if taken[i]:
                     boxes[i, 2] = min(bottom, boxes[i, 5] - 0.02)
-            ceiling = float(room[2])
-            for i in refine_height_plan(graph, room)[2]:
+            for i in hung:
                 if taken[i]:
                     boxes[i, 5] = max(ceiling, boxes[i, 2] + 0.02)
                 else:
