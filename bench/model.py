@@ -94,7 +94,8 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--checkpoint", default=str(DEFAULT_CHECKPOINT))
     p.add_argument("--repeats", type=int, default=20)
-    p.add_argument("--train-steps", type=int, default=5)
+    p.add_argument("--train-steps", type=int, default=5,
+                   help="timed training steps per model and precision (0: skip training)")
     p.add_argument("--threads", type=int, default=None)
     args = p.parse_args(argv)
     if args.threads:
@@ -118,7 +119,7 @@ def main(argv=None) -> int:
     from pipeline.data.relations import compute_attribute_cutoffs
 
     cutoffs = compute_attribute_cutoffs(layouts)
-    for kind in ("sln", "gcn"):
+    for kind in ("sln", "gcn") if args.train_steps > 0 else ():  # 0: sampling only
         for precision in ("float32", "bfloat16"):
             gps = bench_training(kind, layouts, cutoffs, args.train_steps, precision)
             print(f"train {kind}, {precision:8s}: {gps:7.1f} graphs/s "

@@ -212,6 +212,24 @@ def test_floor_term_hand_computed_and_pulls_bottoms_down():
     assert float(off.detach()) == 0.0
 
 
+def test_ceiling_gap_hand_computed_with_gradients_against_finite_differences():
+    b = _boxes([0, 0, 2.0, 1, 1, 2.5], [2, 2, 1.9, 3, 3, 2.8], [0, 2, 0, 1, 3, 1.5])
+    room = torch.tensor([[4.0, 4.0, 2.7]] * 3, dtype=torch.float64)
+    objects = torch.ones(3, dtype=torch.bool)
+    hanging = torch.tensor([True, True, False])  # the third stands: free in height here
+    # 0.2 short of the ceiling, 0.1 through it; divided by the three objects
+    gap = box_losses.ceiling_gap(b, room, hanging, objects)
+    assert float(gap) == pytest.approx((0.2 + 0.1) / 3)
+    b.requires_grad_(True)
+    torch.autograd.gradcheck(lambda x: box_losses.ceiling_gap(x, room, hanging, objects), (b,))
+    box_losses.ceiling_gap(b, room, hanging, objects).backward()
+    assert b.grad[:, 5].tolist() == pytest.approx([-1 / 3, 1 / 3, 0.0])  # up, down, untouched
+    assert float(box_losses.ceiling_gap(b, room, torch.zeros(3, dtype=torch.bool),
+                                        objects)) == 0.0
+    with pytest.raises(ValueError, match="hanging"):
+        box_losses.ceiling_gap(b, room, hanging[:2], objects)
+
+
 def test_collision_term_lets_the_overlap_tolerance_pass():
     # Two floor objects overlapping 0.015 m in x: 0.005 m counts with a 1 cm tolerance.
     b = _boxes([0, 0, 0, 1, 1, 1], [0.985, 0, 0, 2, 1, 1])

@@ -423,6 +423,48 @@ def test_diversity_term_adds_a_second_prior_decode_and_trains():
     assert none.diversity is None
 
 
+def test_ceiling_term_holds_the_ground_truths_hanging_lamps_up(monkeypatch):
+    from pipeline.generator import box_losses
+    from pipeline.generator.model import GeometryWeights
+
+    rng = np.random.default_rng(4)
+    lays = []
+    for _ in range(4):
+        lay = bedroom_layout(rng)
+        X, Y, Z = lay.room_size
+        lamp = LayoutObject("pendant_lamp", (X / 2 - 0.2, Y / 2 - 0.2, Z - 0.6, X / 2 + 0.2,
+                                             Y / 2 + 0.2, Z), 0)
+        lays.append(Layout(lay.room_size, lay.objects + (lamp,)))
+    graphs = [SceneGraph(tuple(GraphObject(o.cls) for o in lay.objects),
+                         ((1, "right touching", 0), (2, "left touching", 0), (3, "on", 1)))
+              for lay in lays]
+    model = _metric_model()
+    batch = collate(graphs, [lay.room_size for lay in lays], lays)
+    seen = []
+    real = box_losses.ceiling_gap
+
+    def spy(boxes, room, hanging, objects):
+        seen.append((hanging.clone(), real(boxes, room, hanging, objects)))
+        return seen[-1][1]
+
+    monkeypatch.setattr(box_losses, "ceiling_gap", spy)
+    g = lambda: torch.Generator().manual_seed(0)  # noqa: E731
+    off = model.loss(batch, 0.1, generator=g(), geometry=GeometryWeights())
+    assert off.ceiling is None and "ceiling" not in off.as_floats() and not seen
+    on = model.loss(batch, 0.1, generator=g(), geometry=GeometryWeights(ceiling=3.0))
+    # the posterior and the prior decode, each over exactly the lamps: the only boxes whose
+    # top is at the ceiling and bottom off the floor (the wardrobe's top is 0.7 m below)
+    lamps = batch.object_mask & (batch.classes == vocab.CLASS_INDEX["pendant_lamp"])
+    assert len(seen) == 2 and all(torch.equal(h, lamps) for h, _ in seen)
+    assert float(on.ceiling.detach()) == pytest.approx(float((seen[0][1] + seen[1][1]).detach()))
+    assert float(on.ceiling.detach()) > 0  # an untrained decoder does not hang them at the ceiling
+    extra = float((on.total - off.total).detach())
+    assert extra == pytest.approx(3.0 * float(on.ceiling.detach()), rel=1e-5)
+    on.total.backward()
+    assert all(torch.isfinite(p.grad).all() for p in model.decoder.parameters()
+               if p.grad is not None)
+
+
 def test_aggregate_prior_latents_are_the_posterior_latents_shuffled_among_objects():
     from pipeline.generator.model import LayoutModel
 
@@ -488,6 +530,12 @@ def test_collision_factor_scales_the_collision_hinge_in_training():
         TrainSettings(relative_weight=-1.0)
     with pytest.raises(InputError, match="--geometry-weight > 0"):
         TrainSettings(relative_weight=1.0, geometry_weight=0.0)
+    assert geometry_weights(TrainSettings(ceiling_weight=2.0)).ceiling == 2.0
+    assert geometry_weights(TrainSettings()).ceiling == 0.0  # off unless asked for
+    with pytest.raises(InputError, match="--ceiling-weight"):
+        TrainSettings(ceiling_weight=float("nan"))
+    with pytest.raises(InputError, match="--ceiling-weight: needs"):
+        TrainSettings(ceiling_weight=1.0, geometry_weight=0.0)
 
 
 def test_relative_term_is_added_on_the_posterior_decode_and_moves_boxes_only():

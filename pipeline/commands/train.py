@@ -71,6 +71,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--relative-weight", type=float, default=0.0,
                         help="weight of the term matching related pairs' footprint gaps to "
                              "the ground truth's on the posterior decode (0: off)")
+    parser.add_argument("--ceiling-weight", type=float, default=0.0,
+                        help="weight of the term holding the tops of hanging lamps at the "
+                             "ceiling on posterior and prior decodes (0: off)")
     parser.add_argument("--diversity-weight", type=float, default=0.0,
                         help="weight of the mode-seeking term on pairs of prior samples (0: off)")
     parser.add_argument("--diversity-margin", type=float, default=0.15,
@@ -120,6 +123,7 @@ def run(args: argparse.Namespace) -> int:
                              diversity_weight=args.diversity_weight,
                              diversity_margin=args.diversity_margin,
                              relative_weight=args.relative_weight,
+                             ceiling_weight=args.ceiling_weight,
                              model_kwargs=(None if args.pair_layers is None
                                            else {"pair_layers": args.pair_layers}))
     out = Path(args.out) if args.out else CHECKPOINT_DIR / f"{args.model}.pt"

@@ -249,6 +249,12 @@ class GeometryWeights:
             the mean :func:`relative_gap_error` of the graph's triples, metres. The box
             reconstruction term is absolute, per object; a relation reads the two boxes' gap,
             which that term lets err by the sum of both objects' errors.
+        ceiling: weight of the ceiling term (0: off), the floor term's counterpart for
+            objects that hang in the ground truth (top at the ceiling, bottom off the floor:
+            ceiling and pendant lamps): :func:`ceiling_gap`, on the posterior and prior
+            decodes. A hanging lamp's top is the sum of two regressed numbers (bottom and
+            height), and without this term nothing holds it up: the raw lamps of the shipped
+            checkpoint ended 5-30 cm under the ceiling, held by nothing.
     """
 
     relation: float = 1.0
@@ -265,6 +271,7 @@ class GeometryWeights:
     unrelated: float = 1.0
     unrelated_clearance: float = 0.0
     relative: float = 0.0
+    ceiling: float = 0.0
 
     def __post_init__(self):
         if self.prior_latents not in PRIOR_LATENTS:
@@ -354,6 +361,25 @@ def plausibility_terms(boxes: torch.Tensor, angle_bins: torch.Tensor, triples: t
         logsize, low, high = log_sizes
         size = (torch.relu(low - logsize) + torch.relu(logsize - high)).sum(1)[objects].mean()
     return relation, collision, room, size, floor
+
+
+def ceiling_gap(boxes: torch.Tensor, room_size: torch.Tensor, hanging: torch.Tensor,
+                objects: torch.Tensor) -> torch.Tensor:
+    """How far the tops of the ``hanging`` boxes are from the ceiling, metres, summed and
+    divided by the number of objects (as the floor term).
+
+    Args:
+        boxes: (N, 6) metric boxes; room_size: (N, 3) each box's room (metres).
+        hanging: (N,) bool, the boxes whose top must be at the ceiling.
+        objects: (N,) bool, object nodes (the divisor).
+    """
+    if boxes.shape[0] != room_size.shape[0] or hanging.shape != boxes.shape[:1]:
+        raise ValueError(f"ceiling_gap: boxes (N, 6), room_size (N, 3) and hanging (N,), got "
+                         f"{tuple(boxes.shape)}, {tuple(room_size.shape)}, "
+                         f"{tuple(hanging.shape)}")
+    num_objects = max(1, int(objects.sum()))
+    rows = hanging & objects
+    return (boxes[rows, 5] - room_size[rows, 2]).abs().sum() / num_objects
 
 
 def diversity_hinge(centres_a: torch.Tensor, centres_b: torch.Tensor, margin: float) -> torch.Tensor:

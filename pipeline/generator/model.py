@@ -769,8 +769,8 @@ class LossTerms:
     ``kl`` is the plain KL (summed over latent dimensions, averaged over objects); the total
     uses its free-bits form when free bits are on. ``relation``, ``collision``, ``room``,
     ``size`` and ``floor`` are the (unweighted) plausibility terms (0 when off), summed over
-    the posterior and prior decodes; ``diversity`` and ``relative`` (posterior decode only)
-    are None when off.
+    the posterior and prior decodes, ``ceiling`` too (None when off); ``diversity`` and
+    ``relative`` (posterior decode only) are None when off.
     """
 
     total: torch.Tensor
@@ -784,10 +784,11 @@ class LossTerms:
     diversity: torch.Tensor | None = None
     floor: torch.Tensor | None = None
     relative: torch.Tensor | None = None
+    ceiling: torch.Tensor | None = None
 
     def as_floats(self) -> dict[str, float]:
         names = ("total", "box", "angle", "kl", "relation", "collision", "room", "size",
-                 "diversity", "floor", "relative")
+                 "diversity", "floor", "relative", "ceiling")
         return {k: float(getattr(self, k).detach()) for k in names if getattr(self, k) is not None}
 
 
@@ -956,15 +957,24 @@ class LayoutModel(nn.Module):
             allowed |= (batch.classes[pairs[:, 0]] == rug) | (batch.classes[pairs[:, 1]] == rug)
             # Objects standing on the floor in the ground truth (rugs included) stay there.
             on_floor = obj & (gt_m[:, 2] < 0.01) if geometry.floor > 0 else None
+            # Objects hanging from the ceiling in the ground truth (top at the ceiling, bottom
+            # off the floor: the training rooms' ceiling and pendant lamps) stay there.
+            hanging = (obj & (gt_m[:, 2] >= 0.01) & (gt_m[:, 5] > room[:, 2] - 0.01)
+                       if geometry.ceiling > 0 else None)
         terms = list(self._geometry(batch, params, angle_logp, pairs, allowed, on_floor, geometry))
+        ceiling = self._ceiling(batch, params, hanging) if hanging is not None else None
         if geometry.prior_samples:
             z_prior = self._prior_latents(z, obj, generator, geometry.prior_latents)
             p_params, p_logp = self._decoder(batch, z_prior)
             terms = [a + b for a, b in zip(terms, self._geometry(batch, p_params, p_logp, pairs,
                                                                  allowed, on_floor, geometry))]
+            if ceiling is not None:
+                ceiling = ceiling + self._ceiling(batch, p_params, hanging)
         relation, collision, room_t, size, floor = terms
         total = (total + geometry.relation * relation + geometry.collision * collision
                  + geometry.room * room_t + geometry.size * size + geometry.floor * floor)
+        if ceiling is not None:
+            total = total + geometry.ceiling * ceiling
         relative = None
         if geometry.relative > 0:
             relative = self._relative_gaps(batch, params, angle_logp, gt_m)
@@ -982,7 +992,15 @@ class LayoutModel(nn.Module):
                                                    geometry.diversity_margin)
             total = total + geometry.diversity * diversity
         return LossTerms(total, box, angle, kl, relation, collision, room_t, size, diversity,
-                         floor, relative)
+                         floor, relative, ceiling)
+
+    def _ceiling(self, batch: GraphBatch, params: torch.Tensor, hanging: torch.Tensor
+                 ) -> torch.Tensor:
+        """:func:`box_losses.ceiling_gap` of decoded ``params`` (N, 6); sizes detached as in
+        the hinges, so the term lifts a lamp, it does not stretch it to the ceiling."""
+        boxes_m = self._moving_boxes_m(batch, params.float())
+        return box_losses.ceiling_gap(boxes_m, self._node_rooms(batch), hanging,
+                                      batch.object_mask)
 
     def _relative_gaps(self, batch: GraphBatch, params: torch.Tensor, angle_logp: torch.Tensor,
                        gt_m: torch.Tensor) -> torch.Tensor:

@@ -126,6 +126,9 @@ class TrainSettings:
         relative_weight: weight of the relative placement term on the posterior decode
             (:attr:`pipeline.generator.box_losses.GeometryWeights.relative`; 0: off; needs
             ``geometry_weight`` > 0, which switches the plausibility terms on).
+        ceiling_weight: weight of the term holding hanging lamps' tops at the ceiling
+            (:attr:`pipeline.generator.box_losses.GeometryWeights.ceiling`; 0: off; needs
+            ``geometry_weight`` > 0).
     """
 
     model: str = "sln"
@@ -164,6 +167,7 @@ class TrainSettings:
     diversity_weight: float = 0.0
     diversity_margin: float = 0.15
     relative_weight: float = 0.0
+    ceiling_weight: float = 0.0
 
     def __post_init__(self):
         for name in ("subgraph_fraction", "dense_fraction", "neighbour_fraction"):
@@ -176,7 +180,7 @@ class TrainSettings:
             raise InputError(f"--free-bits: must be a number >= 0, got {self.free_bits!r}")
         for name in ("contact_weight", "collision_factor", "unrelated_collision_factor",
                      "unrelated_clearance", "diversity_weight", "diversity_margin",
-                     "relative_weight"):
+                     "relative_weight", "ceiling_weight"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
                     or v < 0:
@@ -189,6 +193,9 @@ class TrainSettings:
         if self.relative_weight > 0 and self.geometry_weight == 0:
             raise InputError("--relative-weight: needs the plausibility terms on; pass "
                              "--geometry-weight > 0 or --relative-weight 0")
+        if self.ceiling_weight > 0 and self.geometry_weight == 0:
+            raise InputError("--ceiling-weight: needs the plausibility terms on; pass "
+                             "--geometry-weight > 0 or --ceiling-weight 0")
         if self.model not in ("sln", "gcn"):
             raise InputError(f"--model: unknown model {self.model!r}; use 'sln' or 'gcn'")
         pair_layers = (self.model_kwargs or {}).get("pair_layers", 0)
@@ -421,7 +428,7 @@ def geometry_weights(settings: TrainSettings) -> GeometryWeights:
                            diversity_margin=settings.diversity_margin,
                            unrelated=settings.unrelated_collision_factor,
                            unrelated_clearance=settings.unrelated_clearance,
-                           relative=settings.relative_weight)
+                           relative=settings.relative_weight, ceiling=settings.ceiling_weight)
 
 
 def learning_rate(settings: TrainSettings, iteration: int, elapsed_s: float) -> float:
