@@ -224,7 +224,7 @@ def test_ceiling_gap_hand_computed_with_gradients_against_finite_differences():
     torch.autograd.gradcheck(lambda x: box_losses.ceiling_gap(x, room, hanging, objects), (b,))
     box_losses.ceiling_gap(b, room, hanging, objects).backward()
     assert b.grad[:, 5].tolist() == pytest.approx([-1 / 3, 1 / 3, 0.0])  # up, down, untouched
-    assert float(box_losses.ceiling_gap(b, room, torch.zeros(3, dtype=torch.bool),
+    assert float(box_losses.ceiling_gap(b.detach(), room, torch.zeros(3, dtype=torch.bool),
                                         objects)) == 0.0
     with pytest.raises(ValueError, match="hanging"):
         box_losses.ceiling_gap(b, room, hanging[:2], objects)

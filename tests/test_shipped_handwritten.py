@@ -4,8 +4,9 @@ Samples each graph of ``scenes/graphs/handwritten/dev`` ten times at each of see
 protocol of ``python -m bench.handwritten --seeds 0 1 2 3``: one seed's 60 layouts move Col_obj by
 a point or two between checkpoints of equal quality) with the shipped checkpoint and its default
 post-processing, and fails when the pooled 240 layouts fall below floors set under today's
-numbers (the thirteenth round's p4b4, delivered: collision-free 97.5 %, Col_obj 1.1 %,
-relations 97.0 %; raw relations 84.2 %), or when any object floats. For comparison, the previous
+numbers (the fifteenth round's p4b5, delivered: collision-free 97.1 %, Col_obj 0.8 %,
+relations 98.5 %; raw relations 86.6 %; p4b4 before it: 97.5 %, 1.1 %, 98.0 %, 84.2 %), or when
+any object floats. For comparison, the previous
 checkpoint with the post-processing before the room draw, the repair candidates and the refit of
 crowded layouts gave 82 % collision-free at seed 0, and holds 75 % of relations raw.
 ``python -m bench.handwritten`` prints the full table; the held-out graphs are not used here.

@@ -10,10 +10,11 @@ since the decoder runs in float32 and another CPU may round differently):
   ``volume / volume of the class's median training size`` (the checkpoint's ``size_ranges``,
   :func:`pipeline.data.sizes.class_size_ranges`) lies in [0.6, 1.6];
 * the raw collision share (colliding / eligible pairs, :func:`pipeline.eval.metrics.collisions`,
-  pairs the reference or the graph stacks and rugs exempt) is below 3 % (measured 1.06 %);
+  pairs the reference or the graph stacks and rugs exempt) is below 3 % (measured 0.40 % with
+  p4b5, 1.06 % with p4b4);
 * the raw out-of-room share (objects leaving the room by more than 5 cm) is below 5 %
-  (measured 0.86 %);
-* the raw scene-graph accuracy (room edges left out) is above 88 % (measured 97.4 %).
+  (measured 1.72 %; 0.86 %);
+* the raw scene-graph accuracy (room edges left out) is above 88 % (measured 98.2 %; 97.4 %).
 
 A decoder whose boxes are all scaled 1.6x about their centres (volume x4.1) fails every one of
 these (measured with the previous checkpoint on the previous rooms: median volume ratios
@@ -31,11 +32,11 @@ from pipeline.generator.checkpoint import DEFAULT_CHECKPOINT
 NUM_GRAPHS = 40
 SAMPLES = 2
 MIN_CLASS_COUNT = 4  # classes with fewer sampled objects are too noisy for a median
-BANDS = {  # measured: shipped checkpoint / every box scaled 1.6x
-    "volume_ratio": (0.6, 1.6),  # per class 0.77 (ceiling_lamp) .. 1.17 (plant) / 2.98 .. 4.7
-    "max_collision": 0.03,  # 0.0106 / 0.052
-    "max_out_of_room": 0.05,  # 0.0086 / 0.70
-    "min_accuracy": 0.88,  # 0.974 / 0.733
+BANDS = {  # measured: shipped checkpoint (p4b5) / every box scaled 1.6x
+    "volume_ratio": (0.6, 1.6),  # per class 0.81 (pendant_lamp) .. 1.18 (plant) / 2.98 .. 4.7
+    "max_collision": 0.03,  # 0.0040 / 0.052
+    "max_out_of_room": 0.05,  # 0.0172 / 0.70
+    "min_accuracy": 0.88,  # 0.982 / 0.733
 }
 
 
