@@ -250,10 +250,14 @@ def test_fitted_sizes_are_brought_inside_the_class_range():
     eye = (2.0, 0.0, 1.4)
     rug_low, rug_high = (0.9, 1.1, 0.009), (3.5, 2.6, 0.022)
     # a rug fitted 0.36 m tall from outline pixels that mixed in the bed behind it: the foot
-    # stays on the floor, the top comes down to the class's tallest rug
+    # stays on the floor; a class this flat (its heights span under 3 cm) is thinner than the
+    # fit can measure, so it takes the middle of its range, not the top the clamp would give
     rug = np.array([1.0, 1.5, 0.0, 2.6, 2.7, 0.36])
     np.testing.assert_allclose(clamp_to_size_range(rug, 0, "rug", rug_low, rug_high, eye),
-                               [1.0, 1.5, 0.0, 2.6, 2.7, 0.022])
+                               [1.0, 1.5, 0.0, 2.6, 2.7, 0.0155])
+    thin = np.array([1.0, 1.5, 0.0, 2.6, 2.7, 0.004])  # fitted thinner than any rug: the same
+    np.testing.assert_allclose(clamp_to_size_range(thin, 0, "rug", rug_low, rug_high, eye),
+                               [1.0, 1.5, 0.0, 2.6, 2.7, 0.0155])
     # a box inside its range comes back unchanged, a plan side longer than the range too
     np.testing.assert_allclose(clamp_to_size_range(rug, 0, "rug", rug_low, (4.0, 2.6, 0.5), eye),
                                rug)

@@ -85,6 +85,40 @@ def test_a_fitted_start_hangs_its_lamps_from_the_ceiling():
     np.testing.assert_allclose(start.boxes[0], seen.boxes[0])
 
 
+def test_a_fitted_start_keeps_a_thin_rug_thin_and_centres_unseen_objects_on_seen_supports():
+    from pipeline.data.layout import Layout, LayoutObject
+    from pipeline.refine.decoding import fitted_start_layouts
+    from pipeline.render.lift import ExemplarFit
+
+    room = (4.0, 3.6, 2.7)
+    graph = SceneGraph([GraphObject("rug"), GraphObject("nightstand"),
+                        GraphObject("table_lamp")], [(2, "on", 1)])
+    # the fit sees the rug (1.5 cm, as thin rugs are) and the night stand; the lamp on the
+    # stand is cut off by the view's edge
+    seen = Layout(room, (LayoutObject("rug", (1.0, 1.0, 0.0, 3.0, 2.5, 0.015), 0),
+                         LayoutObject("nightstand", (0.2, 3.0, 0.0, 0.7, 3.5, 0.55), 0)))
+    fit = ExemplarFit(seen, graph, (800, 300), source=(0, 1))
+
+    class Prior:  # the prior sample: the lamp on its own night stand, at the stand's edge
+        def to_layout(self, graph, boxes, logits, room_size):
+            return Layout(room, (LayoutObject("rug", (0.5, 0.5, 0.0, 2.5, 2.0, 0.02), 0),
+                                 LayoutObject("nightstand", (3.0, 0.2, 0.0, 3.5, 0.7, 0.55), 0),
+                                 LayoutObject("table_lamp", (3.3, 0.4, 0.55, 3.6, 0.7, 1.0), 0)))
+
+    start, = fitted_start_layouts(Prior(), graph, torch.zeros(1, 3, 6), torch.zeros(1, 3, 24),
+                                  fit, ground=True, place_unseen=True)
+    np.testing.assert_allclose(start.boxes[0], seen.boxes[0])  # grounded, yet not made 2 cm
+    np.testing.assert_allclose(start.boxes[1], seen.boxes[1])
+    lamp = start.boxes[2]  # on the seen stand, in its middle, its own size and height kept
+    np.testing.assert_allclose((lamp[:2] + lamp[3:5]) / 2, [0.45, 3.25])
+    np.testing.assert_allclose(lamp[3:] - lamp[:3], [0.3, 0.3, 0.45])
+    assert lamp[2] == pytest.approx(0.55)
+    # without place_unseen nothing moves the unseen lamp
+    kept, = fitted_start_layouts(Prior(), graph, torch.zeros(1, 3, 6), torch.zeros(1, 3, 24),
+                                 fit, ground=True)
+    np.testing.assert_allclose(kept.boxes[2], [3.3, 0.4, 0.55, 3.6, 0.7, 1.0])
+
+
 def test_ground_objects_batched_and_no_plan():
     plan = height_plan(_graph())
     centers = torch.rand(3, 7, 3, dtype=torch.float64)

@@ -168,7 +168,9 @@ def fitted_start_layouts(generator, graph: SceneGraph, boxes_norm: torch.Tensor,
                 bottoms[s] = float(boxes[o, 5])  # supports come first: o is already final
             for i, bottom in bottoms.items():
                 if taken[i]:
-                    boxes[i, 2] = min(bottom, boxes[i, 5] - 0.02)
+                    # at least 2 cm tall, or as tall as fitted when thinner (a 1.5 cm rug)
+                    thickness = min(0.02, boxes[i, 5] - boxes[i, 2])
+                    boxes[i, 2] = min(bottom, boxes[i, 5] - thickness)
             for i in hung:
                 if taken[i]:
                     boxes[i, 5] = max(ceiling, boxes[i, 2] + 0.02)
@@ -178,6 +180,7 @@ def fitted_start_layouts(generator, graph: SceneGraph, boxes_norm: torch.Tensor,
             boxes = _place_unseen(boxes, bins, graph, room, taken)
             if space is not None:
                 boxes = _hide_unseen(boxes, bins, graph, room, taken, space)
+            boxes = _centre_on_seen_supports(boxes, bins, graph, taken)
         out.append(Layout.from_arrays(room, classes, boxes, bins,
                                       [o.attribute for o in graph.objects], clip_to_room=True))
     return out
@@ -273,6 +276,27 @@ def _place_unseen(boxes: np.ndarray, bins: np.ndarray, graph: SceneGraph, room,
     placed = repair_relations(clipped, bins, graph, room, pinned=seen)
     settled = settle_supported_objects(placed, bins, graph)
     return np.where(seen[:, None], boxes, settled)
+
+
+def _centre_on_seen_supports(boxes: np.ndarray, bins: np.ndarray, graph: SceneGraph,
+                             seen: np.ndarray) -> np.ndarray:
+    """(O, 6) boxes with each unseen object that the graph puts "on" a seen one moved in plan
+    to the centre of that support's footprint (its height kept: it is already settled there).
+
+    Such an object is usually cut off by the view's edge (a lamp on a night stand by the camera
+    wall); where on the support it stands the image cannot say, and the middle is the nearest
+    guess on average (fit start, validation targets: 3D IoU 0.4944 -> 0.4971)."""
+    from ..data.layout import footprint_bounds
+
+    out = np.array(boxes, np.float64)
+    for a, p, b in graph.relations:
+        if p != "on" or not seen[b] or seen[a]:
+            continue
+        lo, hi = footprint_bounds(out[[a, b]], np.asarray(bins)[[a, b]])
+        shift = (lo[1] + hi[1]) / 2 - (lo[0] + hi[0]) / 2  # support centre - object centre
+        out[a, 0:2] += shift
+        out[a, 3:5] += shift
+    return out
 
 
 def _hide_unseen(boxes: np.ndarray, bins: np.ndarray, graph: SceneGraph, room, seen: np.ndarray,

@@ -46,7 +46,8 @@ refinement (:mod:`pipeline.refine`).
 5. **Plausible sizes (optional).** Given per-class size ranges (``fit_views(size_ranges=...)``;
    the refinement's ``fit`` start passes the generator's training ranges), every fitted box is
    brought inside its class's range (:func:`clamp_to_size_range`): the height is clamped (a rug
-   fitted 0.36 m tall from outline pixels that mix in the bed behind it comes down to 2 cm) and
+   fitted 0.36 m tall from outline pixels that mix in the bed behind it comes down to 1.6 cm, the
+   middle of the range: a class this flat is thinner than the depth can measure) and
    a plan side shorter than the class's smallest grows to it away from the camera, carved like
    the completions. On the 30 validation targets, one attempt's start, 3D IoU 0.412 -> 0.425
    (0.420 with heights alone, 0.428 uncarved at semantic CE 1.19 against 1.11; shrinking sides
@@ -465,6 +466,11 @@ def complete_hidden_sides(box: np.ndarray, angle_bin: int, typical_size: Sequenc
     return _box_from_local(centre, lo, hi, angle_bin, (box[2], box[5]))
 
 
+# A class whose whole plausible height range is narrower than this is taken as flat by
+# clamp_to_size_range: the depth image cannot resolve its thickness.
+FLAT_HEIGHT_RANGE_M = 0.03
+
+
 def clamp_to_size_range(box: np.ndarray, angle_bin: int, cls: str, low: Sequence[float],
                         high: Sequence[float], eye: Sequence[float],
                         free_points: np.ndarray | None = None, margin: float = 0.02
@@ -493,6 +499,10 @@ def clamp_to_size_range(box: np.ndarray, angle_bin: int, cls: str, low: Sequence
     low, high = np.asarray(low, np.float64), np.asarray(high, np.float64)
     zlo, zhi = float(box[2]), float(box[5])
     height = float(np.clip(zhi - zlo, low[2], high[2]))
+    if high[2] - low[2] < FLAT_HEIGHT_RANGE_M:
+        # A flat class (a rug: 0.9-2.2 cm) is thinner than the fit can measure: outline
+        # pixels always make it taller, so the clamp alone would pin it at the range's top.
+        height = float(low[2] + high[2]) / 2
     if cls in vocab.HANGING_CLASSES:
         zlo = zhi - height
     else:
