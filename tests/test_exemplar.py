@@ -283,6 +283,26 @@ def test_fitted_sizes_are_brought_inside_the_class_range():
         [1.0, 1.78, 0.0, 1.5, 2.1, 0.55])
 
 
+def test_a_round_objects_hidden_depth_grows_to_its_seen_width():
+    from pipeline.graph import vocab
+    from pipeline.render.lift import square_footprint
+
+    assert {"plant", "table_lamp"} <= vocab.SQUARE_FOOTPRINT_CLASSES
+    assert "ceiling_lamp" not in vocab.SQUARE_FOOTPRINT_CLASSES  # seen from below: both sides
+    # a plant 0.5 m wide seen from the front (eye at -Y): only 0.3 m of its depth was visible
+    eye = (2.0, 0.0, 1.4)
+    plant = np.array([1.0, 2.0, 0.0, 1.5, 2.3, 1.2])
+    np.testing.assert_allclose(square_footprint(plant, 0, eye), [1.0, 2.0, 0.0, 1.5, 2.5, 1.2])
+    # the eye behind it: it grows towards -Y; turned a quarter, the same in its own frame
+    np.testing.assert_allclose(square_footprint(plant, 0, (1.25, 4.0, 1.4)),
+                               [1.0, 1.8, 0.0, 1.5, 2.3, 1.2])
+    # carved: it stops 2 cm short of floor the camera saw behind it
+    free = np.array([[1.25, 2.42, 0.5]])
+    np.testing.assert_allclose(square_footprint(plant, 0, eye, free), [1.0, 2.0, 0.0, 1.5, 2.4, 1.2])
+    square = np.array([1.0, 2.0, 0.0, 1.5, 2.5, 1.2])  # already square: unchanged
+    np.testing.assert_allclose(square_footprint(square, 0, eye), square)
+
+
 def test_fit_views_clamps_only_with_size_ranges(mitsuba_variant):
     from pipeline.render.lift import FitSettings
     from pipeline.render.renderer import RenderSettings, render_layout
@@ -303,6 +323,23 @@ def test_fit_views_clamps_only_with_size_ranges(mitsuba_variant):
     unclamped = fit_views(depth, labels, cam, layout.room_size, size_ranges=ranges,
                           settings=FitSettings(clamp_to_size_range=False))
     np.testing.assert_allclose(unclamped.layout.boxes, plain.layout.boxes)
+    # the round objects are squared only when the hidden sides are completed (typical sizes);
+    # at 96 px the table lamp is big enough to be fitted, 0.26 x 0.32 m as seen
+    cam = Camera.for_room(layout.room_size, 96)
+    views = render_layout(layout, cam, RenderSettings(spp=4))
+    depth, labels = views.depth.numpy(), np.asarray(views.labels)
+    typical = {c: (0.01, 0.01, 0.01) for c in layout.classes}  # nothing else grows
+    squared = fit_views(depth, labels, cam, layout.room_size, typical_sizes=typical)
+    kept = fit_views(depth, labels, cam, layout.room_size, typical_sizes=typical,
+                     settings=FitSettings(square_round_objects=False))
+    assert "table_lamp" in squared.layout.classes
+    for k, cls in enumerate(squared.layout.classes):
+        side, seen = (b.layout.boxes[k, 3:5] - b.layout.boxes[k, :2] for b in (squared, kept))
+        if cls == "table_lamp":
+            assert abs(seen[0] - seen[1]) > 0.03 and side[0] == pytest.approx(side[1])
+            assert side.max() == pytest.approx(seen.max())  # the seen width is kept
+        else:
+            np.testing.assert_allclose(squared.layout.boxes[k], kept.layout.boxes[k])
 
 
 def test_free_space_counts_points_inside_boxes():

@@ -17,6 +17,12 @@ IN_ROOM = "__in_room__"
 # Classes that hang from the ceiling: their top is where they are fixed; every other class
 # stands on the floor or on a support.
 HANGING_CLASSES = frozenset({"ceiling_lamp", "pendant_lamp"})
+# Classes round in plan and seen from the side: their width is their depth (every one of them
+# in the training rooms), and a camera at eye height sees their full width in the silhouette
+# but their depth only up to the front surface; the fit of a target's pixels completes it.
+# (Ceiling lamps, pendant lamps and stools are round too, but seen from below or above, with
+# both plan sides in view: squaring them lowered the fitted starts' 3D IoU.)
+SQUARE_FOOTPRINT_CLASSES = frozenset({"plant", "table_lamp"})
 
 # The 21 bedroom classes of 3D-FRONT-based systems (ATISS, DiffuScene, ...), then the small and
 # support classes the paper's relations need ("a lamp on the night stand", "a TV on the stand").

@@ -43,6 +43,9 @@ refinement (:mod:`pipeline.refine`).
    collisions 0.187 either way; test rooms 100-129 after refinement 0.417 -> 0.426). For
    relations alone it gains nothing (pair agreement 0.886 with it, 0.891 without, 8
    procedural rooms), so the exemplar path keeps the boxes as seen.
+   Table lamps and plants, round in plan, are seen from the side: the silhouette shows their
+   width, the depth only up to the front surface, so the shorter plan side grows to the
+   longer one the same way (:func:`square_footprint`, ``FitSettings.square_round_objects``).
 5. **Plausible sizes (optional).** Given per-class size ranges (``fit_views(size_ranges=...)``;
    the refinement's ``fit`` start passes the generator's training ranges), every fitted box is
    brought inside its class's range (:func:`clamp_to_size_range`): the height is clamped (a rug
@@ -111,6 +114,11 @@ class FitSettings:
         clamp_to_size_range: with size ranges given to :func:`fit_views`, a fitted side
             outside its class's plausible range is brought inside it
             (:func:`clamp_to_size_range`).
+        square_round_objects: with typical sizes given to :func:`fit_views`, the shorter plan
+            side of an object of :data:`pipeline.graph.vocab.SQUARE_FOOTPRINT_CLASSES` (table
+            lamps and plants: round in plan) grows to the longer one away from the eye
+            (:func:`square_footprint`): a round object's silhouette shows its full width, but
+            its depth only as far as the front surface the camera sees.
     """
 
     min_pixels: int = 6
@@ -124,6 +132,7 @@ class FitSettings:
     carve_free_space: bool = True
     complete_cut_by_frame: bool = True
     clamp_to_size_range: bool = True
+    square_round_objects: bool = True
 
     def __post_init__(self):
         if self.min_pixels < 1 or not 0 <= self.trim_percent < 50:
@@ -466,6 +475,23 @@ def complete_hidden_sides(box: np.ndarray, angle_bin: int, typical_size: Sequenc
     return _box_from_local(centre, lo, hi, angle_bin, (box[2], box[5]))
 
 
+def square_footprint(box: np.ndarray, angle_bin: int, eye: Sequence[float],
+                     free_points: np.ndarray | None = None, margin: float = 0.02) -> np.ndarray:
+    """A fitted box (6,) of a round object with its shorter plan side grown to the longer one,
+    on the side away from ``eye`` (3,) and carved by ``free_points`` (N, 3) like
+    :func:`complete_hidden_sides`: a new (6,) box, the seen part where it was."""
+    box = np.asarray(box, np.float64)
+    centre, eye_local, free_local = _object_frame(box, angle_bin, eye, free_points)
+    half = (box[3:5] - box[:2]) / 2
+    lo, hi = -half, half.copy()
+    axis = int(np.argmin(hi - lo))
+    short = float((hi - lo).max() - (hi - lo)[axis])
+    if short > 0:
+        _grow_hidden_side(lo, hi, lo.copy(), hi.copy(), axis, short, eye_local, free_local,
+                          (float(box[2]), float(box[5])), margin)
+    return _box_from_local(centre, lo, hi, angle_bin, (float(box[2]), float(box[5])))
+
+
 # A class whose whole plausible height range is narrower than this is taken as flat by
 # clamp_to_size_range: the depth image cannot resolve its thickness.
 FLAT_HEIGHT_RANGE_M = 0.03
@@ -628,6 +654,10 @@ def fit_views(depth: np.ndarray, labels: np.ndarray, camera: Camera,
                 f[1], f[2] = _complete_best_turn(f[1], f[2], typical_sizes[f[0]], camera.origin,
                                                  room_size, s.hidden_side_fraction, free,
                                                  cut_by_frame=f[5] and s.complete_cut_by_frame)
+    if typical_sizes and s.square_round_objects:
+        for f in fitted:
+            if f[0] in vocab.SQUARE_FOOTPRINT_CLASSES:
+                f[1] = square_footprint(f[1], f[2], camera.origin, free)
     _grow_supports(fitted, s)
     if size_ranges and s.clamp_to_size_range:
         for f in fitted:
