@@ -286,8 +286,6 @@ def _centre_on_seen_supports(boxes: np.ndarray, bins: np.ndarray, graph: SceneGr
     Such an object is usually cut off by the view's edge (a lamp on a night stand by the camera
     wall); where on the support it stands the image cannot say, and the middle is the nearest
     guess on average (fit start, validation targets: 3D IoU 0.4944 -> 0.4971)."""
-    from ..data.layout import footprint_bounds
-
     out = np.array(boxes, np.float64)
     for a, p, b in graph.relations:
         if p != "on" or not seen[b] or seen[a]:

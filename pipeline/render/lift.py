@@ -481,15 +481,26 @@ def square_footprint(box: np.ndarray, angle_bin: int, eye: Sequence[float],
     on the side away from ``eye`` (3,) and carved by ``free_points`` (N, 3) like
     :func:`complete_hidden_sides`: a new (6,) box, the seen part where it was."""
     box = np.asarray(box, np.float64)
+    side = float((box[3:5] - box[:2]).max())
+    z_range = (float(box[2]), float(box[5]))
+    return _grown_to(box, angle_bin, (side, side), eye, free_points, z_range, margin)
+
+
+def _grown_to(box: np.ndarray, angle_bin: int, sides: Sequence[float], eye: Sequence[float],
+              free_points: np.ndarray | None, z_range: tuple[float, float], margin: float
+              ) -> np.ndarray:
+    """A box (6,) whose local plan sides shorter than ``sides`` (2,) grow to them away from the
+    eye (:func:`_grow_hidden_side`, carved by ``free_points``), with its height ``z_range``."""
     centre, eye_local, free_local = _object_frame(box, angle_bin, eye, free_points)
     half = (box[3:5] - box[:2]) / 2
     lo, hi = -half, half.copy()
-    axis = int(np.argmin(hi - lo))
-    short = float((hi - lo).max() - (hi - lo)[axis])
-    if short > 0:
-        _grow_hidden_side(lo, hi, lo.copy(), hi.copy(), axis, short, eye_local, free_local,
-                          (float(box[2]), float(box[5])), margin)
-    return _box_from_local(centre, lo, hi, angle_bin, (float(box[2]), float(box[5])))
+    seen_lo, seen_hi = lo.copy(), hi.copy()
+    for axis in range(2):
+        short = sides[axis] - (hi[axis] - lo[axis])
+        if short > 0:
+            _grow_hidden_side(lo, hi, seen_lo, seen_hi, axis, short, eye_local, free_local,
+                              z_range, margin)
+    return _box_from_local(centre, lo, hi, angle_bin, z_range)
 
 
 # A class whose whole plausible height range is narrower than this is taken as flat by
@@ -533,16 +544,7 @@ def clamp_to_size_range(box: np.ndarray, angle_bin: int, cls: str, low: Sequence
         zlo = zhi - height
     else:
         zhi = zlo + height
-    centre, eye_local, free_local = _object_frame(box, angle_bin, eye, free_points)
-    half = (box[3:5] - box[:2]) / 2
-    lo, hi = -half, half.copy()
-    seen_lo, seen_hi = lo.copy(), hi.copy()
-    for axis in range(2):
-        short = low[axis] - (hi[axis] - lo[axis])
-        if short > 0:
-            _grow_hidden_side(lo, hi, seen_lo, seen_hi, axis, short, eye_local, free_local,
-                              (zlo, zhi), margin)
-    return _box_from_local(centre, lo, hi, angle_bin, (zlo, zhi))
+    return _grown_to(box, angle_bin, low[:2], eye, free_points, (zlo, zhi), margin)
 
 
 def _complete_best_turn(box: np.ndarray, angle_bin: int, typical_size: Sequence[float],
