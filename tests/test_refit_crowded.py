@@ -255,3 +255,15 @@ def test_plan_floor_allows_shrinking_only_down_to_the_class_floor():
     np.testing.assert_allclose(_plan_floor(TWO_BEDS, small, floor), [[0.8, 1.7], [0.8, 1.7]])
     np.testing.assert_allclose(_plan_floor(TWO_BEDS, TWO_BEDS_BOXES, None),
                                TWO_BEDS_BOXES[:, 3:5] - TWO_BEDS_BOXES[:, :2])
+
+
+def test_what_stands_on_a_turned_object_turns_with_it():
+    # A television on a stand the turn picks: it keeps facing the way the stand faces (left
+    # behind at bin 0 it would lie across the turned stand's depth, and settling would shrink
+    # it to a third of its width).
+    graph = _graph(["tv_stand", "television"], [(1, "on", 0)])
+    boxes = np.array([[0.3, 1.5, 0.0, 1.8, 1.92, 0.5], [0.5, 1.6, 0.5, 1.6, 1.75, 1.15]])
+    got = _turned_bins(boxes, np.array([0, 0]), graph, (4.0, 4.0, 2.6), np.array([0]))
+    assert got.tolist() == [6, 6]
+    got = _turned_bins(boxes, np.array([0, 12]), graph, (4.0, 4.0, 2.6), np.array([0]))
+    assert got.tolist() == [6, 18]  # the same quarter turn, facing the other way as before

@@ -4,7 +4,8 @@ import pytest
 from pipeline.data.layout import Layout
 from pipeline.data.relations import relation_satisfied
 from pipeline.graph.scene_graph import GraphObject, SceneGraph
-from pipeline.post.settle import settle_supported_objects, support_edges
+from pipeline.post.settle import (align_carried_yaws, align_carried_yaws_batch,
+                                  settle_supported_objects, support_edges)
 
 
 def _graph(classes, relations):
@@ -53,3 +54,58 @@ def test_objects_without_on_edges_stay_put():
     graph = _graph(["double_bed", "nightstand"], [(1, "left of", 0)])
     boxes = np.array([[1.0, 1.0, 0.0, 2.6, 3.0, 0.6], [0.3, 2.5, 0.0, 0.8, 2.9, 0.5]])
     np.testing.assert_array_equal(settle_supported_objects(boxes, np.zeros(2, int), graph), boxes)
+
+
+def test_television_at_a_quarter_turn_to_its_stand_is_turned_not_shrunk():
+    # The decoder's yaws of a 1.1 m television (bin 12) on a stand turned sideways (bin 6):
+    # across the stand's 0.42 m depth it would have to shrink to a third of its width.
+    graph = _graph(["tv_stand", "television"], [(1, "on", 0)])
+    boxes = np.array([[1.0, 1.0, 0.0, 2.5, 1.42, 0.5],     # stand 1.5 x 0.42, bin 6
+                      [1.2, 1.1, 0.5, 2.3, 1.25, 1.15]])   # television 1.1 x 0.15, bin 12
+    bins = np.array([6, 12])
+    original, original_bins = boxes.copy(), bins.copy()
+    turned = align_carried_yaws(boxes, bins, graph)
+    np.testing.assert_array_equal(boxes, original)  # the caller's data untouched
+    np.testing.assert_array_equal(bins, original_bins)
+    assert turned.tolist() == [6, 6]  # the stand's own yaw
+    out = settle_supported_objects(boxes, turned, graph)
+    np.testing.assert_allclose(out[1, 3:] - out[1, :3], boxes[1, 3:] - boxes[1, :3])  # its size
+    layout = Layout.from_arrays((4, 4, 2.6), ["tv_stand", "television"], out, turned)
+    assert relation_satisfied(layout, graph).all()
+    # Without the turn the settle shrinks it: 0.40 m / 1.1 m, the same factor on its depth.
+    shrunk = settle_supported_objects(boxes, bins, graph)
+    assert shrunk[1, 3] - shrunk[1, 0] == pytest.approx(0.40)
+    assert shrunk[1, 4] - shrunk[1, 1] == pytest.approx(0.15 * 0.40 / 1.1)
+
+
+def test_carried_objects_that_fit_or_fit_no_better_keep_their_yaw():
+    graph = _graph(["tv_stand", "television", "nightstand", "table_lamp"],
+                   [(1, "on", 0), (3, "on", 2)])
+    boxes = np.array([[1.0, 1.0, 0.0, 2.5, 1.42, 0.5],
+                      [1.2, 1.1, 0.5, 2.3, 1.25, 1.15],     # parallel, facing the other way
+                      [3.0, 3.0, 0.0, 3.4, 3.4, 0.5],       # stand 0.4 x 0.4
+                      [2.9, 2.9, 0.5, 3.5, 3.5, 1.0]])      # square lamp wider than its stand
+    bins = np.array([0, 12, 0, 6])
+    np.testing.assert_array_equal(align_carried_yaws(boxes, bins, graph), bins)
+
+
+def test_supports_take_their_final_yaw_before_what_stands_on_them():
+    # A television on a stand on a cabinet: the stand turns first, then the television follows.
+    graph = _graph(["cabinet", "tv_stand", "television"], [(1, "on", 0), (2, "on", 1)])
+    boxes = np.array([[0.0, 0.0, 0.0, 2.0, 0.5, 0.6],       # cabinet 2.0 x 0.5, bin 0
+                      [0.2, 0.05, 0.6, 1.8, 0.45, 0.9],     # stand 1.6 x 0.4, bin 6: across it
+                      [0.4, 0.1, 0.9, 1.5, 0.25, 1.5]])     # television 1.1 x 0.15, bin 6
+    assert align_carried_yaws(boxes, np.array([0, 6, 6]), graph).tolist() == [0, 0, 0]
+
+
+def test_align_carried_yaws_batch_is_per_layout_and_checks_shapes():
+    tv = _graph(["tv_stand", "television"], [(1, "on", 0)])
+    plain = _graph(["double_bed", "nightstand"], [(1, "left of", 0)])
+    a = np.array([[1.0, 1.0, 0.0, 2.5, 1.42, 0.5], [1.2, 1.1, 0.5, 2.3, 1.25, 1.15]])
+    b = np.array([[1.0, 1.0, 0.0, 2.6, 3.0, 0.6], [0.3, 2.5, 0.0, 0.8, 2.9, 0.5]])
+    out = align_carried_yaws_batch(np.concatenate([b, a]), np.array([3, 9, 6, 12]), [plain, tv])
+    assert out.tolist() == [3, 9, 6, 6]
+    with pytest.raises(ValueError, match="boxes must be"):
+        align_carried_yaws(a[:1], np.array([6]), tv)
+    with pytest.raises(ValueError, match="objects but the graphs"):
+        align_carried_yaws_batch(a, np.array([6, 12]), [tv, plain])

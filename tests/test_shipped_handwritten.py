@@ -6,7 +6,9 @@ a point or two between checkpoints of equal quality) with the shipped checkpoint
 post-processing, and fails when the pooled 240 layouts fall below floors set under today's
 numbers (the fifteenth round's p4b5, delivered: collision-free 97.1 %, Col_obj 0.8 %,
 relations 98.5 %; raw relations 86.6 %; p4b4 before it: 97.5 %, 1.1 %, 98.0 %, 84.2 %), or when
-any object floats. For comparison, the previous
+any object floats. Delivered sizes were 99.75 % plausible until carried objects were turned
+parallel to their supports before settling (a television at a quarter turn to its stand was
+shrunk to a third); now 100 %, and the floor is 99.5 %. For comparison, the previous
 checkpoint with the post-processing before the room draw, the repair candidates and the refit of
 crowded layouts gave 82 % collision-free at seed 0, and holds 75 % of relations raw.
 ``python -m bench.handwritten`` prints the full table; the held-out graphs are not used here.
@@ -29,4 +31,4 @@ def test_delivered_hand_written_layouts_are_collision_free_and_keep_their_relati
     assert s["col_obj"] <= 0.03, s
     assert s["accuracy"] >= 0.94, s
     assert s["floating"] == 0, s
-    assert s["sizes"] >= 0.99, s
+    assert s["sizes"] >= 0.995, s

@@ -1,6 +1,7 @@
 """The shipped 3D-SLN checkpoint makes real rooms: a regression in the model cannot land unseen.
 
-Samples the README's example graph and a sparse graph with the shipped checkpoint (fixed seeds)
+Samples the README's example graph, a sparse graph and a television on its stand with the
+shipped checkpoint (fixed seeds)
 and fails when any object's size leaves its class's training range (raw or delivered), any
 object floats (rests on nothing: raw or delivered), or any two objects interpenetrate in a
 delivered layout (pairs the graph stacks, and rugs, excepted).
@@ -16,6 +17,14 @@ from pipeline.resources import shipped as shipped_file
 
 SPARSE = SceneGraph.from_json({"objects": [{"class": "double_bed"}, {"class": "nightstand"}],
                                "relations": [[1, "right touching", 0]]})
+# The decoder now and then sets the television at a quarter turn to its stand (seed 0: two of
+# ten samples); settling it onto the stand must turn it, not shrink it to a third.
+TELEVISION = SceneGraph.from_json({
+    "objects": [{"class": "double_bed"}, {"class": "tv_stand"}, {"class": "television"},
+                {"class": "nightstand"}, {"class": "table_lamp"}],
+    "relations": [[1, "in front of", 0], [2, "on", 1], [3, "left touching", 0],
+                  [4, "on", 3]]})
+GRAPHS = {"sparse": SPARSE, "television": TELEVISION}
 
 
 @pytest.fixture(scope="module")
@@ -26,13 +35,14 @@ def shipped():
     return gen, ranges
 
 
-@pytest.mark.parametrize("which", ["readme", "sparse"])
+@pytest.mark.parametrize("which", ["readme", "sparse", "television"])
 def test_shipped_samples_are_plausible(shipped, which):
     gen, ranges = shipped
-    graph = load_scene_graph(shipped_file("graphs", "bedroom.json")) if which == "readme" else SPARSE
+    graph = load_scene_graph(shipped_file("graphs", "bedroom.json")) if which == "readme" \
+        else GRAPHS[which]
     classes = [o.cls for o in graph.objects]
     for raw in (True, False):
-        for lay in gen.sample(graph, 6, seed=0, raw=raw):
+        for lay in gen.sample(graph, 10, seed=0, raw=raw):
             ok = metrics.sizes_plausible(classes, lay.boxes, ranges)
             bad = [f"{c} {np.round(lay.boxes[k, 3:] - lay.boxes[k, :3], 2).tolist()}"
                    for k, c in enumerate(classes) if not ok[k]]

@@ -39,6 +39,7 @@ from ..errors import InputError, check_device, short_repr
 from ..graph import vocab
 from ..graph.scene_graph import SceneGraph
 from ..post.repair import post_process_batch, post_process_turning
+from ..post.settle import align_carried_yaws_batch
 from .checkpoint import DEFAULT_CHECKPOINT, load_checkpoint_file, model_from_checkpoint
 from .model import GraphBatch, LayoutModel, collate, fit_boxes_to_room, sanitize_boxes
 from .prior import autocast, covariance_factor, sample_prior
@@ -271,8 +272,9 @@ class LayoutGenerator:
         """Delivered Layouts of a batch: ``b (M, 6)`` float32 room-normalized boxes and
         ``bins (M,)`` of all graphs' objects, graph after graph; sizes: G rooms.
 
-        Each layout comes out as if processed alone (sanitize, denormalize, shrink to fit,
-        repair, settle, clip): every step but repair and settle works row by row, so all run
+        Each layout comes out as if processed alone (sanitize, denormalize, carried objects
+        turned parallel to their supports where they fit better so, shrink to fit, repair,
+        settle, clip): every step but repair and settle works row by row, so all run
         once on all M rows, each row with its own room
         (:func:`~pipeline.post.repair.post_process_batch`).
         """
@@ -283,8 +285,11 @@ class LayoutGenerator:
             # (sizes are exponentials), and a room-relative minimum side would make a 1 cm rug
             # 3 cm thick.
             b = sanitize_boxes(b, self.model.cfg.min_box_side)
-        b = fit_boxes_to_room(np.asarray(b, dtype=np.float64) * np.concatenate([room, room], 1),
-                              bins, room)  # denormalize_boxes, row by row
+        b = np.asarray(b, dtype=np.float64) * np.concatenate([room, room], 1)  # denormalized
+        if self.settle_supports:
+            # a television at a quarter turn to its stand would otherwise be shrunk to fit it
+            bins = align_carried_yaws_batch(b, bins, graphs)
+        b = fit_boxes_to_room(b, bins, room)
         if self.repair_relations and self.refit_crowded:
             b, bins = post_process_turning(b, bins, graphs, sizes, settle=self.settle_supports,
                                            size_floor=self.plan_size_floor())

@@ -41,7 +41,7 @@ from ..data.layout import Layout, clip_boxes_to_room, footprint_bounds
 from ..data.relations import RelationSettings, pair_predicates
 from ..errors import InputError
 from ..graph.scene_graph import SceneGraph
-from .settle import settle_supported_objects, support_edges, support_roots
+from .settle import align_carried_yaws, settle_supported_objects, support_edges, support_roots
 
 # Sector axis (unit vector from the object's centre to the subject's) of each predicate, and
 # whether the predicate needs the pair to touch.
@@ -856,8 +856,9 @@ def _turned_bins(boxes: np.ndarray, bins: np.ndarray, graph: SceneGraph, room_si
                  chosen: np.ndarray) -> np.ndarray | None:
     """``bins (O,)`` with the objects of ``chosen`` that stand on the floor, are not rugs and are
     elongated in plan (one side at least 1.3 times the other) turned by 90 degrees, each the way
-    whose back (canonical front -Y, yawed: ``(sin, -cos)``) meets a wall sooner; None when no
-    object qualifies."""
+    whose back (canonical front -Y, yawed: ``(sin, -cos)``) meets a wall sooner, and what stands
+    on each turned by as much (a television stays parallel to its stand); None when no object
+    qualifies."""
     root = _graph_plan(graph).root_list
     quarter = vocab.NUM_ANGLE_BINS // 4
     out = np.array(bins, copy=True)
@@ -876,12 +877,18 @@ def _turned_bins(boxes: np.ndarray, bins: np.ndarray, graph: SceneGraph, room_si
             if best is None or reach < best[0]:
                 best = (reach, b)
         out[i] = best[1]
+        for m in _graph_plan(graph).members[i]:  # what stands on it turns with it
+            if m != i:
+                out[m] = (bins[m] + best[1] - bins[i]) % vocab.NUM_ANGLE_BINS
     return None if np.array_equal(out, bins) else out
 
 
 def repair_layout(layout: Layout, graph: SceneGraph) -> Layout:
     """A new Layout: ``layout``'s boxes through :func:`post_process_boxes` and kept in the room,
-    for layouts made another way than by sampling (e.g. refined ones)."""
-    boxes = post_process_boxes(layout.boxes, layout.angle_bins, graph, layout.room_size)
-    return Layout.from_arrays(layout.room_size, layout.classes, boxes, layout.angle_bins,
+    for layouts made another way than by sampling (e.g. refined ones); carried objects first
+    turned parallel to their supports where they fit better so
+    (:func:`pipeline.post.settle.align_carried_yaws`)."""
+    bins = align_carried_yaws(layout.boxes, layout.angle_bins, graph)
+    boxes = post_process_boxes(layout.boxes, bins, graph, layout.room_size)
+    return Layout.from_arrays(layout.room_size, layout.classes, boxes, bins,
                               [o.attribute for o in graph.objects], clip_to_room=True)

@@ -7,7 +7,10 @@ person would only see a lamp slightly off its stand. The authors' generator leav
 We settle such objects the way a person would set them down: for each ``(s, "on", o)`` edge,
 
 1. if ``s``'s rotated footprint does not fit inside ``o``'s, shrink ``s`` uniformly in plan until
-   it does (a lamp wider than its stand is an impossible request);
+   it does (a lamp wider than its stand is an impossible request). A television at a quarter
+   turn to its stand is another matter: :func:`align_carried_yaws`, which the sampler and
+   ``repair_layout`` run first, turns such an object parallel to its support when it fits
+   better so;
 2. translate ``s`` in plan by the smallest amount that puts its footprint strictly inside
    ``o``'s (with a 1 cm inset);
 3. put ``s``'s bottom on ``o``'s top.
@@ -132,6 +135,70 @@ def ground_standing_objects(boxes: np.ndarray, graph: SceneGraph,
         height = np.minimum(out[hung, 5] - out[hung, 2], ceiling)
         out[hung, 2], out[hung, 5] = ceiling - height, ceiling
     return out
+
+
+def _fit_factor(box: list[float], angle_bin, support: tuple[float, float, float, float]
+                ) -> float:
+    """The uniform plan shrink (<= 1) that :func:`settle_supported_objects` applies to ``box``
+    at ``angle_bin`` to fit it inside the ``support`` footprint ``(lo x, lo y, hi x, hi y)``."""
+    lx, ly, hx, hy = _bounds(box, angle_bin)
+    room_x = max(support[2] - support[0] - 2 * INSET_M, 1e-3)
+    room_y = max(support[3] - support[1] - 2 * INSET_M, 1e-3)
+    return min(1.0, room_x / max(hx - lx, 1e-12), room_y / max(hy - ly, 1e-12))
+
+
+def align_carried_yaws(boxes: np.ndarray, angle_bins: np.ndarray,
+                       graph: SceneGraph) -> np.ndarray:
+    """(O,) yaw bins, a new array: each subject of an ``on`` edge that would have to shrink to
+    fit on its support, and fits better turned parallel to it, turned so.
+
+    The decoder picks every yaw on its own, and now and then sets a television at a quarter
+    turn to the stand it stands on (bins 12 and 6): its 1.1 m would have to lie across the
+    stand's 0.42 m depth, and :func:`settle_supported_objects` would shrink it to 0.40 m, a
+    third of any real television. Turned to the support's yaw (or the opposite one, when that
+    fits better), it fits as it is. Subjects that fit already, or fit no better turned, keep
+    their yaw. Supports are treated before what stands on them, each with its own final yaw.
+
+    Args:
+        boxes: (O, 6) metric boxes (unrotated extents at their positions).
+        angle_bins: (O,) yaw bins.
+        graph: the scene graph (O objects).
+    """
+    bins = np.array(angle_bins, dtype=np.int64, copy=True).reshape(-1)
+    out = np.asarray(boxes, dtype=np.float64)
+    if out.shape != (graph.num_objects, 6) or bins.shape != (graph.num_objects,):
+        raise ValueError(f"boxes must be ({graph.num_objects}, 6) and angle_bins "
+                         f"({graph.num_objects},) for this graph, got {out.shape} and "
+                         f"{bins.shape}")
+    half_turn = vocab.NUM_ANGLE_BINS // 2
+    for s, o in support_edges(graph):
+        box, support = out[s].tolist(), _bounds(out[o].tolist(), int(bins[o]))
+        now = _fit_factor(box, int(bins[s]), support)
+        if now >= 1.0:
+            continue
+        best, best_k = int(bins[s]), now
+        for candidate in (int(bins[o]), (int(bins[o]) + half_turn) % vocab.NUM_ANGLE_BINS):
+            k = _fit_factor(box, candidate, support)
+            if k > best_k + 1e-9:  # the support's own yaw first: it wins a tie
+                best, best_k = candidate, k
+        bins[s] = best
+    return bins
+
+
+def align_carried_yaws_batch(boxes: np.ndarray, angle_bins: np.ndarray,
+                             graphs) -> np.ndarray:
+    """:func:`align_carried_yaws` of many layouts: ``boxes (M, 6)`` and ``angle_bins (M,)`` of
+    all layouts, graph after graph (M = sum of O_g); a new (M,) array."""
+    bins = np.array(angle_bins, dtype=np.int64, copy=True).reshape(-1)
+    start = 0
+    for g in graphs:
+        end = start + g.num_objects
+        if support_edges(g):
+            bins[start:end] = align_carried_yaws(boxes[start:end], bins[start:end], g)
+        start = end
+    if start != len(bins):
+        raise ValueError(f"boxes and angle_bins hold {len(bins)} objects but the graphs {start}")
+    return bins
 
 
 def settle_supported_objects(boxes: np.ndarray, angle_bins: np.ndarray,
