@@ -267,3 +267,40 @@ def test_what_stands_on_a_turned_object_turns_with_it():
     assert got.tolist() == [6, 6]
     got = _turned_bins(boxes, np.array([0, 12]), graph, (4.0, 4.0, 2.6), np.array([0]))
     assert got.tolist() == [6, 18]  # the same quarter turn, facing the other way as before
+
+
+# A rug in front of a double bed, a TV stand in front of the rug, in a room 4.4 m deep (numbers
+# from a delivered sample of the hand-written `master` graph): bed 2.11 m + rug 1.82 m + stand
+# 0.42 m leave 5 cm for the two gaps the rules want over 2 cm each, so the translation-only
+# repair leaves the stand touching the rug.
+CHAIN_ROOM = (4.83, 4.4, 3.1)
+CHAIN_GRAPH = _graph(["double_bed", "rug", "tv_stand"], [(1, "in front of", 0),
+                                                         (2, "in front of", 1)])
+CHAIN_BOXES = np.array([[1.894, 2.289, 0.0, 3.555, 4.4, 0.942],
+                        [2.029, 0.442, 0.0, 3.978, 2.259, 0.014],
+                        [2.290, 0.0, 0.0, 3.812, 0.423, 0.494]])
+CHAIN_BINS = np.array([0, 12, 12])
+
+
+def test_a_relation_that_no_translation_can_satisfy_is_met_with_smaller_furniture():
+    plain = repair_relations_batch([CHAIN_BOXES], [CHAIN_BINS], [CHAIN_GRAPH], [CHAIN_ROOM])[0]
+    held, pairs = _check(plain, CHAIN_BINS, CHAIN_GRAPH, CHAIN_ROOM)
+    assert held.tolist() == [True, False] and pairs == []
+    floor = _floor(rug=(1.6, 1.5), double_bed=(1.45, 1.92), tv_stand=(1.3, 0.38))
+    original = CHAIN_BOXES.copy()
+    out = repair_relations_batch([CHAIN_BOXES], [CHAIN_BINS], [CHAIN_GRAPH], [CHAIN_ROOM],
+                                 size_floor=floor)[0]
+    np.testing.assert_array_equal(CHAIN_BOXES, original)  # the caller's data untouched
+    held, pairs = _check(out, CHAIN_BINS, CHAIN_GRAPH, CHAIN_ROOM)
+    assert held.all() and pairs == []
+    size, start = out[:, 3:] - out[:, :3], CHAIN_BOXES[:, 3:] - CHAIN_BOXES[:, :3]
+    # Only the objects of the missed relation shrink, to at most their floor; heights stay.
+    np.testing.assert_allclose(size[0], start[0])
+    np.testing.assert_allclose(size[1:, :2], np.minimum(start[1:, :2], [[1.6, 1.5], [1.3, 0.38]]))
+    np.testing.assert_allclose(size[:, 2], start[:, 2])
+    # A layout whose relations all hold keeps its sizes even with a floor.
+    roomy = (4.83, 5.0, 3.1)
+    out = repair_relations_batch([CHAIN_BOXES], [CHAIN_BINS], [CHAIN_GRAPH], [roomy],
+                                 size_floor=floor)[0]
+    assert _check(out, CHAIN_BINS, CHAIN_GRAPH, roomy)[0].all()
+    np.testing.assert_allclose(out[:, 3:] - out[:, :3], start)

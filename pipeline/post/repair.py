@@ -505,7 +505,9 @@ def repair_relations_batch(boxes: Sequence[np.ndarray], angle_bins: Sequence[np.
     A layout that still collides after the repair is repaired once more from its input with the
     colliding objects and their related partners made no larger in plan than that
     (:func:`_shrink_where_crowded`): a chain of wardrobe, night stand, bed and night stand
-    that is longer than a narrow room is can only be resolved by smaller furniture.
+    that is longer than a narrow room is can only be resolved by smaller furniture. A layout
+    free of collisions that misses directional or touching relations is repaired once more
+    with the objects of those relations made so (kept when it holds more and breaks none).
     """
     s = settings or RepairSettings()
     pins = [None] * len(boxes) if pinned is None else list(pinned)
@@ -588,32 +590,49 @@ def repair_relations_batch(boxes: Sequence[np.ndarray], angle_bins: Sequence[np.
 def _shrink_where_crowded(jobs: Sequence[_Job], out: list[np.ndarray], s: RepairSettings,
                           size_floor: np.ndarray) -> list[np.ndarray]:
     """``out`` with every layout that still collides replaced by a repair of its input with
-    smaller furniture, when that collides less and keeps every relation that held.
+    smaller furniture, when that collides less and keeps every relation that held; and every
+    layout free of collisions that misses a directional or touching relation replaced so too,
+    when that collides nowhere, keeps every relation ``out`` holds and holds more.
 
-    Shrunk are the objects of the colliding pairs and their partners in the graph's
-    directional and touching relations (what a crowded chain is made of), those that stand on
-    the floor and are not pinned, each to at most ``size_floor (num_classes, 2)`` in local
-    width and depth about its centre; heights and rotations stay, and what stands on a shrunk
-    support is settled back onto it before the repair. Sizes the model chose stay whenever the
-    translation-only repair resolves the layout.
+    Shrunk are, in a colliding layout, the objects of the colliding pairs and their partners in
+    the graph's directional and touching relations (what a crowded chain is made of); in a
+    layout that misses relations, the objects of those relations (a rug in front of the bed
+    with a TV stand in front of it, in a room 4.4 m deep: bed, rug and stand are 4.35 m, and
+    both gaps cannot open). Of those, the ones that stand on the floor and are not pinned,
+    each to at most ``size_floor (num_classes, 2)`` in local width and depth about its centre;
+    heights and rotations stay, and what stands on a shrunk support is settled back onto it
+    before the repair. Sizes the model chose stay whenever the translation-only repair
+    resolves the layout.
     """
     floor = np.asarray(size_floor, dtype=np.float64)
     if floor.shape != (len(vocab.OBJECT_CLASSES), 2):
         raise ValueError(f"size_floor must be ({len(vocab.OBJECT_CLASSES)}, 2), got "
                          f"{floor.shape}")
     crowded, starts = [], []
+    # Layouts free of collisions: the relations each holds now (T,), judged in one call.
+    free = [k for k, job in enumerate(jobs)
+            if not job.trivial and s.fix_relations and not len(job.colliding(out[k]))]
+    free_held = {k: p == jobs[k].plan.wanted for k, p in zip(
+        free, _judge([jobs[k] for k in free], [out[k] for k in free]))}
     for k, job in enumerate(jobs):
         if job.trivial:
             continue
         pairs = job.colliding(out[k])
         if not len(pairs):
-            continue
-        hit = set(pairs.ravel().tolist())
-        chosen = set(hit)
-        for t in np.flatnonzero(job.plan.repairable).tolist():
-            a, b = int(job.plan.subjects[t]), int(job.plan.objects[t])
-            if a in hit or b in hit:
-                chosen.update((a, b))
+            if k not in free_held:
+                continue
+            failed = np.flatnonzero(job.plan.repairable & ~free_held[k])
+            if not len(failed):
+                continue
+            chosen = set(job.plan.subjects[failed].tolist()) | \
+                set(job.plan.objects[failed].tolist())
+        else:
+            hit = set(pairs.ravel().tolist())
+            chosen = set(hit)
+            for t in np.flatnonzero(job.plan.repairable).tolist():
+                a, b = int(job.plan.subjects[t]), int(job.plan.objects[t])
+                if a in hit or b in hit:
+                    chosen.update((a, b))
         start = job.start.copy()
         for i in sorted(chosen):
             if job.plan.root_list[i] != i or (job.pinned is not None and job.pinned[i]):
@@ -636,6 +655,12 @@ def _shrink_where_crowded(jobs: Sequence[_Job], out: list[np.ndarray], s: Repair
     out = list(out)
     for k, boxes, pred in zip(crowded, again, _judge([jobs[k] for k in crowded], again)):
         job = jobs[k]
+        if k in free_held:  # shrunk for relations
+            held = pred == job.plan.wanted
+            if (held.sum() > free_held[k].sum() and _keeps_what_held(held, free_held[k])
+                    and job.colliding_pairs(boxes) == 0):
+                out[k] = boxes
+            continue
         best = _least_colliding(job, job.pred_start == job.plan.wanted, [boxes],
                                 [pred == job.plan.wanted], job.colliding_pairs(out[k]))
         if best is not None:
