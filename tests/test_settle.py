@@ -109,3 +109,48 @@ def test_align_carried_yaws_batch_is_per_layout_and_checks_shapes():
         align_carried_yaws(a[:1], np.array([6]), tv)
     with pytest.raises(ValueError, match="objects but the graphs"):
         align_carried_yaws_batch(a, np.array([6, 12]), [tv, plain])
+
+
+def test_a_rug_is_laid_under_the_bed_on_it_instead_of_shrinking_the_bed():
+    # A double bed "on" a 2.4 x 1.8 m rug: 2.08 m deep, it cannot fit; shrunk to fit it would
+    # be 1.37 x 1.75 m. The rug grows to the bed's footprint plus the inset and moves under it.
+    graph = _graph(["double_bed", "rug", "nightstand"], [(0, "on", 1), (2, "on", 1)])
+    boxes = np.array([[1.0, 1.5, 0.0, 2.65, 3.58, 0.93],      # bed 1.65 x 2.08
+                      [0.5, 0.2, 0.0, 2.9, 2.0, 0.015],       # rug 2.4 x 1.8, in front of it
+                      [2.66, 3.1, 0.0, 3.16, 3.5, 0.55]])     # night stand beside the bed
+    bins = np.zeros(3, int)
+    original = boxes.copy()
+    out = settle_supported_objects(boxes, bins, graph)
+    np.testing.assert_array_equal(boxes, original)
+    np.testing.assert_allclose(out[0, :2], boxes[0, :2])  # the bed neither moves nor shrinks
+    np.testing.assert_allclose(out[0, 3:5], boxes[0, 3:5])
+    np.testing.assert_allclose(out[2, :2], boxes[2, :2])  # nor does the night stand
+    np.testing.assert_allclose(out[1, [2, 5]], boxes[1, [2, 5]])  # the rug keeps its height
+    rug = out[1]
+    # x: already wider than bed and stand together (2.16 + 0.02 < 2.4): moved only;
+    # y: grown to the bed's 2.08 m plus 1 cm each side
+    assert rug[3] - rug[0] == pytest.approx(2.4)
+    assert rug[4] - rug[1] == pytest.approx(2.10, abs=1e-5)
+    layout = Layout.from_arrays((5, 5, 2.6), ["double_bed", "rug", "nightstand"], out, bins)
+    assert relation_satisfied(layout, graph).all()
+
+
+def test_a_rug_turned_a_quarter_swaps_its_sides_and_a_large_one_stays():
+    graph = _graph(["coffee_table", "rug"], [(0, "on", 1)])
+    table = [1.0, 1.0, 0.0, 2.2, 1.6, 0.45]  # 1.2 x 0.6
+    small = np.array([table, [1.3, 0.9, 0.0, 1.9, 1.7, 0.015]])  # 0.6 x 0.8 local, bin 6
+    out = settle_supported_objects(small, np.array([0, 6]), graph)
+    # bin 6: the local width (0.6) runs along y, the depth (0.8) along x. The footprint grows
+    # to the table's 1.2 x 0.6 plus 1 cm each side: local width 0.62 (its y), depth 1.22 (x).
+    assert out[1, 3] - out[1, 0] == pytest.approx(0.62, abs=1e-5)
+    assert out[1, 4] - out[1, 1] == pytest.approx(1.22, abs=1e-5)
+    layout = Layout.from_arrays((4, 4, 2.6), ["coffee_table", "rug"], out, [0, 6])
+    assert relation_satisfied(layout, graph).all()
+    large = np.array([table, [0.5, 0.5, 0.0, 3.0, 2.5, 0.015]])
+    np.testing.assert_array_equal(settle_supported_objects(large, np.zeros(2, int), graph), large)
+
+
+def test_furniture_on_a_rug_keeps_its_yaw():
+    graph = _graph(["double_bed", "rug"], [(0, "on", 1)])
+    boxes = np.array([[1.0, 1.5, 0.0, 2.65, 3.58, 0.93], [0.5, 0.2, 0.0, 2.9, 2.0, 0.015]])
+    assert align_carried_yaws(boxes, np.array([0, 6]), graph).tolist() == [0, 6]

@@ -1,7 +1,7 @@
 """The shipped 3D-SLN checkpoint makes real rooms: a regression in the model cannot land unseen.
 
-Samples the README's example graph, a sparse graph and a television on its stand with the
-shipped checkpoint (fixed seeds)
+Samples the README's example graph, a sparse graph, a television on its stand and a bed on a
+rug with the shipped checkpoint (fixed seeds)
 and fails when any object's size leaves its class's training range (raw or delivered), any
 object floats (rests on nothing: raw or delivered), or any two objects interpenetrate in a
 delivered layout (pairs the graph stacks, and rugs, excepted).
@@ -24,7 +24,12 @@ TELEVISION = SceneGraph.from_json({
                 {"class": "nightstand"}, {"class": "table_lamp"}],
     "relations": [[1, "in front of", 0], [2, "on", 1], [3, "left touching", 0],
                   [4, "on", 3]]})
-GRAPHS = {"sparse": SPARSE, "television": TELEVISION}
+# A bed "on" a rug (how users put a rug under a bed): the rug must grow under the bed, not the
+# bed shrink to the rug (seed 0: one of ten samples was 1.37 x 1.75 m before).
+RUG = SceneGraph.from_json({
+    "objects": [{"class": "double_bed"}, {"class": "rug"}, {"class": "nightstand"}],
+    "relations": [[0, "on", 1], [2, "left touching", 0]]})
+GRAPHS = {"sparse": SPARSE, "television": TELEVISION, "rug": RUG}
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +40,7 @@ def shipped():
     return gen, ranges
 
 
-@pytest.mark.parametrize("which", ["readme", "sparse", "television"])
+@pytest.mark.parametrize("which", ["readme", "sparse", "television", "rug"])
 def test_shipped_samples_are_plausible(shipped, which):
     gen, ranges = shipped
     graph = load_scene_graph(shipped_file("graphs", "bedroom.json")) if which == "readme" \

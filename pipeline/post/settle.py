@@ -15,7 +15,10 @@ We settle such objects the way a person would set them down: for each ``(s, "on"
    ``o``'s (with a 1 cm inset);
 3. put ``s``'s bottom on ``o``'s top.
 
-Supports are settled before what stands on them (a TV on a stand on a rug), so chains work.
+A rug is the exception: it is laid under what stands on it instead (grown to hold it and
+moved, the furniture left where it is; :func:`_lay_rugs_under`), since a bed shrunk to fit a
+rug is a worse room than a larger rug. Supports are settled before what stands on them (a TV
+on a stand on a cabinet), so chains work.
 Only objects that are the subject of an ``on`` edge move; nothing else changes. This is a
 post-process on sampled layouts (:class:`pipeline.sampling.LayoutGenerator` applies it unless
 ``settle_supports=False``); evaluation reports accuracy with and without it.
@@ -32,6 +35,7 @@ from ..graph import vocab
 from ..graph.scene_graph import SceneGraph
 
 INSET_M = 0.01  # keep the settled footprint this far inside the support's (strict containment)
+RUG = "rug"
 
 
 def support_edges(graph: SceneGraph) -> list[tuple[int, int]]:
@@ -172,6 +176,8 @@ def align_carried_yaws(boxes: np.ndarray, angle_bins: np.ndarray,
                          f"{bins.shape}")
     half_turn = vocab.NUM_ANGLE_BINS // 2
     for s, o in support_edges(graph):
+        if graph.objects[o].cls == RUG:
+            continue  # a rug is laid out under what stands on it (settle_supported_objects)
         box, support = out[s].tolist(), _bounds(out[o].tolist(), int(bins[o]))
         now = _fit_factor(box, int(bins[s]), support)
         if now >= 1.0:
@@ -183,6 +189,52 @@ def align_carried_yaws(boxes: np.ndarray, angle_bins: np.ndarray,
                 best, best_k = candidate, k
         bins[s] = best
     return bins
+
+
+def _lay_rugs_under(rows: list[list[float]], bin_of: list[int], graph: SceneGraph,
+                    edges: list[tuple[int, int]]) -> list[tuple[int, int]]:
+    """Lay each rug that furniture stands on under all of it, in place on ``rows``; returns the
+    edges left for the plain settle.
+
+    A rug is a few millimetres of cloth of any size: shrinking a double bed "on" a 2.4 x 1.8 m
+    rug until it fits (1.65 x 2.08 m down to 1.37 x 1.75 m) would make the bed implausible,
+    and moving the bed would break what the bed is related to. So a rug whose footprint does
+    not hold its subjects (all of them: a bed and its night stands on one rug) grows, per axis,
+    to their bounding box plus the inset, never shrinks, and moves by the least amount that puts
+    them inside; its height and yaw stay, the subjects do not move. Only rugs at a multiple of
+    90 degrees, standing on nothing themselves, are laid out so (an off-axis rug's footprint is
+    not a box of its sides); the other edges go on to the plain settle.
+    """
+    quarter = vocab.NUM_ANGLE_BINS // 4
+    carried = {s for s, _ in edges}
+    rugs = {o for _, o in edges if graph.objects[o].cls == RUG and o not in carried
+            and bin_of[o] % quarter == 0}
+    if not rugs:
+        return edges
+    inset = INSET_M
+    for rug in sorted(rugs):
+        subjects = [s for s, o in edges if o == rug]
+        bounds = [_bounds(rows[s], bin_of[s]) for s in subjects]
+        need = (min(b[0] for b in bounds) - inset, min(b[1] for b in bounds) - inset,
+                max(b[2] for b in bounds) + inset, max(b[3] for b in bounds) + inset)
+        lx, ly, hx, hy = _bounds(rows[rug], bin_of[rug])
+        if lx < need[0] and ly < need[1] and hx > need[2] and hy > need[3]:
+            continue  # strictly inside already
+        # per axis: at least the need's extent, and the least shift that covers the need
+        new = []
+        for lo, hi, n_lo, n_hi in ((lx, hx, need[0], need[2]), (ly, hy, need[1], need[3])):
+            width = max(hi - lo, n_hi - n_lo + 2e-6)
+            lo = min(max(lo, n_hi + 1e-6 - width), n_lo - 1e-6)
+            new.append((lo, lo + width))
+        (nlx, nhx), (nly, nhy) = new
+        box = rows[rug]
+        if bin_of[rug] % (2 * quarter) == quarter:  # turned a quarter: its sides swap axes
+            half_w, half_d = (nhy - nly) / 2, (nhx - nlx) / 2
+        else:
+            half_w, half_d = (nhx - nlx) / 2, (nhy - nly) / 2
+        cx, cy = (nlx + nhx) / 2, (nly + nhy) / 2
+        rows[rug] = [cx - half_w, cy - half_d, box[2], cx + half_w, cy + half_d, box[5]]
+    return [(s, o) for s, o in edges if o not in rugs]
 
 
 def align_carried_yaws_batch(boxes: np.ndarray, angle_bins: np.ndarray,
@@ -220,6 +272,7 @@ def settle_supported_objects(boxes: np.ndarray, angle_bins: np.ndarray,
     # Python floats from here: the same arithmetic as numpy on each coordinate, in order.
     rows, bin_of = out.tolist(), bins.tolist()
     inset = INSET_M
+    edges = _lay_rugs_under(rows, bin_of, graph, edges)
     for s, o in edges:
         bs, bo = rows[s], rows[o]
         slx, sly, shx, shy = _bounds(bs, bin_of[s])
