@@ -138,12 +138,13 @@ def _main(argv: list[str] | None = None) -> int:
     print(f"wrote {', '.join(run.files)} to {run.out}")
     rows = [("3D IoU", "iou_3d"), ("depth MSE (class-cond.)", "depth_mse"),
             ("semantic CE", "semantic_ce"), ("scene-graph accuracy", "scene_graph_accuracy"),
-            ("objects in collision", "objects_in_collision")]
+            ("objects in collision", "objects_in_collision"),
+            ("sizes plausible", "sizes_plausible")]
     fmt = lambda v: "n/a" if v is None else f"{v:.4f}"  # noqa: E731
     print(f"{'metric':26s} {'before':>8s} {'after':>8s} {'improve %':>9s}")
     for name, key in rows:
-        imp = m["improvement_percent"][key]
-        print(f"{name:26s} {fmt(m['before'][key]):>8s} {fmt(m['after'][key]):>8s} "
+        imp = m["improvement_percent"].get(key)
+        print(f"{name:26s} {fmt(m['before'].get(key)):>8s} {fmt(m['after'].get(key)):>8s} "
               f"{'n/a' if imp is None else f'{imp:+.1f}':>9s}")
     print(f"{m['seconds_per_step']:.3f} s per step, {m['seconds_total']:.1f} s in total")
     return 0

@@ -129,9 +129,10 @@ def _run_job(job: dict) -> dict:
            "loss_initial": m["loss"]["initial"], "loss_final": m["loss"]["final"]}
     for key in ("iou_3d", "depth_mse", "depth_mse_plain", "semantic_ce", "semantic_ce_optim",
                 "pixel_accuracy",
-                "scene_graph_accuracy", "scene_graph_accuracy_with_room", "objects_in_collision"):
-        row[f"{key}_pre"] = m["before"][key]
-        row[f"{key}_post"] = m["after"][key]
+                "scene_graph_accuracy", "scene_graph_accuracy_with_room", "objects_in_collision",
+                "sizes_plausible"):
+        row[f"{key}_pre"] = m["before"].get(key)
+        row[f"{key}_post"] = m["after"].get(key)
     unrepaired = m.get("after_unrepaired_layout")  # repair_relations: before the repair
     if unrepaired is not None:
         for key in ("iou_3d", "scene_graph_accuracy", "objects_in_collision"):
@@ -165,6 +166,8 @@ def summarize(rows: list[dict], variants: list[str]) -> dict:
         entry["scene_graph_accuracy_post"] = _mean(r["scene_graph_accuracy_post"] for r in rs)
         entry["collision_pre"] = _mean(r.get("objects_in_collision_pre") for r in rs)
         entry["collision_post"] = _mean(r.get("objects_in_collision_post") for r in rs)
+        entry["sizes_pre"] = _mean(r.get("sizes_plausible_pre") for r in rs)
+        entry["sizes_post"] = _mean(r.get("sizes_plausible_post") for r in rs)
         if all("iou_3d_refined" in r for r in rs):  # repaired: the refined layouts too
             entry["refined"] = {k: _mean(r[f"{k}_refined"] for r in rs) for k in
                                 ("iou_3d", "scene_graph_accuracy", "objects_in_collision")}
@@ -209,6 +212,11 @@ def results_markdown(summary: dict, meta: dict) -> str:
                   _f(e["mean_seconds_per_scene"] / meta["workers"], 2),
                   _f(e["median_seconds_per_step"], 3)]
         lines.append("| " + " | ".join(cells) + " |")
+    sized = [(v, e) for v, e in summary.items() if e.get("sizes_post") is not None]
+    if sized:
+        lines += ["", "Objects whose width, depth and height lie in their class's training range "
+                  "(pre -> post): " + "; ".join(f"`{v}` {_f(e['sizes_pre'], 3)} -> "
+                                                f"{_f(e['sizes_post'], 3)}" for v, e in sized) + "."]
     repaired = [(v, e["refined"]) for v, e in summary.items() if "refined" in e]
     if repaired:
         lines += ["", "With `repair_relations` the *post* columns are of the repaired layouts; "

@@ -254,33 +254,48 @@ def test_fitted_sizes_are_brought_inside_the_class_range():
     # fit can measure, so it takes the middle of its range, not the top the clamp would give
     rug = np.array([1.0, 1.5, 0.0, 2.6, 2.7, 0.36])
     np.testing.assert_allclose(clamp_to_size_range(rug, 0, "rug", rug_low, rug_high, eye),
-                               [1.0, 1.5, 0.0, 2.6, 2.7, 0.0155])
+                               [1.0, 1.5, 0.0, 2.6, 2.7, 0.0155], atol=1e-5)
     thin = np.array([1.0, 1.5, 0.0, 2.6, 2.7, 0.004])  # fitted thinner than any rug: the same
     np.testing.assert_allclose(clamp_to_size_range(thin, 0, "rug", rug_low, rug_high, eye),
-                               [1.0, 1.5, 0.0, 2.6, 2.7, 0.0155])
+                               [1.0, 1.5, 0.0, 2.6, 2.7, 0.0155], atol=1e-5)
     # a box inside its range comes back unchanged, a plan side longer than the range too
     np.testing.assert_allclose(clamp_to_size_range(rug, 0, "rug", rug_low, (4.0, 2.6, 0.5), eye),
-                               rug)
+                               rug, atol=1e-5)
     # a hanging lamp keeps its top (the ceiling) and loses height at the bottom
     lamp = np.array([1.0, 1.0, 2.0, 1.5, 1.5, 2.7])
     np.testing.assert_allclose(
         clamp_to_size_range(lamp, 0, "ceiling_lamp", (0.3, 0.3, 0.07), (0.9, 0.9, 0.33), eye),
-        [1.0, 1.0, 2.37, 1.5, 1.5, 2.7])
+        [1.0, 1.0, 2.37, 1.5, 1.5, 2.7], atol=1e-5)
     # a night stand seen as a 10 cm sliver (eye at -Y): its depth grows away from the eye to
     # the smallest night stand, the seen front face stays
     stand = np.array([1.0, 2.0, 0.0, 1.5, 2.1, 0.55])
     low, high = (0.37, 0.32, 0.41), (0.66, 0.55, 0.71)
     np.testing.assert_allclose(clamp_to_size_range(stand, 0, "nightstand", low, high, eye),
-                               [1.0, 2.0, 0.0, 1.5, 2.32, 0.55])
+                               [1.0, 2.0, 0.0, 1.5, 2.32, 0.55], atol=1e-5)
     # ... and stops 2 cm short of floor the camera saw behind it
     free = np.array([[1.25, 2.2, 0.3]])
     np.testing.assert_allclose(
         clamp_to_size_range(stand, 0, "nightstand", low, high, eye, free_points=free),
-        [1.0, 2.0, 0.0, 1.5, 2.18, 0.55])
+        [1.0, 2.0, 0.0, 1.5, 2.18, 0.55], atol=1e-5)
     # the eye behind it (+Y): the sliver grows towards -Y instead
     np.testing.assert_allclose(
         clamp_to_size_range(stand, 0, "nightstand", low, high, (1.25, 4.0, 1.4)),
-        [1.0, 1.78, 0.0, 1.5, 2.1, 0.55])
+        [1.0, 1.78, 0.0, 1.5, 2.1, 0.55], atol=1e-5)
+    # strict: the carved sliver grows the rest of the way to the smallest night stand towards
+    # the eye (0.18 m away from it, to the free point; 0.14 m more towards it), and a table
+    # lamp 1.1 m deep (outline pixels of what lies behind it) shrinks from its far side
+    np.testing.assert_allclose(
+        clamp_to_size_range(stand, 0, "nightstand", low, high, eye, free_points=free,
+                            strict=True), [1.0, 1.86, 0.0, 1.5, 2.18, 0.55], atol=1e-5)
+    lamp = np.array([1.0, 2.0, 0.5, 1.25, 3.1, 1.0])
+    out = clamp_to_size_range(lamp, 0, "table_lamp", (0.15, 0.15, 0.2), (0.43, 0.43, 0.71), eye,
+                              strict=True)
+    np.testing.assert_allclose(out, [1.0, 2.0, 0.5, 1.25, 2.43, 1.0], atol=1e-5)
+    turned = clamp_to_size_range(lamp, 0, "table_lamp", (0.15, 0.15, 0.2), (0.43, 0.43, 0.71),
+                                 (1.1, 4.0, 1.4), strict=True)  # seen from +Y: the far side is -Y
+    np.testing.assert_allclose(turned, [1.0, 2.67, 0.5, 1.25, 3.1, 1.0], atol=1e-5)
+    np.testing.assert_allclose(clamp_to_size_range(lamp, 0, "table_lamp", (0.15, 0.15, 0.2),
+                                                   (0.43, 0.43, 0.71), eye), lamp, atol=1e-5)
 
 
 def test_a_round_objects_hidden_depth_grows_to_its_seen_width():

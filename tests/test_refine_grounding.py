@@ -1,10 +1,12 @@
-"""Standing objects keep their bottoms on the floor or on their support during refinement."""
+"""Standing objects keep their bottoms on the floor or on their support during refinement, and
+every refined size stays inside its class's range."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 import torch
 
+from pipeline.generator.checkpoint import DEFAULT_CHECKPOINT
 from pipeline.graph.scene_graph import GraphObject, SceneGraph
 from pipeline.refine.decoding import ground_objects, height_plan, refine_height_plan
 
@@ -145,3 +147,38 @@ def test_refined_standing_objects_stay_grounded(batched):
     # the toy decoder puts box centres at 0.2..0.8 of the room height: off the floor
     assert np.all(free.initial.boxes[:, 2] > 0.1)
 
+
+
+def test_size_bounds_clamp_the_forward_sizes_and_pass_the_gradient_straight_through():
+    from pipeline.refine.decoding import apply_offsets
+
+    centres = torch.zeros(2, 3)
+    sizes = torch.tensor([[1.0, 0.43, 0.9], [0.3, 0.3, 0.5]], requires_grad=True)
+    yaw = torch.zeros(2)
+    offsets = torch.zeros(2, 7)
+    offsets[0, 4] = 0.1  # the first object's depth grows by e^0.1: past its class's top
+    low = torch.tensor([[0.9, 0.23, 0.5], [0.15, 0.15, 0.2]])
+    high = torch.tensor([[1.3, 0.44, 2.3], [0.43, 0.43, 0.71]])
+    _, out, _ = apply_offsets(centres, sizes, yaw, offsets, (low, high))
+    expected = torch.minimum(torch.maximum(sizes.detach() * torch.exp(offsets[:, 3:6]), low), high)
+    torch.testing.assert_close(out.detach(), expected)
+    assert out[0, 1].item() == pytest.approx(0.44)
+    out.sum().backward()  # straight through: d out / d sizes = e^offset, clamped or not
+    torch.testing.assert_close(sizes.grad, torch.exp(offsets[:, 3:6]))
+    c, s, y = apply_offsets(centres, sizes, yaw, None, None)  # nothing: unchanged
+    assert c is centres and s is sizes and y is yaw
+
+
+def test_class_size_bounds_follow_the_graph_and_the_setting():
+    from pipeline.generator.sampling import LayoutGenerator
+    from pipeline.refine.decoding import class_size_bounds
+    from pipeline.refine.settings import RefineSettings
+
+    gen = LayoutGenerator.load(DEFAULT_CHECKPOINT)
+    graph = SceneGraph.from_json({"objects": [{"class": "double_bed"}, {"class": "nightstand"}],
+                                  "relations": [[1, "right touching", 0]]})
+    low, high = class_size_bounds(gen, graph, RefineSettings())
+    ranges = gen.meta["size_ranges"]
+    np.testing.assert_allclose(low[1].numpy(), ranges["nightstand"]["low"], atol=1e-5)
+    np.testing.assert_allclose(high[0].numpy(), ranges["double_bed"]["high"], atol=1e-5)
+    assert class_size_bounds(gen, graph, RefineSettings(size_range=False)) is None

@@ -184,9 +184,11 @@ def test_the_generator_floor_lies_between_the_low_end_of_the_range_and_the_media
     typical, ranges = gen.typical_sizes(), gen.size_ranges()
     for cls, (low, _) in ranges.items():
         f = floor[vocab.CLASS_INDEX[cls]]
-        assert np.all(f >= np.array(low[:2]) - 1e-9), cls
+        assert np.all(f >= np.array(low[:2]) * (1 - 1e-3)), cls
         assert np.all(f <= np.array(typical[cls][:2]) + 1e-9), cls
-        np.testing.assert_allclose(f, np.sqrt(np.array(low[:2]) * typical[cls][:2]))
+        # the floor comes from the model's float32 log buffers, size_ranges from the recorded
+        # ranges: equal to about 1e-4
+        np.testing.assert_allclose(f, np.sqrt(np.array(low[:2]) * typical[cls][:2]), rtol=1e-3)
     unseen = [k for k, c in enumerate(vocab.OBJECT_CLASSES) if c not in ranges]
     assert np.isinf(floor[unseen]).all()
 

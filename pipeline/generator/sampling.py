@@ -168,6 +168,11 @@ class LayoutGenerator:
         empty for a checkpoint with room-normalized boxes."""
         if not self.model.metric:
             return {}
+        recorded = self.meta.get("size_ranges")
+        if recorded:  # the training range itself (the buffers hold it as float32 logs, which
+            # put a side clamped to the range's top up to 0.03 % over it)
+            return {cls: (tuple(float(v) for v in r["low"]), tuple(float(v) for v in r["high"]))
+                    for cls, r in recorded.items()}
         low = self.model.size_log_low.detach().double().exp().cpu().numpy()  # (C, 3)
         high = self.model.size_log_high.detach().double().exp().cpu().numpy()
         return {cls: (tuple(float(v) for v in low[k]), tuple(float(v) for v in high[k]))

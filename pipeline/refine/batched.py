@@ -98,7 +98,7 @@ def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: 
                    room_size: Sequence[float], z_prior: torch.Tensor, z_start: torch.Tensor,
                    start_offsets: torch.Tensor | None, initial_offsets: torch.Tensor | None,
                    points: TargetPoints | None, object_classes: torch.Tensor, box_targets=None,
-                   geometry: GraphGeometry | None, bar=None):
+                   geometry: GraphGeometry | None, bar=None, size_bounds=None):
     """Run all attempts in lock step.
 
     Args: as :func:`pipeline.refine.loop.refine`, plus ``z_prior`` (A, O, 64), the attempts'
@@ -108,7 +108,8 @@ def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: 
     (A, O, 7) those of the "initial" layouts (before the warm-up moved them), ``box_targets``
     the box term's targets (:func:`pipeline.refine.decoding.fitted_box_targets`; None: no box
     term), ``object_classes``
-    (O,) and ``geometry`` (None: no hinges).
+    (O,), ``geometry`` (None: no hinges) and ``size_bounds`` (the classes' size ranges,
+    :func:`pipeline.refine.decoding.class_size_bounds`; None: unbounded).
     ``make_renderer(sizes, resolution=r)`` is called with ``resolution`` only for the coarse
     phase.
 
@@ -137,7 +138,7 @@ def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: 
             frozen_decode = tuple(t.detach() for t in decoders(graph, z, room_size, settings))
     with torch.no_grad():  # each attempt's start: its prior sample (before any warm-up)
         c0, s0, y0 = apply_offsets(*decoders(graph, z_prior, room_size, settings),
-                                   initial_offsets)  # (A, O, 3), (A, O)
+                                   initial_offsets, size_bounds)  # (A, O, 3), (A, O)
         c0 = ground_objects(c0, s0, plan)
     initial_sizes = s0.detach().clone()
     initial = [layout_from_tensors(c0[a], s0[a], y0[a], graph, room_size) for a in range(a_count)]
@@ -185,7 +186,7 @@ def refine_batched(generator, graph: SceneGraph, tdepth: torch.Tensor, tlabels: 
                 decoded = frozen_decode
             else:
                 decoded = decoders(graph, z, room_size, settings)
-            centers, sizes, yaw = apply_offsets(*decoded, offsets)
+            centers, sizes, yaw = apply_offsets(*decoded, offsets, size_bounds)
             centers = ground_objects(centers, sizes, plan)
             clock.lap("decode")
             views = [renderers[res][a](params_type(centers=centers[k], sizes=sizes[k],

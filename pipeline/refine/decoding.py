@@ -327,16 +327,38 @@ def _hide_unseen(boxes: np.ndarray, bins: np.ndarray, graph: SceneGraph, room, s
 
 
 def apply_offsets(centers: torch.Tensor, sizes: torch.Tensor, yaw: torch.Tensor,
-                  offsets: torch.Tensor | None):
-    """Decoded boxes moved by per-object offsets (``RefineSettings.box_offsets``).
+                  offsets: torch.Tensor | None, size_bounds=None):
+    """Decoded boxes moved by per-object offsets (``RefineSettings.box_offsets``), their sizes
+    kept inside ``size_bounds``.
 
     Shapes: centers, sizes (..., O, 3) metres; yaw (..., O); offsets (..., O, 7): centre shift
-    (metres), log size factor, yaw shift (radians). None: unchanged.
+    (metres), log size factor, yaw shift (radians), None: unchanged; size_bounds: ``(low,
+    high)``, each (O, 3) metres (:func:`class_size_bounds`), None: no bounds. The bounds clamp
+    the sizes in the forward pass only: the gradient passes straight through, so a side held
+    at a bound still feels the image terms and comes back when they ask.
     """
-    if offsets is None:
-        return centers, sizes, yaw
-    return (centers + offsets[..., :3], sizes * torch.exp(offsets[..., 3:6]),
-            yaw + offsets[..., 6])
+    if offsets is not None:
+        centers, sizes, yaw = (centers + offsets[..., :3], sizes * torch.exp(offsets[..., 3:6]),
+                               yaw + offsets[..., 6])
+    if size_bounds is not None:
+        low, high = size_bounds
+        clamped = torch.minimum(torch.maximum(sizes, low.to(sizes)), high.to(sizes))
+        sizes = sizes + (clamped - sizes).detach()
+    return centers, sizes, yaw
+
+
+def class_size_bounds(generator, graph: SceneGraph, settings: RefineSettings):
+    """``(low, high)`` (O, 3) metres: each object's class's plausible range
+    (``generator.size_ranges()``, a micrometre inside it), for :func:`apply_offsets`; None
+    when ``settings.size_range`` is off or the generator records no ranges."""
+    ranges = generator.size_ranges() if settings.size_range and \
+        hasattr(generator, "size_ranges") else None
+    if not ranges or any(o.cls not in ranges for o in graph.objects):
+        return None
+    inset = 1e-6
+    low = torch.tensor([ranges[o.cls][0] for o in graph.objects], dtype=torch.float32) + inset
+    high = torch.tensor([ranges[o.cls][1] for o in graph.objects], dtype=torch.float32) - inset
+    return low, torch.maximum(high, low)
 
 
 def refine_height_plan(graph: SceneGraph, room_size: Sequence[float]) -> tuple:
@@ -484,7 +506,7 @@ def decoder_copy(generator):
 
 def point_warmup(generator, graph: SceneGraph, z: torch.Tensor, points: TargetPoints,
                  settings: RefineSettings, room_size: Sequence[float],
-                 offsets: torch.Tensor | None = None, box_targets=None
+                 offsets: torch.Tensor | None = None, box_targets=None, size_bounds=None
                  ) -> tuple[torch.Tensor, torch.Tensor | None]:
     """Latent codes ``z`` (A, O, 64) moved by ``settings.point_warmup_steps`` Adam steps on
     ``alpha * size L1 + point term`` (no render): new ``(z (A, O, 64), offsets)``.
@@ -514,7 +536,7 @@ def point_warmup(generator, graph: SceneGraph, z: torch.Tensor, points: TargetPo
     optimizer = adam(groups)
     for _ in range(settings.point_warmup_steps):
         centers, sizes, yaw = apply_offsets(
-            *decoded_params(frozen, graph, latents, room_size, settings), moving)
+            *decoded_params(frozen, graph, latents, room_size, settings), moving, size_bounds)
         centers = ground_objects(centers, sizes, plan)
         loss = (settings.alpha * size_l1(sizes, start_sizes)  # (A,) each
                 + point_box_terms(points, centers, sizes, yaw, object_classes))

@@ -18,7 +18,8 @@ from ..errors import InputError
 from ..graph.scene_graph import SceneGraph
 from .batched import TERM_NAMES, StepClock, lr_factor, optimizer_step, refine_batched
 from .decoding import (  # noqa: F401  (re-exported: the loop's public helpers)
-    adam, apply_offsets, box_term, boxes_to_metric, decoded_params, decoder_copy,
+    adam, apply_offsets, box_term, boxes_to_metric, class_size_bounds, decoded_params,
+    decoder_copy,
     decoder_parameters, fitted_box_targets, ground_objects, height_plan, initial_latents,
     layout_from_tensors, object_class_indices, offsets_to, point_warmup, refine_height_plan)
 from .losses import refinement_loss
@@ -69,6 +70,7 @@ def refine(generator, graph: SceneGraph, target_depth, target_labels, make_rende
     geometry = None
     if settings.relation_weight or settings.penetration_weight or settings.outside_weight:
         geometry = graph_geometry(graph, room_size)
+    size_bounds = class_size_bounds(generator, graph, settings)  # (O, 3) each, or None
     z_all = initial_latents(generator, graph, settings, ground_truth, fitted)  # (A, O, 64)
     fit_start = settings.init == "fit" and fitted is not None and fitted is not False
     z_start = z_all
@@ -82,7 +84,8 @@ def refine(generator, graph: SceneGraph, target_depth, target_labels, make_rende
         box_targets = fitted_box_targets(generator, graph, z_all, fitted, room_size, settings)
     if settings.point_warmup_steps and not (fit_start and settings.box_offsets):
         z_start, start_offsets = point_warmup(generator, graph, z_all, points, settings,
-                                              room_size, start_offsets, box_targets)
+                                              room_size, start_offsets, box_targets,
+                                              size_bounds)
     if fit_start and settings.box_offsets:
         # the offsets put every attempt's start exactly on its fitted layout
         layouts = initial_latents(generator, graph, settings, ground_truth, fitted,
@@ -97,7 +100,8 @@ def refine(generator, graph: SceneGraph, target_depth, target_labels, make_rende
     common = dict(room_size=room_size, z_prior=z_all, z_start=z_start,
                   start_offsets=start_offsets, initial_offsets=initial_offsets,
                   box_targets=box_targets, points=points,
-                  object_classes=object_classes, geometry=geometry, bar=bar)
+                  object_classes=object_classes, geometry=geometry, bar=bar,
+                  size_bounds=size_bounds)
     try:
         run = refine_batched if settings.batched else refine_sequential
         records, _, final_views, renderers, step_seconds, clock = run(
@@ -139,7 +143,7 @@ def _render_layout(renderer, layout: Layout, params_type, seed: int, settings: R
 def refine_sequential(generator, graph: SceneGraph, tdepth, tlabels, make_renderer, params_type,
                       settings: RefineSettings, *, room_size, z_prior, z_start, start_offsets,
                       initial_offsets, points, object_classes, geometry, box_targets=None,
-                      bar=None):
+                      bar=None, size_bounds=None):
     """The attempts one after another, each with its own decoder copy and optimizer (same
     returns as :func:`pipeline.refine.batched.refine_batched`; no coarse phase or dropping)."""
     records, step_seconds, final_views, start_views, renderers = [], [], [], [], []
@@ -164,7 +168,8 @@ def refine_sequential(generator, graph: SceneGraph, tdepth, tlabels, make_render
         with torch.no_grad():  # the attempt's start: the prior sample (before any warm-up)
             c0, s0, y0 = apply_offsets(*decoded_params(gen, graph, z_prior[a], room_size,
                                                        settings),
-                                       None if initial_offsets is None else initial_offsets[a])
+                                       None if initial_offsets is None else initial_offsets[a],
+                                       size_bounds)
             c0 = ground_objects(c0, s0, plan)
         initial_sizes = s0.detach().clone()
         renderer = make_renderer(initial_sizes.cpu().numpy().astype(np.float64))
@@ -177,7 +182,7 @@ def refine_sequential(generator, graph: SceneGraph, tdepth, tlabels, make_render
             t0 = time.perf_counter()
             with torch.set_grad_enabled(not final):
                 centers, sizes, yaw = apply_offsets(
-                    *decoded_params(gen, graph, z, room_size, settings), offsets)
+                    *decoded_params(gen, graph, z, room_size, settings), offsets, size_bounds)
                 centers = ground_objects(centers, sizes, plan)
                 clock.lap("decode")
                 views = renderer(params_type(centers=centers, sizes=sizes, yaw=yaw),

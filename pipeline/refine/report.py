@@ -15,12 +15,15 @@ from .losses import image_metrics
 
 
 # --------------------------------------------------------------------------------- metrics
-def layout_metrics(layout: Layout, graph: SceneGraph, ground_truth: Layout | None) -> dict:
+def layout_metrics(layout: Layout, graph: SceneGraph, ground_truth: Layout | None,
+                   size_ranges: dict | None = None) -> dict:
     """Scene-graph accuracy (with and without room edges), the share of objects in an
-    interpenetrating pair (PhyScene's Col_obj; pairs the graph stacks and rugs exempt) and 3D
-    IoU against ground truth."""
+    interpenetrating pair (PhyScene's Col_obj; pairs the graph stacks and rugs exempt), 3D
+    IoU against ground truth and, given the generator's ``size_ranges`` (its checkpoint's
+    ``meta["size_ranges"]``), the share of objects whose width, depth and height lie in their
+    class's range (None without)."""
     from ..eval.metrics import (graph_overlap_exempt, mean_iou_3d, objects_in_collision,
-                                scene_graph_accuracy)
+                                scene_graph_accuracy, sizes_plausible)
 
     acc = scene_graph_accuracy(layout, graph)
     colliding = objects_in_collision(layout.boxes, layout.angle_bins,
@@ -30,7 +33,11 @@ def layout_metrics(layout: Layout, graph: SceneGraph, ground_truth: Layout | Non
         "scene_graph_accuracy_with_room": _num(acc.accuracy_with_room),
         "objects_in_collision": _num(float(np.mean(colliding)) if len(colliding) else 0.0),
         "iou_3d": None,
+        "sizes_plausible": None,
     }
+    if size_ranges:
+        out["sizes_plausible"] = _num(float(np.mean(sizes_plausible(
+            list(layout.classes), layout.boxes, size_ranges))))
     if ground_truth is not None and ground_truth.classes == layout.classes:
         out["iou_3d"] = _num(mean_iou_3d(layout, ground_truth))
     return out
@@ -47,15 +54,18 @@ def _improvement(before, after, higher_is_better: bool):
     return round(100 * (change if higher_is_better else -change), 3)
 
 
-def run_metrics(result: RefineResult, graph, tdepth, tlabels, ground_truth) -> dict:
+def run_metrics(result: RefineResult, graph, tdepth, tlabels, ground_truth,
+                size_ranges: dict | None = None) -> dict:
     before = {**{k: _num(v) for k, v in image_metrics(result.initial_views, tdepth, tlabels).items()},
-              **layout_metrics(result.initial, graph, ground_truth)}
+              **layout_metrics(result.initial, graph, ground_truth, size_ranges)}
     after = {**{k: _num(v) for k, v in image_metrics(result.refined_views, tdepth, tlabels).items()},
-             **layout_metrics(result.refined, graph, ground_truth)}
-    higher = {"iou_3d", "scene_graph_accuracy", "scene_graph_accuracy_with_room", "pixel_accuracy"}
+             **layout_metrics(result.refined, graph, ground_truth, size_ranges)}
+    higher = {"iou_3d", "scene_graph_accuracy", "scene_graph_accuracy_with_room", "pixel_accuracy",
+              "sizes_plausible"}
     extra = {}
     if result.unrepaired is not None:  # --repair-relations: the layout before the repair too
-        extra["after_unrepaired_layout"] = layout_metrics(result.unrepaired, graph, ground_truth)
+        extra["after_unrepaired_layout"] = layout_metrics(result.unrepaired, graph, ground_truth,
+                                                          size_ranges)
     return {
         "before": before,
         "after": after,

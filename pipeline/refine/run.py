@@ -217,7 +217,7 @@ def refine_inputs(inputs: RefineInputs, generator, settings: RefineSettings
                     LayoutParams, settings, room_size=inputs.room_size,
                     ground_truth=inputs.ground_truth, points=points, fitted=fitted)
     return result, run_metrics(result, inputs.graph, inputs.depth, inputs.labels,
-                               inputs.ground_truth)
+                               inputs.ground_truth, getattr(generator, "meta", {}).get("size_ranges"))
 
 
 def fitted_target(inputs: RefineInputs, typical_sizes=None, size_ranges=None):

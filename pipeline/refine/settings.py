@@ -199,6 +199,10 @@ class RefineSettings:
             saw through (:func:`pipeline.refine.decoding.fitted_start_layouts`,
             ``place_unseen``; validation starts: 3D IoU 0.425 -> 0.432, objects in collision
             0.191 -> 0.127, semantic CE 1.11 -> 0.92).
+        size_range: keep every refined width, depth and height inside the generator's
+            plausible range of its class (:func:`pipeline.refine.decoding.apply_offsets`: a
+            forward clamp, gradients straight through); without, the size offsets and decoder
+            updates pushed a desk's depth or a bookshelf's past the range.
         seed: seeds prior samples and render noise; same seed, same result (0 .. 2^32 - 1).
         progress: show a tqdm bar (step, attempt, loss).
     """
@@ -251,6 +255,7 @@ class RefineSettings:
     fit_size_ranges: bool = True
     fit_place_unseen: bool = True
     ground_objects: bool = True
+    size_range: bool = True
     seed: int = 0
     progress: bool = True
 

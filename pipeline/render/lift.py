@@ -54,7 +54,12 @@ refinement (:mod:`pipeline.refine`).
    a plan side shorter than the class's smallest grows to it away from the camera, carved like
    the completions. On the 30 validation targets, one attempt's start, 3D IoU 0.412 -> 0.425
    (0.420 with heights alone, 0.428 uncarved at semantic CE 1.19 against 1.11; shrinking sides
-   longer than the range as well lowered it).
+   longer than the range as well lowered it). Carved, a side can still stop short of the range
+   (a night stand 2 cm deep), and a long side stays long (a table lamp 1.1 m deep): a fifth of
+   the fitted objects were outside their class's range. ``FitSettings.strict_size_range`` (on)
+   grows the rest of the way towards the camera (the far side is where it saw through) and
+   shrinks long sides away from it: starts' IoU 0.4989 -> 0.5058, 99.5 % of the objects
+   plausible (growing away from the camera regardless of the carving: 0.4988).
 
 Measured (``python -m bench.exemplar_roundtrip``): over 8 procedural rooms rendered at
 128 x 128 (spp 16), the fitted layouts of the visible objects give the same predicate as the
@@ -119,6 +124,15 @@ class FitSettings:
             lamps and plants: round in plan) grows to the longer one away from the eye
             (:func:`square_footprint`): a round object's silhouette shows its full width, but
             its depth only as far as the front surface the camera sees.
+        strict_size_range: with ``clamp_to_size_range``, every fitted side ends inside its
+            class's range (``clamp_to_size_range(strict=True)``): a side longer than the range
+            shrinks to its top on the side away from the eye (a small object's outline
+            pixels, too few to clean, mix its depth with what lies behind it: a table lamp
+            came out 1.1 m deep), and a short side the free space stopped short of the range
+            grows the rest of the way to its bottom towards the eye (a night stand 2 cm deep).
+            Starts of the validation targets (val 0-29, every attempt): objects of plausible
+            size 82.6 -> 99.5 %, 3D IoU 0.4989 -> 0.5058, Col_obj 0.128 -> 0.144; of the test
+            targets (rooms 100-129): 83.0 -> 99.5 %, 0.5373 -> 0.5474, 0.062 -> 0.058.
     """
 
     min_pixels: int = 6
@@ -133,6 +147,7 @@ class FitSettings:
     complete_cut_by_frame: bool = True
     clamp_to_size_range: bool = True
     square_round_objects: bool = True
+    strict_size_range: bool = True
 
     def __post_init__(self):
         if self.min_pixels < 1 or not 0 <= self.trim_percent < 50:
@@ -506,12 +521,13 @@ def _grown_to(box: np.ndarray, angle_bin: int, sides: Sequence[float], eye: Sequ
 # A class whose whole plausible height range is narrower than this is taken as flat by
 # clamp_to_size_range: the depth image cannot resolve its thickness.
 FLAT_HEIGHT_RANGE_M = 0.03
+RANGE_INSET_M = 1e-6  # clamp_to_size_range aims this far inside the range
 
 
 def clamp_to_size_range(box: np.ndarray, angle_bin: int, cls: str, low: Sequence[float],
                         high: Sequence[float], eye: Sequence[float],
-                        free_points: np.ndarray | None = None, margin: float = 0.02
-                        ) -> np.ndarray:
+                        free_points: np.ndarray | None = None, margin: float = 0.02,
+                        strict: bool = False) -> np.ndarray:
     """Bring a fitted box's height inside ``[low, high]`` and grow a plan side shorter than
     ``low`` to it: the class's plausible local (width, depth, height), (3,) metres each.
 
@@ -520,9 +536,11 @@ def clamp_to_size_range(box: np.ndarray, angle_bin: int, cls: str, low: Sequence
     (at the image border, behind another) far too short; a real object of the class never is.
     The height keeps the box's foot (a hanging lamp its top). A short plan side grows away
     from the eye, as :func:`complete_hidden_sides` does, and stops ``margin`` short of the
-    first of ``free_points`` (space the camera saw through) it would swallow. A plan side
-    longer than ``high`` is kept: shrinking one (about its seen face) lowered the 3D IoU of
-    the fitted starts (val 0-29: 0.419 against 0.420 with heights alone).
+    first of ``free_points`` (space the camera saw through) it would swallow; a plan side
+    longer than ``high`` is kept. With ``strict`` every side ends inside the range: a long
+    side shrinks to ``high`` on the side away from the eye (the face the camera saw stays),
+    and a short side that the free points stopped short of ``low`` grows the rest of the way
+    towards the eye.
 
     Args:
         box: (6,) unrotated extents around its centre; ``angle_bin`` turns it.
@@ -533,7 +551,10 @@ def clamp_to_size_range(box: np.ndarray, angle_bin: int, cls: str, low: Sequence
         (6,) the new box (the same box when it already fits).
     """
     box = np.asarray(box, np.float64)
-    low, high = np.asarray(low, np.float64), np.asarray(high, np.float64)
+    # a micrometre inside the range: a side put exactly at a bound by the frame arithmetic
+    # can land a rounding error outside it
+    low = np.asarray(low, np.float64) + RANGE_INSET_M
+    high = np.asarray(high, np.float64) - RANGE_INSET_M
     zlo, zhi = float(box[2]), float(box[5])
     height = float(np.clip(zhi - zlo, low[2], high[2]))
     if high[2] - low[2] < FLAT_HEIGHT_RANGE_M:
@@ -544,7 +565,33 @@ def clamp_to_size_range(box: np.ndarray, angle_bin: int, cls: str, low: Sequence
         zlo = zhi - height
     else:
         zhi = zlo + height
-    return _grown_to(box, angle_bin, low[:2], eye, free_points, (zlo, zhi), margin)
+    if strict:
+        box = _shrunk_to(box, angle_bin, high[:2], eye)
+    out = _grown_to(box, angle_bin, low[:2], eye, free_points, (zlo, zhi), margin)
+    if strict:
+        # What the free space stopped short of the range grows the rest of the way towards
+        # the eye: the far side is where the camera saw through, so the object goes on on the
+        # near side (the eye mirrored about the box grows that side).
+        centre = (out[:2] + out[3:5]) / 2
+        mirrored = (2 * centre[0] - eye[0], 2 * centre[1] - eye[1], eye[2])
+        out = _grown_to(out, angle_bin, low[:2], mirrored, None, (zlo, zhi), margin)
+    return out
+
+
+def _shrunk_to(box: np.ndarray, angle_bin: int, sides: Sequence[float], eye: Sequence[float]
+               ) -> np.ndarray:
+    """A box (6,) whose local plan sides longer than ``sides`` (2,) shrink to them from the
+    side away from the eye (the side nearer the eye is the one the camera saw)."""
+    centre, eye_local, _ = _object_frame(box, angle_bin, eye, None)
+    half = (box[3:5] - box[:2]) / 2
+    lo, hi = -half, half.copy()
+    for axis in range(2):
+        if hi[axis] - lo[axis] > sides[axis]:
+            if eye_local[axis] < 0:  # the eye is on the low side: the high side was hidden
+                hi[axis] = lo[axis] + sides[axis]
+            else:
+                lo[axis] = hi[axis] - sides[axis]
+    return _box_from_local(centre, lo, hi, angle_bin, (float(box[2]), float(box[5])))
 
 
 def _complete_best_turn(box: np.ndarray, angle_bin: int, typical_size: Sequence[float],
@@ -665,7 +712,7 @@ def fit_views(depth: np.ndarray, labels: np.ndarray, camera: Camera,
         for f in fitted:
             if f[0] in size_ranges:
                 f[1] = clamp_to_size_range(f[1], f[2], f[0], *size_ranges[f[0]], camera.origin,
-                                           free)
+                                           free, strict=s.strict_size_range)
     if not fitted:
         raise InputError("exemplar: no object of at least "
                          f"{s.min_pixels} pixels in the label image; nothing to fit")
