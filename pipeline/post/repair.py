@@ -57,7 +57,6 @@ _SECTORS = {
     "behind touching": ((0.0, -1.0), True),
 }
 
-
 @dataclass(frozen=True)
 class RepairSettings:
     """How :func:`repair_relations` nudges boxes.
@@ -609,23 +608,26 @@ def _shrink_where_crowded(jobs: Sequence[_Job], out: list[np.ndarray], s: Repair
         raise ValueError(f"size_floor must be ({len(vocab.OBJECT_CLASSES)}, 2), got "
                          f"{floor.shape}")
     crowded, starts = [], []
-    # Layouts free of collisions: the relations each holds now (T,), judged in one call.
-    free = [k for k, job in enumerate(jobs)
-            if not job.trivial and s.fix_relations and not len(job.colliding(out[k]))]
-    free_held = {k: p == jobs[k].plan.wanted for k, p in zip(
-        free, _judge([jobs[k] for k in free], [out[k] for k in free]))}
+    colliding = {k: job.colliding(out[k]) for k, job in enumerate(jobs) if not job.trivial}
+    # Layouts free of collisions: the relations each holds now (T,), judged in one call, and
+    # the directional and touching ones it misses.
+    free = [k for k, pairs in colliding.items()
+            if s.fix_relations and not len(pairs) and jobs[k].plan.repairable.any()]
+    free_held, missed = {}, {}
+    for k, p in zip(free, _judge([jobs[k] for k in free], [out[k] for k in free])):
+        held = p == jobs[k].plan.wanted
+        failed = np.flatnonzero(jobs[k].plan.repairable & ~held)
+        if len(failed):
+            free_held[k], missed[k] = held, failed
     for k, job in enumerate(jobs):
         if job.trivial:
             continue
-        pairs = job.colliding(out[k])
+        pairs = colliding[k]
         if not len(pairs):
-            if k not in free_held:
+            if k not in missed:
                 continue
-            failed = np.flatnonzero(job.plan.repairable & ~free_held[k])
-            if not len(failed):
-                continue
-            chosen = set(job.plan.subjects[failed].tolist()) | \
-                set(job.plan.objects[failed].tolist())
+            chosen = set(job.plan.subjects[missed[k]].tolist()) | \
+                set(job.plan.objects[missed[k]].tolist())
         else:
             hit = set(pairs.ravel().tolist())
             chosen = set(hit)
