@@ -24,6 +24,14 @@ def _floor(**sizes):
     return out
 
 
+def _repaired_with_floor(boxes, bins, graph, room, floor):
+    """One layout repaired with a size floor; the caller's boxes stay untouched."""
+    original = boxes.copy()
+    out = repair_relations_batch([boxes], [bins], [graph], [room], size_floor=floor)[0]
+    np.testing.assert_array_equal(boxes, original)
+    return out
+
+
 def _check(boxes, bins, graph, room):
     """(relations held (T,), colliding pairs) as the repair judges them."""
     job = _Job(boxes, bins, graph, room, RepairSettings())
@@ -50,10 +58,7 @@ def test_translation_alone_cannot_free_the_row_but_shrinking_within_the_floor_ca
     moved = repair_relations_batch([ROW_BOXES], [ROW_BINS], [ROW_GRAPH], [NARROW])[0]
     assert _check(moved, ROW_BINS, ROW_GRAPH, NARROW)[1]  # still colliding
 
-    original = ROW_BOXES.copy()
-    out = repair_relations_batch([ROW_BOXES], [ROW_BINS], [ROW_GRAPH], [NARROW],
-                                 size_floor=ROW_FLOOR)[0]
-    np.testing.assert_array_equal(ROW_BOXES, original)  # the caller's data untouched
+    out = _repaired_with_floor(ROW_BOXES, ROW_BINS, ROW_GRAPH, NARROW, ROW_FLOOR)
     held, pairs = _check(out, ROW_BINS, ROW_GRAPH, NARROW)
     assert held.all() and pairs == []
     size, size_in = out[:, 3:] - out[:, :3], ROW_BOXES[:, 3:] - ROW_BOXES[:, :3]
@@ -289,10 +294,7 @@ def test_a_relation_that_no_translation_can_satisfy_is_met_with_smaller_furnitur
     held, pairs = _check(plain, CHAIN_BINS, CHAIN_GRAPH, CHAIN_ROOM)
     assert held.tolist() == [True, False] and pairs == []
     floor = _floor(rug=(1.6, 1.5), double_bed=(1.45, 1.92), tv_stand=(1.3, 0.38))
-    original = CHAIN_BOXES.copy()
-    out = repair_relations_batch([CHAIN_BOXES], [CHAIN_BINS], [CHAIN_GRAPH], [CHAIN_ROOM],
-                                 size_floor=floor)[0]
-    np.testing.assert_array_equal(CHAIN_BOXES, original)  # the caller's data untouched
+    out = _repaired_with_floor(CHAIN_BOXES, CHAIN_BINS, CHAIN_GRAPH, CHAIN_ROOM, floor)
     held, pairs = _check(out, CHAIN_BINS, CHAIN_GRAPH, CHAIN_ROOM)
     assert held.all() and pairs == []
     size, start = out[:, 3:] - out[:, :3], CHAIN_BOXES[:, 3:] - CHAIN_BOXES[:, :3]
