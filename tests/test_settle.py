@@ -32,7 +32,8 @@ def test_too_wide_subject_shrinks_in_plan_only():
     boxes = np.array([[1.0, 1.0, 0.0, 1.5, 1.4, 0.5], [0.9, 1.1, 0.5, 1.7, 1.3, 1.0]])
     out = settle_supported_objects(boxes, np.zeros(2, int), graph)
     size = out[1, 3:] - out[1, :3]
-    assert size[0] == pytest.approx(0.48) and size[2] == pytest.approx(0.5)
+    # the inset narrows from 1 cm to 1 mm before the television shrinks: 0.5 - 2 mm wide
+    assert size[0] == pytest.approx(0.498) and size[2] == pytest.approx(0.5)
     layout = Layout.from_arrays((3, 3, 2.6), ["nightstand", "television"], out, [0, 0])
     assert relation_satisfied(layout, graph).all()
 
@@ -72,10 +73,11 @@ def test_television_at_a_quarter_turn_to_its_stand_is_turned_not_shrunk():
     np.testing.assert_allclose(out[1, 3:] - out[1, :3], boxes[1, 3:] - boxes[1, :3])  # its size
     layout = Layout.from_arrays((4, 4, 2.6), ["tv_stand", "television"], out, turned)
     assert relation_satisfied(layout, graph).all()
-    # Without the turn the settle shrinks it: 0.40 m / 1.1 m, the same factor on its depth.
+    # Without the turn the settle shrinks it: to the stand's 0.42 m depth less 2 mm, the same
+    # factor on its depth.
     shrunk = settle_supported_objects(boxes, bins, graph)
-    assert shrunk[1, 3] - shrunk[1, 0] == pytest.approx(0.40)
-    assert shrunk[1, 4] - shrunk[1, 1] == pytest.approx(0.15 * 0.40 / 1.1)
+    assert shrunk[1, 3] - shrunk[1, 0] == pytest.approx(0.418)
+    assert shrunk[1, 4] - shrunk[1, 1] == pytest.approx(0.15 * 0.418 / 1.1)
 
 
 def test_carried_objects_that_fit_or_fit_no_better_keep_their_yaw():
@@ -154,3 +156,41 @@ def test_furniture_on_a_rug_keeps_its_yaw():
     graph = _graph(["double_bed", "rug"], [(0, "on", 1)])
     boxes = np.array([[1.0, 1.5, 0.0, 2.65, 3.58, 0.93], [0.5, 0.2, 0.0, 2.9, 2.0, 0.015]])
     assert align_carried_yaws(boxes, np.array([0, 6]), graph).tolist() == [0, 6]
+
+
+def test_a_support_too_small_for_its_television_grows_and_the_television_shrinks_in_range():
+    from pipeline.post.settle import make_room_on_supports, make_room_on_supports_batch
+
+    graph = _graph(["nightstand", "television", "double_bed"], [(1, "on", 0), (0, "left of", 2)])
+    ranges = {"nightstand": ((0.36, 0.32, 0.41), (0.66, 0.55, 0.71)),
+              "television": ((0.64, 0.06, 0.41), (1.59, 0.27, 1.0))}
+    boxes = np.array([[1.0, 1.0, 0.0, 1.5, 1.42, 0.55],       # stand 0.50 x 0.42
+                      [0.7, 1.1, 0.55, 1.8, 1.25, 1.2],       # television 1.10 x 0.15
+                      [2.0, 1.0, 0.0, 3.6, 3.0, 0.9]])
+    bins = np.array([0, 0, 0])
+    original = boxes.copy()
+    out = make_room_on_supports(boxes, bins, graph, ranges)
+    np.testing.assert_array_equal(boxes, original)
+    size = out[:, 3:] - out[:, :3]
+    assert size[0, 0] == pytest.approx(0.66)  # the stand at the top of its range
+    assert size[1, 0] == pytest.approx(0.66 - 0.002 - 1e-6)  # the television as wide as fits
+    np.testing.assert_allclose(size[:, 1:], (original[:, 3:] - original[:, :3])[:, 1:])
+    np.testing.assert_allclose((out[:, :2] + out[:, 3:5]) / 2,
+                               (original[:, :2] + original[:, 3:5]) / 2)  # centres stay
+    np.testing.assert_allclose(out[2], original[2])  # the bed, on nothing, untouched
+    settled = settle_supported_objects(out, bins, graph)
+    np.testing.assert_allclose(settled[1, 3] - settled[1, 0], size[1, 0])  # no more shrinking
+    layout = Layout.from_arrays((5, 5, 2.6), ["nightstand", "television", "double_bed"],
+                                settled, bins)
+    assert relation_satisfied(layout, graph).all()
+    # both turned a quarter, with their local sides swapped: the same world footprints, so
+    # the television's 1.1 m (its local depth now) lies along the stand's local depth, which
+    # grows to the top of its own range (0.55 m); a class without a range is left alone
+    turned = make_room_on_supports(boxes[:2][:, [1, 0, 2, 4, 3, 5]], np.array([6, 6]),
+                                   _graph(["nightstand", "television"], [(1, "on", 0)]), ranges)
+    assert turned[0, 4] - turned[0, 1] == pytest.approx(0.55)
+    assert turned[1, 4] - turned[1, 1] == pytest.approx(0.55 - 0.002 - 1e-6)
+    np.testing.assert_array_equal(make_room_on_supports(boxes, bins, graph, {}), boxes)
+    batch = make_room_on_supports_batch(np.concatenate([boxes, boxes]), np.zeros(6, int),
+                                        [graph, graph], ranges)
+    np.testing.assert_allclose(batch[3:], out)

@@ -29,6 +29,11 @@ TELEVISION = SceneGraph.from_json({
 RUG = SceneGraph.from_json({
     "objects": [{"class": "double_bed"}, {"class": "rug"}, {"class": "nightstand"}],
     "relations": [[0, "on", 1], [2, "left touching", 0]]})
+# A television on a night stand: at least 0.64 m against a stand of at most 0.66 m; the stand
+# grows and the television shrinks within their ranges (it was shrunk to 0.48 m before).
+SMALL_SUPPORT = SceneGraph.from_json({
+    "objects": [{"class": "double_bed"}, {"class": "nightstand"}, {"class": "television"}],
+    "relations": [[1, "left of", 0], [2, "on", 1]]})
 GRAPHS = {"sparse": SPARSE, "television": TELEVISION, "rug": RUG}
 
 
@@ -61,6 +66,18 @@ def test_shipped_samples_are_plausible(shipped, which):
                                          exempt=metrics.graph_overlap_exempt(graph))
                 pairs = [(classes[i], classes[j]) for i, j in hit.pairs]
                 assert not pairs, f"delivered layout has interpenetrating pairs {pairs}"
+
+
+def test_a_television_on_a_night_stand_is_delivered_in_its_range(shipped):
+    """Delivered only: the raw decoder floats the television beside the stand at the stand's
+    height in some samples (a pairing the training rooms never show)."""
+    gen, ranges = shipped
+    classes = [o.cls for o in SMALL_SUPPORT.objects]
+    for lay in gen.sample(SMALL_SUPPORT, 10, seed=0):
+        ok = metrics.sizes_plausible(classes, lay.boxes, ranges)
+        assert ok.all(), [np.round(lay.boxes[k, 3:] - lay.boxes[k, :3], 3).tolist()
+                          for k in np.flatnonzero(~ok)]
+        assert metrics.relations_satisfied(lay.boxes, lay.angle_bins, SMALL_SUPPORT).all()
 
 
 def test_the_two_hour_checkpoint_is_trained_from_scratch_within_the_budget():

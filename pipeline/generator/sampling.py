@@ -39,7 +39,7 @@ from ..errors import InputError, check_device, short_repr
 from ..graph import vocab
 from ..graph.scene_graph import SceneGraph
 from ..post.repair import post_process_batch, post_process_turning
-from ..post.settle import align_carried_yaws_batch
+from ..post.settle import align_carried_yaws_batch, make_room_on_supports_batch
 from .checkpoint import DEFAULT_CHECKPOINT, load_checkpoint_file, model_from_checkpoint
 from .model import GraphBatch, LayoutModel, collate, fit_boxes_to_room, sanitize_boxes
 from .prior import autocast, covariance_factor, sample_prior
@@ -278,8 +278,9 @@ class LayoutGenerator:
         ``bins (M,)`` of all graphs' objects, graph after graph; sizes: G rooms.
 
         Each layout comes out as if processed alone (sanitize, denormalize, carried objects
-        turned parallel to their supports where they fit better so, shrink to fit, repair,
-        settle, clip): every step but repair and settle works row by row, so all run
+        turned parallel to their supports where they fit better so, supports too small for
+        what stands on them grown and carried objects shrunk within their ranges, shrink to
+        fit, repair, settle, clip): every step but repair and settle works row by row, so all run
         once on all M rows, each row with its own room
         (:func:`~pipeline.post.repair.post_process_batch`).
         """
@@ -292,8 +293,12 @@ class LayoutGenerator:
             b = sanitize_boxes(b, self.model.cfg.min_box_side)
         b = np.asarray(b, dtype=np.float64) * np.concatenate([room, room], 1)  # denormalized
         if self.settle_supports:
-            # a television at a quarter turn to its stand would otherwise be shrunk to fit it
+            # a television at a quarter turn to its stand would otherwise be shrunk to fit it,
+            # and one on a night stand shrunk out of its range
             bins = align_carried_yaws_batch(b, bins, graphs)
+            ranges = self.size_ranges()
+            if ranges:
+                b = make_room_on_supports_batch(b, bins, graphs, ranges)
         b = fit_boxes_to_room(b, bins, room)
         if self.repair_relations and self.refit_crowded:
             b, bins = post_process_turning(b, bins, graphs, sizes, settle=self.settle_supports,

@@ -7,7 +7,8 @@ person would only see a lamp slightly off its stand. The authors' generator leav
 We settle such objects the way a person would set them down: for each ``(s, "on", o)`` edge,
 
 1. if ``s``'s rotated footprint does not fit inside ``o``'s, shrink ``s`` uniformly in plan until
-   it does (a lamp wider than its stand is an impossible request). A television at a quarter
+   it does (a lamp wider than its stand is an impossible request), after narrowing the 1 cm
+   inset to as little as 1 mm where that is enough. A television at a quarter
    turn to its stand is another matter: :func:`align_carried_yaws`, which the sampler and
    ``repair_layout`` run first, turns such an object parallel to its support when it fits
    better so;
@@ -35,6 +36,7 @@ from ..graph import vocab
 from ..graph.scene_graph import SceneGraph
 
 INSET_M = 0.01  # keep the settled footprint this far inside the support's (strict containment)
+TIGHT_INSET_M = 0.001  # ... or only this far, where the subject would otherwise have to shrink
 RUG = "rug"
 
 
@@ -237,6 +239,72 @@ def _lay_rugs_under(rows: list[list[float]], bin_of: list[int], graph: SceneGrap
     return [(s, o) for s, o in edges if o not in rugs]
 
 
+def make_room_on_supports(boxes: np.ndarray, angle_bins: np.ndarray, graph: SceneGraph,
+                          size_ranges: dict) -> np.ndarray:
+    """(O, 6) boxes, a new array: each support that is too small for what the graph stands on
+    it grown, and each carried object too large for its support shrunk, both about their
+    centres and within their classes' ranges, so that settling need not shrink the carried
+    object out of its range.
+
+    A television (0.64 m at the least) on a 0.50 m night stand: settling would shrink it to
+    0.48 m. Here the stand grows towards the top of its range (0.66 m) and the television
+    shrinks towards the bottom of its (0.64 m), per plan axis, the support first; whatever
+    still does not fit is left to :func:`settle_supported_objects`. Only pairs at multiples of
+    90 degrees (their footprints are boxes of their sides), and not rugs (laid under what
+    stands on them instead).
+
+    Args:
+        boxes: (O, 6) metric boxes; angle_bins: (O,) yaw bins; graph: the scene graph.
+        size_ranges: class -> ``(low (3,), high (3,))`` local width, depth, height in metres
+            (``LayoutGenerator.size_ranges()``); classes missing from it are left alone.
+    """
+    out = np.array(boxes, dtype=np.float64)
+    bins = np.asarray(angle_bins).reshape(-1)
+    if out.shape != (graph.num_objects, 6) or bins.shape != (graph.num_objects,):
+        raise ValueError(f"boxes must be ({graph.num_objects}, 6) and angle_bins "
+                         f"({graph.num_objects},) for this graph, got {out.shape} and "
+                         f"{bins.shape}")
+    quarter = vocab.NUM_ANGLE_BINS // 4
+    classes = [o.cls for o in graph.objects]
+    for s, o in support_edges(graph):
+        if classes[o] == RUG or classes[s] not in size_ranges or classes[o] not in size_ranges \
+                or bins[s] % quarter or bins[o] % quarter:
+            continue
+        # plan extents along world x, y: a box turned a quarter has its sides swapped
+        swap_s, swap_o = bool(bins[s] // quarter % 2), bool(bins[o] // quarter % 2)
+        ext_s = (out[s, 3:5] - out[s, :2])[::-1] if swap_s else out[s, 3:5] - out[s, :2]
+        ext_o = (out[o, 3:5] - out[o, :2])[::-1] if swap_o else out[o, 3:5] - out[o, :2]
+        high_o = np.asarray(size_ranges[classes[o]][1][:2], np.float64)
+        low_s = np.asarray(size_ranges[classes[s]][0][:2], np.float64)
+        high_o = high_o[::-1] if swap_o else high_o
+        low_s = low_s[::-1] if swap_s else low_s
+        need = ext_s + 2 * TIGHT_INSET_M + 1e-6
+        if np.all(ext_o >= need):
+            continue
+        new_o = np.maximum(ext_o, np.minimum(need, high_o))  # the support first
+        new_s = np.minimum(ext_s, np.maximum(new_o - 2 * TIGHT_INSET_M - 1e-6, low_s))
+        for k, ext, swap in ((o, new_o, swap_o), (s, new_s, swap_s)):
+            local = ext[::-1] if swap else ext
+            centre = (out[k, :2] + out[k, 3:5]) / 2
+            out[k, :2], out[k, 3:5] = centre - local / 2, centre + local / 2
+    return out
+
+
+def make_room_on_supports_batch(boxes: np.ndarray, angle_bins: np.ndarray, graphs,
+                                size_ranges: dict) -> np.ndarray:
+    """:func:`make_room_on_supports` of many layouts (``boxes (M, 6)``, ``angle_bins (M,)``,
+    graph after graph); a new (M, 6) array."""
+    out = np.array(boxes, dtype=np.float64)
+    start = 0
+    for g in graphs:
+        end = start + g.num_objects
+        if support_edges(g):
+            out[start:end] = make_room_on_supports(out[start:end], angle_bins[start:end], g,
+                                                   size_ranges)
+        start = end
+    return out
+
+
 def align_carried_yaws_batch(boxes: np.ndarray, angle_bins: np.ndarray,
                              graphs) -> np.ndarray:
     """:func:`align_carried_yaws` of many layouts: ``boxes (M, 6)`` and ``angle_bins (M,)`` of
@@ -277,19 +345,22 @@ def settle_supported_objects(boxes: np.ndarray, angle_bins: np.ndarray,
         bs, bo = rows[s], rows[o]
         slx, sly, shx, shy = _bounds(bs, bin_of[s])
         olx, oly, ohx, ohy = _bounds(bo, bin_of[o])
-        # 1. shrink in plan (uniformly, about the centre) until s's footprint fits in o's.
-        room_x = max(ohx - olx - 2 * inset, 1e-3)
-        room_y = max(ohy - oly - 2 * inset, 1e-3)
+        # 1. shrink in plan (uniformly, about the centre) until s's footprint fits in o's; a
+        # subject that fits only with less inset gets less (down to TIGHT_INSET_M) first
+        ix = min(inset, max(TIGHT_INSET_M, (ohx - olx - (shx - slx)) / 2))
+        iy = min(inset, max(TIGHT_INSET_M, (ohy - oly - (shy - sly)) / 2))
+        room_x = max(ohx - olx - 2 * ix, 1e-3)
+        room_y = max(ohy - oly - 2 * iy, 1e-3)
         k = min(1.0, room_x / max(shx - slx, 1e-12), room_y / max(shy - sly, 1e-12))
         centre = [(bs[0] + bs[3]) / 2, (bs[1] + bs[4]) / 2, (bs[2] + bs[5]) / 2]
         half = [(bs[3] - bs[0]) / 2 * k, (bs[4] - bs[1]) / 2 * k, (bs[5] - bs[2]) / 2]
         slx, sly = centre[0] - (centre[0] - slx) * k, centre[1] - (centre[1] - sly) * k
         shx, shy = centre[0] + (shx - centre[0]) * k, centre[1] + (shy - centre[1]) * k
         # 2. the least plan translation that puts it inside (with the inset).
-        centre[0] += ((olx + inset - slx if slx < olx + inset else 0.0)
-                      + (ohx - inset - shx if shx > ohx - inset else 0.0))
-        centre[1] += ((oly + inset - sly if sly < oly + inset else 0.0)
-                      + (ohy - inset - shy if shy > ohy - inset else 0.0))
+        centre[0] += ((olx + ix - slx if slx < olx + ix else 0.0)
+                      + (ohx - ix - shx if shx > ohx - ix else 0.0))
+        centre[1] += ((oly + iy - sly if sly < oly + iy else 0.0)
+                      + (ohy - iy - shy if shy > ohy - iy else 0.0))
         # 3. its bottom on the support's top.
         centre[2] = bo[5] + half[2]
         rows[s] = [centre[0] - half[0], centre[1] - half[1], centre[2] - half[2],
