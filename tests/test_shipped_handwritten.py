@@ -8,7 +8,9 @@ numbers (the fifteenth round's p4b5, delivered: collision-free 97.1 %, Col_obj 0
 relations 98.5 %; raw relations 86.6 %; p4b4 before it: 97.5 %, 1.1 %, 98.0 %, 84.2 %), or when
 any object floats. Delivered sizes were 99.75 % plausible until carried objects were turned
 parallel to their supports before settling (a television at a quarter turn to its stand was
-shrunk to a third); now 100 %, and the floor is 99.5 %. For comparison, the previous
+shrunk to a third); now 100 %, and the floor is 99.5 %. The sixteenth round's refit for missed
+relations took delivered relations to 99.2 % (floor 97 %) and collision-free layouts to
+97.5 % (floor 95 %). For comparison, the previous
 checkpoint with the post-processing before the room draw, the repair candidates and the refit of
 crowded layouts gave 82 % collision-free at seed 0, and holds 75 % of relations raw.
 ``python -m bench.handwritten`` prints the full table; the held-out graphs are not used here.
@@ -27,8 +29,8 @@ def test_delivered_hand_written_layouts_are_collision_free_and_keep_their_relati
     assert raw["accuracy"] >= 0.80, raw  # the model's own relations, before any repair
     s = result["delivered"]
     assert s["layouts"] == 60 * len(SEEDS)
-    assert s["collision_free"] >= 0.93, s
+    assert s["collision_free"] >= 0.95, s
     assert s["col_obj"] <= 0.03, s
-    assert s["accuracy"] >= 0.94, s
+    assert s["accuracy"] >= 0.97, s
     assert s["floating"] == 0, s
     assert s["sizes"] >= 0.995, s
