@@ -57,6 +57,7 @@ _SECTORS = {
     "behind touching": ((0.0, -1.0), True),
 }
 
+
 @dataclass(frozen=True)
 class RepairSettings:
     """How :func:`repair_relations` nudges boxes.

@@ -143,14 +143,21 @@ def ground_standing_objects(boxes: np.ndarray, graph: SceneGraph,
     return out
 
 
+def _shrink_factor(subject: tuple[float, float, float, float],
+                   support: tuple[float, float, float, float], ix: float, iy: float) -> float:
+    """The uniform plan shrink (<= 1) that fits the ``subject`` footprint inside the
+    ``support`` one (each ``(lo x, lo y, hi x, hi y)``) with insets ``ix``, ``iy``."""
+    room_x = max(support[2] - support[0] - 2 * ix, 1e-3)
+    room_y = max(support[3] - support[1] - 2 * iy, 1e-3)
+    return min(1.0, room_x / max(subject[2] - subject[0], 1e-12),
+               room_y / max(subject[3] - subject[1], 1e-12))
+
+
 def _fit_factor(box: list[float], angle_bin, support: tuple[float, float, float, float]
                 ) -> float:
-    """The uniform plan shrink (<= 1) that :func:`settle_supported_objects` applies to ``box``
-    at ``angle_bin`` to fit it inside the ``support`` footprint ``(lo x, lo y, hi x, hi y)``."""
-    lx, ly, hx, hy = _bounds(box, angle_bin)
-    room_x = max(support[2] - support[0] - 2 * INSET_M, 1e-3)
-    room_y = max(support[3] - support[1] - 2 * INSET_M, 1e-3)
-    return min(1.0, room_x / max(hx - lx, 1e-12), room_y / max(hy - ly, 1e-12))
+    """The uniform plan shrink (<= 1) that fits ``box`` at ``angle_bin`` inside the
+    ``support`` footprint with the full inset."""
+    return _shrink_factor(_bounds(box, angle_bin), support, INSET_M, INSET_M)
 
 
 def align_carried_yaws(boxes: np.ndarray, angle_bins: np.ndarray,
@@ -349,9 +356,7 @@ def settle_supported_objects(boxes: np.ndarray, angle_bins: np.ndarray,
         # subject that fits only with less inset gets less (down to TIGHT_INSET_M) first
         ix = min(inset, max(TIGHT_INSET_M, (ohx - olx - (shx - slx)) / 2))
         iy = min(inset, max(TIGHT_INSET_M, (ohy - oly - (shy - sly)) / 2))
-        room_x = max(ohx - olx - 2 * ix, 1e-3)
-        room_y = max(ohy - oly - 2 * iy, 1e-3)
-        k = min(1.0, room_x / max(shx - slx, 1e-12), room_y / max(shy - sly, 1e-12))
+        k = _shrink_factor((slx, sly, shx, shy), (olx, oly, ohx, ohy), ix, iy)
         centre = [(bs[0] + bs[3]) / 2, (bs[1] + bs[4]) / 2, (bs[2] + bs[5]) / 2]
         half = [(bs[3] - bs[0]) / 2 * k, (bs[4] - bs[1]) / 2 * k, (bs[5] - bs[2]) / 2]
         slx, sly = centre[0] - (centre[0] - slx) * k, centre[1] - (centre[1] - sly) * k

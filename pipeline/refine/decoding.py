@@ -355,9 +355,12 @@ def class_size_bounds(generator, graph: SceneGraph, settings: RefineSettings):
         hasattr(generator, "size_ranges") else None
     if not ranges or any(o.cls not in ranges for o in graph.objects):
         return None
-    inset = 1e-6
-    low = torch.tensor([ranges[o.cls][0] for o in graph.objects], dtype=torch.float32) + inset
-    high = torch.tensor([ranges[o.cls][1] for o in graph.objects], dtype=torch.float32) - inset
+    from ..render.lift import RANGE_INSET_M
+
+    low = torch.tensor([ranges[o.cls][0] for o in graph.objects],
+                       dtype=torch.float32) + RANGE_INSET_M
+    high = torch.tensor([ranges[o.cls][1] for o in graph.objects],
+                        dtype=torch.float32) - RANGE_INSET_M
     return low, torch.maximum(high, low)
 
 

@@ -19,8 +19,8 @@ from ..graph.scene_graph import SceneGraph
 from .batched import TERM_NAMES, StepClock, lr_factor, optimizer_step, refine_batched
 from .decoding import (  # noqa: F401  (re-exported: the loop's public helpers)
     adam, apply_offsets, box_term, boxes_to_metric, class_size_bounds, decoded_params,
-    decoder_copy,
-    decoder_parameters, fitted_box_targets, ground_objects, height_plan, initial_latents,
+    decoder_copy, decoder_parameters, fitted_box_targets, ground_objects, height_plan,
+    initial_latents,
     layout_from_tensors, object_class_indices, offsets_to, point_warmup, refine_height_plan)
 from .losses import refinement_loss
 from .physics import graph_geometry, physical_terms
