@@ -34,6 +34,11 @@ def rooms() -> list[Layout]:
     return generate_split_rooms(12345, range(300))
 
 
+@pytest.fixture(scope="module")
+def variety_rooms() -> list[Layout]:
+    return generate_split_rooms(12345, range(300), GeneratorSettings(variety=1.0))
+
+
 def _front(angle_bin: int) -> np.ndarray:
     yaw = angle_bin * 2 * math.pi / vocab.NUM_ANGLE_BINS
     return np.array([math.sin(yaw), -math.cos(yaw)])
@@ -86,8 +91,9 @@ def test_class_frequencies(rooms):
     assert kids and np.mean(["children_cabinet" in r.classes for r in kids]) > 0.5
 
 
-def test_inside_room_and_no_interpenetration(rooms):
-    for r in rooms:
+@pytest.mark.parametrize("which", ["rooms", "variety_rooms"])
+def test_inside_room_and_no_interpenetration(which, request):
+    for r in request.getfixturevalue(which):
         b, a = r.boxes, r.angle_bins
         lo, hi = footprint_bounds(b, a)
         size = np.asarray(r.room_size)
@@ -101,9 +107,10 @@ def test_inside_room_and_no_interpenetration(rooms):
                     assert "rug" in (r.classes[i], r.classes[j]), (r.classes[i], r.classes[j])
 
 
-def test_support_floor_and_ceiling(rooms):
+@pytest.mark.parametrize("which", ["rooms", "variety_rooms"])
+def test_support_floor_and_ceiling(which, request):
     """Every object stands on the floor, on another object's top, or hangs from the ceiling."""
-    for r in rooms:
+    for r in request.getfixturevalue(which):
         b = r.boxes
         m = relation_matrix(b, r.angle_bins)
         for i, cls in enumerate(r.classes):
@@ -210,3 +217,58 @@ def test_settings_change_the_rooms():
     rooms = [generate_room(i, only_kids) for i in range(30)]
     assert all(r.num_objects <= 10 for r in rooms)
     assert sum("kids_bed" in r.classes for r in rooms) >= 28
+
+
+def test_no_variety_is_the_default_room():
+    plain, zero = GeneratorSettings(), GeneratorSettings(variety=0.0)
+    assert "variety" not in zero.to_json() and zero.to_json() == plain.to_json()
+    assert "variety" in GeneratorSettings(variety=0.5).to_json()
+    for i in range(20):
+        assert generate_room(i, zero).to_json() == generate_room(i).to_json()
+    with pytest.raises(InputError, match="variety"):
+        GeneratorSettings(variety=1.5)
+
+
+def _pairs(rooms, subject, obj):
+    """Predicate counts of every (subject class, object class) pair in ``rooms``."""
+    out = Counter()
+    for r in rooms:
+        m = relation_matrix(r.boxes, r.angle_bins)
+        for i, ci in enumerate(r.classes):
+            for j, cj in enumerate(r.classes):
+                if i != j and ci in subject and cj in obj:
+                    out[P[m[i, j]]] += 1
+    return out
+
+
+def test_variety_makes_what_the_rules_never_do(rooms, variety_rooms):
+    """The extra arrangements: the bed on a rug, a rug apart from the bed, plants flush beside
+    furniture; the default rooms have none of them."""
+    def counts(which):
+        bed_on_rug = _pairs(which, BEDS, {"rug"})["on"]
+        # (a play rug or a sofa's rug may lie apart from a bed in the default rooms too)
+        rug_apart = sum(n for p, n in _pairs(which, {"rug"}, BEDS).items()
+                        if "touching" not in p and p not in ("inside", "surrounding"))
+        plants = _pairs(which, {"plant"}, {"armchair", "desk", "wardrobe", "cabinet", "shelf",
+                                           "tv_stand", "bookshelf", "dressing_table"})
+        plant_flush = sum(n for p, n in plants.items() if "touching" in p)
+        return bed_on_rug, rug_apart, plant_flush
+
+    plain, varied = counts(rooms), counts(variety_rooms)
+    assert plain[0] == 0 and plain[2] == 0, plain
+    assert varied[0] >= 20 and varied[2] >= 20 and varied[1] >= 2 * plain[1] + 10, varied
+
+
+def test_variety_keeps_rugs_and_plants_in_the_default_size_range(rooms, variety_rooms):
+    """The extra arrangements use the catalogue's sizes: every rug and plant of the variety
+    rooms lies in the plausible range (as the metrics define it) the default rooms give it."""
+    from pipeline.data.sizes import class_size_ranges
+
+    ranges = class_size_ranges(rooms)
+    for r in variety_rooms:
+        size = r.boxes[:, 3:] - r.boxes[:, :3]  # (O, 3)
+        for cls, sz in zip(r.classes, size):
+            if cls not in ("rug", "plant"):
+                continue
+            lo, hi = np.array(ranges[cls]["low"]), np.array(ranges[cls]["high"])
+            assert np.all(sz >= lo - 1e-6) and np.all(sz <= hi + 1e-6), (cls, sz, lo, hi)

@@ -343,3 +343,28 @@ def test_training_with_the_diversity_term_logs_it(tiny_data, tmp_path):
     # a 5-room margin is never met: the term is 5 minus the mean centre distance
     assert len(logged) == 2 and all(4.0 < r["diversity"] < 5.0 for r in logged)
     assert TrainSettings().diversity_weight == 0.0  # off by default: the shipped recipe
+
+
+def test_variety_rooms_join_the_training_rooms(tiny_data, tmp_path, monkeypatch):
+    """``variety_rooms`` adds that many rooms drawn with the generator's variety (generated once
+    into the data cache) to the training rooms; the checkpoint's size statistics count them."""
+    from pipeline.data import dataset
+    from pipeline.errors import InputError
+
+    monkeypatch.setenv("SLN_DATA_DIR", str(tmp_path / "cache"))
+    train_set, val_set, cutoffs = tiny_data
+    settings = TrainSettings(iters=2, batch_size=8, lr=1e-3, warmup_iters=1, val_every=2,
+                             val_graphs=8, fit_rooms=16, weights_dtype="float32",
+                             model_kwargs=SMALL, variety_rooms=6)
+    run = train(settings, out=tmp_path / "v.pt", state=tmp_path / "v.state.pt",
+                train_layouts=train_set, val_layouts=val_set, cutoffs=cutoffs, progress=False)
+    extra = dataset.load_variety_rooms(6)
+    assert (tmp_path / "cache" / f"train-variety-seed{dataset.VARIETY_SEED}").is_dir()
+    ckpt = torch.load(run.checkpoint_path, weights_only=True)
+    stands = sum(c == "nightstand" for lay in [*train_set, *extra] for c in lay.classes)
+    assert ckpt["size_ranges"]["nightstand"]["count"] == stands
+    assert ckpt["train_settings"]["variety_rooms"] == 6
+    # room i does not depend on how many are asked for
+    assert [r.to_json() for r in dataset.load_variety_rooms(3)] == [r.to_json() for r in extra[:3]]
+    with pytest.raises(InputError, match="--variety-rooms"):
+        TrainSettings(variety_rooms=-1)

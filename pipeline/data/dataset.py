@@ -284,6 +284,24 @@ def load_split(split: str, n: int | None = None, *, cache_dir=None) -> list[Layo
     return parse_layout_lines(lines, source=str(directory / LAYOUTS_FILE))
 
 
+# Extra training rooms with the generator's variety arrangements: their own seed and folder,
+# so they never mix with the benchmark splits.
+VARIETY_SEED = 20200617
+VARIETY_SETTINGS = procedural.GeneratorSettings(variety=1.0)
+
+
+def load_variety_rooms(n: int, *, cache_dir=None) -> list[Layout]:
+    """``n`` training rooms drawn with :data:`VARIETY_SETTINGS` (generated and cached in
+    ``<cache>/train-variety-seed<VARIETY_SEED>`` on first use; room ``i`` fixed whatever ``n``)."""
+    if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
+        raise InputError(f"load_variety_rooms: n = {n!r} is invalid; use an integer >= 1")
+    root = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    directory = root / f"train-variety-seed{VARIETY_SEED}"
+    lines, _, _, _ = _ensure_lines(directory, "train", int(n), VARIETY_SEED, VARIETY_SETTINGS,
+                                   workers=2)
+    return parse_layout_lines(lines, source=str(directory / LAYOUTS_FILE))
+
+
 def load_stats(split: str = "train", cache_dir=None) -> dict:
     """Statistics of a whole split (computed, with the split, on first use).
 
@@ -568,6 +586,7 @@ def stats_table(st: dict) -> str:
 
 __all__ = ["DATASET_FORMAT", "SPLITS", "SPLIT_SEEDS", "SPLIT_SIZES", "SplitFiles",
            "attribute_cutoffs", "compute_stats", "default_cache_dir", "load_split", "load_stats",
+           "load_variety_rooms", "VARIETY_SEED", "VARIETY_SETTINGS",
            "read_layouts", "split_dir", "stats_markdown", "stats_table", "write_split"]
 
 

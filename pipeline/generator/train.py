@@ -129,6 +129,11 @@ class TrainSettings:
         ceiling_weight: weight of the term holding hanging lamps' tops at the ceiling
             (:attr:`pipeline.generator.box_losses.GeometryWeights.ceiling`; 0: off; needs
             ``geometry_weight`` > 0).
+        variety_rooms: extra training rooms drawn with the generator's ``variety`` on (a rug
+            under the whole bed or at its foot, a plant flush beside furniture:
+            :func:`pipeline.data.dataset.load_variety_rooms`), added to the training rooms so
+            relation and class pairs users write but the default rules never make are in
+            distribution; 0: none.
     """
 
     model: str = "sln"
@@ -168,6 +173,7 @@ class TrainSettings:
     diversity_margin: float = 0.15
     relative_weight: float = 0.0
     ceiling_weight: float = 0.0
+    variety_rooms: int = 0
 
     def __post_init__(self):
         for name in ("subgraph_fraction", "dense_fraction", "neighbour_fraction"):
@@ -185,6 +191,10 @@ class TrainSettings:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
                     or v < 0:
                 raise InputError(f"--{name.replace('_', '-')}: must be a number >= 0, got {v!r}")
+        if isinstance(self.variety_rooms, bool) or not isinstance(self.variety_rooms, int) \
+                or self.variety_rooms < 0:
+            raise InputError(f"--variety-rooms: must be an integer >= 0, got "
+                             f"{self.variety_rooms!r}")
         if self.prior_latents not in PRIOR_LATENTS:
             raise InputError(f"--prior-latents: one of {', '.join(PRIOR_LATENTS)}, got "
                              f"{self.prior_latents!r}")
@@ -488,6 +498,10 @@ def train(
             cutoffs = dataset.attribute_cutoffs()
     if not train_layouts or not val_layouts:
         raise InputError("train: the training and validation sets must not be empty")
+    if settings.variety_rooms:
+        from ..data import dataset
+
+        train_layouts = [*train_layouts, *dataset.load_variety_rooms(settings.variety_rooms)]
 
     torch.manual_seed(settings.seed)
     model = LayoutModel(SLNConfig(**{"box_coding": settings.box_coding,

@@ -77,6 +77,11 @@ class _RoomBase:
     def chance(self, prob: float) -> bool:
         return self.r.random() < prob
 
+    def varied(self, prob: float) -> bool:
+        """An extra arrangement, ``prob`` scaled by the settings' ``variety``; with variety 0
+        nothing is drawn, so the room is the one the default rules make."""
+        return self.s.variety > 0 and self.r.random() < prob * self.s.variety
+
     def room_left(self, k: int = 1) -> bool:
         return len(self.pieces) + k + self.reserved <= self.budget
 

@@ -5,7 +5,13 @@ from __future__ import annotations
 import math
 
 from .builder import _Piece, _rot_rect
-from .settings import _NB, _SMALL_PLANT
+from .settings import _HANGING, _NB, _SMALL_PLANT
+
+
+# Rugs the extra arrangements lay stay inside the sizes the default rules make (their long side
+# as the width), so the class's size range does not move.
+_RUG_WIDTH = (1.2, 3.2)
+_RUG_DEPTH = (1.2, 2.4)
 
 
 class _Furniture:
@@ -144,6 +150,60 @@ class _Furniture:
             cx, cy = self.to_world(k, (a0 + a1) / 2, (b0 + b1) / 2)
             rug = self.add("rug", cx, cy, 0.0, a1 - a0, b1 - b0, r.uniform(0.01, 0.02),
                            self.walls[k][0])
+            if rug is not None:
+                return rug
+        return None
+
+    def bed_rug(self, bed_info):
+        """The bed's rug: under its lower part (the rule) or, with variety, under the whole
+        bed (which then reads as standing on it) or apart at its foot."""
+        if self.varied(0.7):
+            placed = (self.rug_under_whole_bed(bed_info) if self.chance(0.5)
+                      else self.rug_at_foot(bed_info))
+            if placed is not None:
+                return placed
+        return self.rug_under_bed(bed_info)
+
+    def wall_rug(self, k, u_a, u_b, v_a, v_b):
+        """A rug covering ``u_a .. u_b`` x ``v_a .. v_b`` in wall ``k``'s frame, its long side as
+        its width (turned a quarter when that side runs into the room); None when its size
+        leaves the catalogue's rug range or it does not fit."""
+        eu, ev = u_b - u_a, v_b - v_a
+        w, d, turn = (eu, ev, 0) if eu >= ev else (ev, eu, _NB // 4)
+        if not (_RUG_WIDTH[0] <= w <= _RUG_WIDTH[1] and _RUG_DEPTH[0] <= d <= _RUG_DEPTH[1]):
+            return None
+        cx, cy = self.to_world(k, (u_a + u_b) / 2, (v_a + v_b) / 2)
+        return self.add("rug", cx, cy, 0.0, w, d, self.r.uniform(0.01, 0.02),
+                        (self.walls[k][0] + turn) % _NB)
+
+    def rug_under_whole_bed(self, bed_info):
+        piece, k, u0, u1, _ = bed_info
+        r = self.r
+        length, depth = self.walls[k][4], self.walls[(k + 1) % 4][4]
+        v_foot = self.to_wall(k, piece.cx, piece.cy)[1] + piece.d / 2
+        for t in range(4):
+            shrink = 1.0 - 0.2 * t
+            side = r.uniform(0.2, 0.6) * shrink
+            foot = r.uniform(0.2, 0.6) * shrink
+            a0, a1 = max(u0 - side, 0.0), min(u1 + side, length)
+            rug = self.wall_rug(k, a0, a1, 0.0, min(v_foot + foot, depth - 0.6))
+            if rug is not None:
+                return rug
+        return None
+
+    def rug_at_foot(self, bed_info):
+        piece, k, _, _, _ = bed_info
+        r = self.r
+        length, depth = self.walls[k][4], self.walls[(k + 1) % 4][4]
+        u_mid, v_mid = self.to_wall(k, piece.cx, piece.cy)
+        v_foot = v_mid + piece.d / 2
+        for _ in range(4):
+            along = min(r.uniform(1.3, 2.4), length - 0.1)
+            u_c = min(max(u_mid + r.uniform(-0.15, 0.15), along / 2 + 0.05),
+                      length - along / 2 - 0.05)
+            v0 = v_foot + r.uniform(self.g, 0.35)
+            v1 = min(v0 + r.uniform(1.2, 1.8), depth - 0.6)
+            rug = self.wall_rug(k, u_c - along / 2, u_c + along / 2, v0, v1)
             if rug is not None:
                 return rug
         return None
@@ -336,15 +396,22 @@ class _Furniture:
         if table is not None and self.chance(rug_p) and self.room_left():
             # from under the sofa's front to past the coffee table
             v_table_far = self.to_wall(k, table.cx, table.cy)[1] + table.d / 2
+            # variety: the rug starts clear in front of the sofa instead of under its front
+            start = (v_front + self.r.uniform(self.g, 0.15) if self.varied(0.5)
+                     else v_front - 0.25)
             rw = sofa.w + self.r.uniform(0.0, 0.6)
-            rd = v_table_far + self.r.uniform(0.3, 0.6) - (v_front - 0.25)
+            rd = v_table_far + self.r.uniform(0.3, 0.6) - start
+            if start > v_front:  # as deep as a rug that starts under the sofa
+                rd = max(rd, _RUG_DEPTH[0] + 0.1)
             for _ in range(3):
                 u = sofa.u0 + sofa.w / 2
-                cx, cy = self.to_world(k, u, (v_front - 0.25) + rd / 2)
+                cx, cy = self.to_world(k, u, start + rd / 2)
                 if self.add("rug", cx, cy, 0.0, rw, rd, self.r.uniform(0.01, 0.02),
                             self.walls[k][0]) is not None:
                     break
                 rw, rd = rw * 0.85, rd * 0.85
+                if start > v_front:
+                    rd = max(rd, _RUG_DEPTH[0] + 0.1)
         return sofa
 
     def plants(self, mean):
@@ -363,6 +430,8 @@ class _Furniture:
                 return
             w, d, h = self.size("plant")
             h = min(h, self.Z - 0.3)
+            if self.varied(0.6) and self.plant_beside(w, h) is not None:
+                continue
             for _ in range(14):
                 k = r.randrange(4)
                 length = self.walls[k][4]
@@ -379,6 +448,29 @@ class _Furniture:
                 cx, cy = self.to_world(k, u, r.uniform(0.03, 0.15) + ev / 2)
                 if self.add("plant", cx, cy, 0.0, w, d, h, turned) is not None:
                     break
+
+    def plant_beside(self, w, h):
+        """Variety: a floor plant flush against a side of a piece standing on the floor."""
+        r = self.r
+        hosts = [p for p in self.pieces
+                 if p.z0 == 0.0 and p.cls not in ("rug", "plant") and p.cls not in _HANGING]
+        for _ in range(12 if hosts else 0):
+            host = r.choice(hosts)
+            x0, y0, x1, y1 = host.rect
+            off = self.touch_gap() + w / 2
+            side = r.randrange(4)
+            if side < 2:
+                cx = x0 - off if side == 0 else x1 + off
+                cy = r.uniform(min(y0 + w / 2, y1 - w / 2), max(y0 + w / 2, y1 - w / 2))
+            else:
+                cy = y0 - off if side == 2 else y1 + off
+                cx = r.uniform(min(x0 + w / 2, x1 - w / 2), max(x0 + w / 2, x1 - w / 2))
+            # the host is left out of the check: the plant's footprint is outside the host's
+            plant = self.add("plant", cx, cy, 0.0, w, w, h, (host.bin + 3) // 6 * 6 % _NB,
+                             ignore=(host.oid,))
+            if plant is not None:
+                return plant
+        return None
 
     def kids_table(self):
         """A small table in the open with one or two chairs facing it."""

@@ -139,7 +139,7 @@ class _Room(_Furniture, _RoomBase):
             return
         st = self.stands_for(bed, stands)
         if self.p(rug_p) and self.room_left():
-            self.rug_under_bed(bed)
+            self.bed_rug(bed)
         self.dress_stands(st, lamp_p=lamp_p)
 
     def _bench(self, bed_info):

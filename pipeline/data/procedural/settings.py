@@ -95,6 +95,11 @@ class GeneratorSettings:
             table) is turned off the wall directions.
         round_decimals: boxes are rounded to this many decimals (0.1 mm), so a layout written
             to JSON reads back identical.
+        variety: chance scale (0 .. 1) of arrangements the default rules never make but users
+            ask for: a rug under the whole bed (the bed on it) or apart at its foot, a rug
+            before a sofa instead of under it, a floor plant flush beside a piece of furniture.
+            0 (the default, and the benchmark splits) draws nothing extra, so the rooms are
+            exactly those of ``variety``-less settings; training may add rooms drawn with it.
     """
 
     room_side_m: tuple[float, float] = (2.4, 7.0)
@@ -110,6 +115,7 @@ class GeneratorSettings:
     wall_gap_m: tuple[float, float] = (0.001, 0.02)
     off_axis_probability: float = 0.12
     round_decimals: int = 4
+    variety: float = 0.0
 
     def __post_init__(self):
         def bad(name, value, fix):
@@ -149,11 +155,18 @@ class GeneratorSettings:
             bad("touch_gap_m", self.touch_gap_m, "flush gaps must stay below the 2 cm touch margin")
         if not 0 <= self.off_axis_probability <= 1:
             bad("off_axis_probability", self.off_axis_probability, "use a probability in [0, 1]")
+        if not (isinstance(self.variety, (int, float)) and 0 <= self.variety <= 1):
+            bad("variety", self.variety, "use a chance scale in [0, 1]")
         if not isinstance(self.round_decimals, int) or not 3 <= self.round_decimals <= 9:
             bad("round_decimals", self.round_decimals, "use an integer 3 .. 9")
 
     def to_json(self) -> dict:
-        return {f.name: _plain(getattr(self, f.name)) for f in fields(self)}
+        out = {f.name: _plain(getattr(self, f.name)) for f in fields(self)}
+        if not self.variety:
+            # Rooms without variety are the ones made before the knob existed: leaving the
+            # key out keeps the caches written then valid.
+            del out["variety"]
+        return out
 
 
 def _plain(v):
