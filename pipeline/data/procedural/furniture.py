@@ -8,8 +8,8 @@ from .builder import _Piece, _rot_rect
 from .settings import _HANGING, _NB, _SMALL_PLANT
 
 
-# Rugs the extra arrangements lay stay inside the sizes the default rules make (their long side
-# as the width), so the class's size range does not move.
+# Rugs the extra arrangements lay stay inside the sizes the default rules make (width along the
+# wall the bed or sofa backs onto, depth into the room), so the class's size range does not move.
 _RUG_WIDTH = (1.2, 3.2)
 _RUG_DEPTH = (1.2, 2.4)
 
@@ -165,16 +165,14 @@ class _Furniture:
         return self.rug_under_bed(bed_info)
 
     def wall_rug(self, k, u_a, u_b, v_a, v_b):
-        """A rug covering ``u_a .. u_b`` x ``v_a .. v_b`` in wall ``k``'s frame, its long side as
-        its width (turned a quarter when that side runs into the room); None when its size
-        leaves the catalogue's rug range or it does not fit."""
-        eu, ev = u_b - u_a, v_b - v_a
-        w, d, turn = (eu, ev, 0) if eu >= ev else (ev, eu, _NB // 4)
+        """A rug covering ``u_a .. u_b`` x ``v_a .. v_b`` in wall ``k``'s frame, turned like the
+        wall's furniture (its width along the wall, as the bed's rug); None when its size
+        leaves the rug range of the default rooms or it does not fit."""
+        w, d = u_b - u_a, v_b - v_a
         if not (_RUG_WIDTH[0] <= w <= _RUG_WIDTH[1] and _RUG_DEPTH[0] <= d <= _RUG_DEPTH[1]):
             return None
         cx, cy = self.to_world(k, (u_a + u_b) / 2, (v_a + v_b) / 2)
-        return self.add("rug", cx, cy, 0.0, w, d, self.r.uniform(0.01, 0.02),
-                        (self.walls[k][0] + turn) % _NB)
+        return self.add("rug", cx, cy, 0.0, w, d, self.r.uniform(0.01, 0.02), self.walls[k][0])
 
     def rug_under_whole_bed(self, bed_info):
         piece, k, u0, u1, _ = bed_info
