@@ -40,7 +40,8 @@ learned model:
 * **Variety** (``GeneratorSettings.variety``, 0 by default and in the benchmark splits): extra
   arrangements for training rooms, each with a chance scaled by the knob: the bed's rug under
   the whole bed (the bed then stands *on* it) or apart at its foot, a sofa's rug clear of the
-  sofa, a floor plant flush beside a piece of floor furniture. At 0 nothing extra is drawn.
+  sofa, a floor plant flush beside a piece of floor furniture, a table lamp on an armchair's
+  side table. At 0 nothing extra is drawn.
 * **Orientation.** Everything follows the walls (angle bins 0, 6, 12, 18); about
   ``off_axis_probability`` of the free-standing objects (chairs, stools, armchairs, plants,
   tables) are turned by one or two bins, and corner armchairs by 45 degrees.

@@ -371,7 +371,10 @@ class _Furniture:
                 side = 1 if at_start else -1
                 tu = u + side * (eu / 2 + r.uniform(self.g + 0.01, 0.15) + tw / 2)
                 tx, ty = self.to_world(k, tu, self.wall_gap() + td / 2 + 0.05)
-                self.add("table", tx, ty, 0.0, tw, td, th, self.walls[k][0])
+                table = self.add("table", tx, ty, 0.0, tw, td, th, self.walls[k][0],
+                                 top=self.s.variety > 0)
+                if table is not None and self.varied(0.5):  # a reading lamp beside the chair
+                    self.put_on(table, "table_lamp")
             return chair
         return None
 

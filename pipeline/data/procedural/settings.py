@@ -97,7 +97,8 @@ class GeneratorSettings:
             to JSON reads back identical.
         variety: chance scale (0 .. 1) of arrangements the default rules never make but users
             ask for: a rug under the whole bed (the bed on it) or apart at its foot, a rug
-            before a sofa instead of under it, a floor plant flush beside a piece of furniture.
+            before a sofa instead of under it, a floor plant flush beside a piece of furniture,
+            a table lamp on an armchair's side table.
             0 (the default, and the benchmark splits) draws nothing extra, so the rooms are
             exactly those of ``variety``-less settings; training may add rooms drawn with it.
     """
