@@ -58,7 +58,8 @@ def test_checkpoint_is_self_describing(tiny_run):
     result, settings, _ = tiny_run
     ckpt = torch.load(result.checkpoint_path, weights_only=True)
     for key in ("model_kwargs", "vocabulary", "attribute_cutoffs", "room_sizes", "prior",
-                "git_commit", "iterations", "wall_time_s", "validation", "train_settings"):
+                "git_commit", "git_tree_changed", "iterations", "wall_time_s", "validation",
+                "train_settings"):
         assert key in ckpt, key
     assert ckpt["iterations"] == 12 and ckpt["wall_time_s"] > 0
     assert ckpt["prior"]["mean"].shape == (64,) and ckpt["prior"]["cov"].shape == (64, 64)

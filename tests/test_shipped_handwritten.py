@@ -10,7 +10,8 @@ any object floats. Delivered sizes were 99.75 % plausible until carried objects 
 parallel to their supports before settling (a television at a quarter turn to its stand was
 shrunk to a third); now 100 %, and the floor is 99.5 %. The sixteenth round's refit for missed
 relations took delivered relations to 99.2 % (floor 97 %) and collision-free layouts to
-97.5 % (floor 95 %). For comparison, the previous
+97.5 % (floor 95 %). The seventeenth round's p4b7, trained with variety rooms, holds 89.5 %
+raw (floor 85 %), 99.0 % delivered, 99.2 % collision-free, Col_obj 0.4 %. For comparison, the previous
 checkpoint with the post-processing before the room draw, the repair candidates and the refit of
 crowded layouts gave 82 % collision-free at seed 0, and holds 75 % of relations raw.
 ``python -m bench.handwritten`` prints the full table; the held-out graphs are not used here.
@@ -26,7 +27,7 @@ def test_delivered_hand_written_layouts_are_collision_free_and_keep_their_relati
     graphs = sorted(shipped("graphs", "handwritten", "dev").glob("*.json"))
     result = evaluate(DEFAULT_CHECKPOINT, graphs, samples=10, seeds=SEEDS)
     raw = result["raw"]
-    assert raw["accuracy"] >= 0.80, raw  # the model's own relations, before any repair
+    assert raw["accuracy"] >= 0.85, raw  # the model's own relations, before any repair
     s = result["delivered"]
     assert s["layouts"] == 60 * len(SEEDS)
     assert s["collision_free"] >= 0.95, s

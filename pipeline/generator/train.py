@@ -335,6 +335,17 @@ def git_commit() -> str | None:
         return None
 
 
+def git_tree_changed() -> bool | None:
+    """Whether tracked files differ from ``HEAD`` (then :func:`git_commit` alone does not name
+    the code that ran); None outside a git checkout."""
+    try:
+        out = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                             cwd=REPO_ROOT, capture_output=True, text=True, timeout=10)
+        return bool(out.stdout.strip()) if out.returncode == 0 else None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
 def room_size_table(layouts: Sequence[Layout], seed: int = 0) -> torch.Tensor:
     """(K, 3) room sizes of (up to 4096 randomly chosen) training rooms, float32."""
     sizes = np.array([lay.room_size for lay in layouts], np.float32).reshape(-1, 3)
@@ -370,6 +381,7 @@ def build_checkpoint(model: LayoutModel, *, prior: dict, room_sizes: torch.Tenso
                             "min": sizes.min(0).values.tolist(), "max": sizes.max(0).values.tolist()},
         "prior": prior,
         "git_commit": git_commit(),
+        "git_tree_changed": git_tree_changed(),
         "iterations": int(iterations),
         "wall_time_s": float(wall_time_s),
         "validation": validation,
