@@ -142,6 +142,17 @@ def _run_job(job: dict) -> dict:
     return row
 
 
+def write_scenes_csv(path, rows: list[dict]) -> None:
+    """One CSV line per scene row. Variants report different columns (only repaired ones have
+    ``*_refined``) and rows come in the order the workers finish, so the header is every row's
+    keys in order of first appearance, a cell a row lacks left blank."""
+    with open(path, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(dict.fromkeys(k for r in rows for k in r)),
+                                restval="")
+        writer.writeheader()
+        writer.writerows(rows)
+
+
 # --------------------------------------------------------------------------------- summary
 def _mean(values):
     vals = [v for v in values if v is not None and math.isfinite(v)]
@@ -406,10 +417,7 @@ def run_benchmark(*, targets: str | Path | None = None, n: int | None = None, st
     (out / "results.md").write_text(results_markdown(summary, meta))
     (out / "results.json").write_text(json.dumps(
         {"meta": meta, "summary": summary, "scenes": rows, "scaling": scaling_rows}, indent=1))
-    with open(out / "scenes.csv", "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    write_scenes_csv(out / "scenes.csv", rows)
     return {"meta": meta, "summary": summary, "rows": rows, "scaling": scaling_rows}
 
 

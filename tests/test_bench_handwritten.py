@@ -79,7 +79,7 @@ def test_pooled_shares():
 
 def test_the_shipped_hand_written_graphs_load():
     folder = default_graphs()
-    for split, count in (("held_out", 6), ("dev", 6), ("held_out_2", 5)):
+    for split, count in (("held_out", 6), ("dev", 6), ("dev2", 5)):
         paths = sorted((folder.parent / split).glob("*.json"))
         assert len(paths) == count
         sizes = [load_scene_graph(p).num_objects for p in paths]

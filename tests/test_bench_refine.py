@@ -143,3 +143,17 @@ def test_summary_reports_the_refined_layouts_beside_the_repaired_ones():
     text = results_markdown(s, meta)
     assert "before the repair (3D IoU / SG acc. / Col_obj): `ours` 0.5000 / 0.700 / 0.200." in text
     assert "`fit` 0." not in text.split("before the repair")[1].split("\n")[0]
+
+
+def test_scenes_csv_has_every_variants_columns(tmp_path):
+    """A run whose first finished scene is of a variant without the repaired columns still
+    writes every row (the header is the union of the rows' keys)."""
+    from bench.refine import write_scenes_csv
+
+    rows = [{"scene": 0, "variant": "fit", "iou_3d_post": 0.5},
+            {"scene": 0, "variant": "ours", "iou_3d_post": 0.4, "iou_3d_refined": 0.45}]
+    write_scenes_csv(tmp_path / "scenes.csv", rows)
+    with open(tmp_path / "scenes.csv", newline="") as fh:
+        back = list(csv.DictReader(fh))
+    assert [r["variant"] for r in back] == ["fit", "ours"]
+    assert back[0]["iou_3d_refined"] == "" and back[1]["iou_3d_refined"] == "0.45"
