@@ -16,7 +16,10 @@ sample (rooms drawn from the training room sizes, or ``--room-size``):
   rugs, may overlap), and ``collision-free``: share of layouts with no such pair;
 * ``sizes``: share of objects whose width, depth and height are inside their class's training
   range (0.5-99.5 percentile, widened 10 %);
-* ``floating``: share of objects resting on nothing.
+* ``floating``: share of objects resting on nothing;
+* ``at wall``: share of the wall furniture (beds, night stands, wardrobes, desks, ...: every
+  training room stands them with the back to a wall) whose back is within 5 cm of the wall
+  behind it (:func:`pipeline.eval.metrics.backs_to_wall`).
 
 ``--per-graph`` adds one line per graph; ``--per-predicate`` a table of how often each predicate
 holds and, where it fails, what the rules read instead (``in front of`` read as ``behind
@@ -49,6 +52,8 @@ def layout_scores(layout, graph, ranges: dict) -> dict:
     held = metrics.relations_satisfied(layout.boxes, layout.angle_bins, graph)
     hit = metrics.collisions(layout.boxes, layout.angle_bins,
                              exempt=metrics.graph_overlap_exempt(graph))
+    judged, against = metrics.backs_to_wall(classes, layout.boxes, layout.angle_bins,
+                                            layout.room_size)
     colliding = np.zeros(len(classes), bool)
     for i, j in hit.pairs:
         colliding[i] = colliding[j] = True
@@ -57,6 +62,7 @@ def layout_scores(layout, graph, ranges: dict) -> dict:
             "plausible": int(metrics.sizes_plausible(classes, layout.boxes, ranges).sum()),
             "floating": int(metrics.unsupported_objects(
                 layout.boxes, layout.angle_bins, classes, ceiling=layout.room_size[2]).sum()),
+            "wall_objects": int(judged.sum()), "at_wall": int(against.sum()),
             "collides": bool(len(hit.pairs))}
 
 
@@ -97,6 +103,7 @@ def summarize(scores: list[dict]) -> dict:
             "collision_free": float(np.mean([not s["collides"] for s in scores])),
             "sizes": total["plausible"] / total["objects"],
             "floating": total["floating"] / total["objects"],
+            "at_wall": total["at_wall"] / max(1, total["wall_objects"]),
             "layouts": len(scores)}
 
 
@@ -150,7 +157,7 @@ def format_predicates(name: str, by_predicate: dict) -> str:
 def _row(name: str, kind: str, s: dict) -> str:
     return (f"| {name} | {kind} | {100 * s['accuracy']:.1f} | {100 * s['col_obj']:.1f} | "
             f"{100 * s['collision_free']:.1f} | {100 * s['sizes']:.1f} | "
-            f"{100 * s['floating']:.1f} | {s['layouts']} |")
+            f"{100 * s['floating']:.1f} | {100 * s['at_wall']:.1f} | {s['layouts']} |")
 
 
 def main(argv=None) -> int:
@@ -181,8 +188,9 @@ def main(argv=None) -> int:
         return 2
     print(f"{len(paths)} graphs in {args.graphs}, seeds {args.seeds}, {args.samples} samples "
           f"each; load {os.getloadavg()[0]:.2f}")
-    print("| checkpoint | output | acc. | Col_obj | collision-free | sizes | floating | layouts |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|")
+    print("| checkpoint | output | acc. | Col_obj | collision-free | sizes | floating | at wall "
+          "| layouts |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
     for c, r in results.items():
         name = os.path.basename(c)
         print(_row(name, "raw", r["raw"]))

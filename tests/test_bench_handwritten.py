@@ -30,8 +30,10 @@ def test_counts_of_one_layout():
                    [2.6, 3.5, 0.0, 3.1, 4.0, 0.55],
                    [0.0, 2.0, 0.0, 1.6, 2.6, 3.0]])
     s = layout_scores(lay, GRAPH, RANGES)
+    # (room 5 x 5 m; all three face -Y, so their backs face the wall y = 5: 1.0, 1.0 and
+    # 2.4 m away)
     assert s == {"held": 1, "relations": 2, "colliding": 2, "objects": 3, "plausible": 2,
-                 "floating": 0, "collides": True}
+                 "floating": 0, "wall_objects": 3, "at_wall": 0, "collides": True}
 
 
 def test_relation_readings_name_what_the_rules_read():
@@ -65,15 +67,16 @@ def test_predicate_summary_counts_failures_by_reading():
 
 def test_pooled_shares():
     a = {"held": 1, "relations": 2, "colliding": 2, "objects": 3, "plausible": 2, "floating": 0,
-         "collides": True}
+         "wall_objects": 2, "at_wall": 1, "collides": True}
     b = {"held": 2, "relations": 2, "colliding": 0, "objects": 3, "plausible": 3, "floating": 1,
-         "collides": False}
+         "wall_objects": 2, "at_wall": 2, "collides": False}
     s = summarize([a, b])
     assert s["accuracy"] == pytest.approx(3 / 4)
     assert s["col_obj"] == pytest.approx(2 / 6)
     assert s["collision_free"] == pytest.approx(1 / 2)
     assert s["sizes"] == pytest.approx(5 / 6)
     assert s["floating"] == pytest.approx(1 / 6)
+    assert s["at_wall"] == pytest.approx(3 / 4)
     assert s["layouts"] == 2
 
 

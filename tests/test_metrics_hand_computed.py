@@ -353,3 +353,29 @@ def test_unsupported_objects_judges_hanging_lamps_by_the_ceiling_when_given():
     assert metrics.unsupported_objects(boxes, bins, classes, ceiling=2.8).tolist() == [
         False, True, False, False, False]
     assert not metrics.unsupported_objects(boxes, bins, classes).any()  # no ceiling: not judged
+
+
+def test_backs_to_wall_by_hand():
+    """A 4 x 3 m room. A bed facing -Y (bin 0) with its back 2 cm from the wall y = 3: against.
+    A wardrobe facing +X (bin 6, back towards x = 0), its footprint x 0.6 .. 1.2: 60 cm off, not.
+    A desk facing +Y (bin 12, back towards y = 0) 4 cm into the wall: against (5 cm either
+    way). A desk facing -X (bin 18, back towards x = 4), its turned footprint x 3.48 .. 4.08:
+    8 cm out of the room, not. A table lamp is not judged."""
+    from pipeline.eval.metrics import backs_to_wall
+
+    classes = ["double_bed", "wardrobe", "desk", "desk", "table_lamp"]
+    boxes = np.array([[1.0, 0.78, 0.0, 2.6, 2.98, 0.6],
+                      [0.3, 1.0, 0.0, 1.5, 1.6, 2.0],
+                      [2.0, -0.04, 0.0, 3.2, 0.56, 0.75],
+                      [3.18, 1.5, 0.0, 4.38, 2.1, 0.75],
+                      [1.5, 1.5, 0.6, 1.8, 1.8, 1.0]])
+    judged, against = backs_to_wall(classes, boxes, np.array([0, 6, 12, 18, 0]), (4.0, 3.0, 2.6))
+    assert judged.tolist() == [True, True, True, True, False]
+    assert against.tolist() == [True, False, True, False, False]
+    # the procedural rooms stand every piece of wall furniture against a wall
+    from pipeline.data.procedural import generate_split_rooms
+
+    for room in generate_split_rooms(5, range(20)):
+        judged, against = backs_to_wall(room.classes, room.boxes, room.angle_bins,
+                                        room.room_size)
+        assert against[judged].all()

@@ -566,6 +566,36 @@ def sizes_plausible(classes: Sequence[str], boxes: np.ndarray, ranges: dict) -> 
     return out
 
 
+# Classes every training room stands with their back to a wall, facing into the room
+# (pipeline.data.procedural: beds by the headboard, wall furniture by its back).
+WALL_CLASSES = frozenset({"double_bed", "single_bed", "kids_bed", "nightstand", "wardrobe",
+                          "cabinet", "children_cabinet", "bookshelf", "shelf", "dressing_table",
+                          "desk", "tv_stand", "sofa"})
+
+
+def backs_to_wall(classes: Sequence[str], boxes: np.ndarray, angle_bins: np.ndarray,
+                  room_size, tolerance_m: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+    """Which wall furniture stands with its back against the wall behind it.
+
+    An object's back is the side opposite its front (``(sin yaw, -cos yaw)``, the yaw rounded
+    to the nearest wall direction); it is against the wall when the gap between that side of
+    its footprint (:func:`pipeline.data.layout.footprint_bounds`) and the wall is within
+    ``tolerance_m`` either way (a little into the wall counts; farther out of the room does
+    not). Returns ``(judged (O,) bool: the class is in WALL_CLASSES, against (O,) bool)``.
+    """
+    boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 6)
+    bins = np.asarray(angle_bins).reshape(-1)
+    lo, hi = footprint_bounds(boxes, bins)  # (O, 2) each
+    size_x, size_y = float(room_size[0]), float(room_size[1])
+    quarter = vocab.NUM_ANGLE_BINS // 4
+    side = np.rint(bins / quarter).astype(np.int64) % 4  # 0: front -Y ... 3: front -X
+    # the back faces +Y (side 0), -X (1), -Y (2), +X (3)
+    gap = np.select([side == 0, side == 1, side == 2],
+                    [size_y - hi[:, 1], lo[:, 0], lo[:, 1]], size_x - hi[:, 0])
+    judged = np.array([c in WALL_CLASSES for c in classes], dtype=bool)
+    return judged, judged & (np.abs(gap) <= tolerance_m)
+
+
 def active_latent_dims(mu: np.ndarray, logvar: np.ndarray, threshold: float = 0.01) -> int:
     """Latent dimensions whose KL to N(0, 1), averaged over objects, exceeds ``threshold`` nats.
 
