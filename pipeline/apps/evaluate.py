@@ -321,7 +321,7 @@ def _score_graph(acc: _Scores, graph: SceneGraph, ref: Layout, exempt: np.ndarra
         phys = acc.physical[kind]
         for boxes, bins in zip(all_boxes, all_bins):
             phys.add(boxes, bins, classes, exempt_all, settings.size_ranges, ms.collision_fraction,
-                     ceiling=room[2])
+                     ceiling=room[2], room_size=room)
         phys.add_accuracy(graph.num_objects, first.satisfied)
 
 

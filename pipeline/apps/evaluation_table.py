@@ -99,7 +99,9 @@ def evaluation_markdown(result) -> str:
             "or the graph, and rugs, exempt); *Col_scene*: share of layouts with any such pair; "
             "*floating*: share of objects that rest on nothing (bottom over 5 cm above the "
             "floor and over no other object's top; a ceiling or pendant lamp only when its top "
-            "is also over 5 cm under the ceiling); "
+            "is also over 5 cm under the ceiling); *at wall*: share of wall furniture (beds, "
+            "night stands, wardrobes, desks, ...) whose back is within 5 cm of the wall behind "
+            "it (every training room: 100 %); "
             "*size plausible*: share of objects whose width, depth and height all lie in "
             "their class's training range (0.5-99.5 %, widened 10 %); *size dist.*: per-class "
             "Wasserstein distance of log sizes to the reference rooms; accuracy by graph "
@@ -107,10 +109,10 @@ def evaluation_markdown(result) -> str:
             "latent dimensions with KL > 0.01 nats.",
             "",
             "| Method | Col_obj raw / delivered (%) | Col_scene raw / delivered (%) | "
-            "floating raw / delivered (%) | "
+            "floating raw / delivered (%) | at wall raw / delivered (%) | "
             "size plausible raw / delivered (%) | size dist. raw / delivered | "
             "acc. by size, raw (%) | acc. by size, delivered (%) | active dims |",
-            "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+            "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
         ]
         pct = lambda v: "-" if v is None or not math.isfinite(v) else f"{100 * v:.1f}"  # noqa: E731
         num = lambda v: "-" if v is None or not math.isfinite(v) else f"{v:.3f}"  # noqa: E731
@@ -125,6 +127,7 @@ def evaluation_markdown(result) -> str:
                 f"| {r.name} | {pct(raw['col_obj'])} / {pct(dl['col_obj'])} | "
                 f"{pct(raw['col_scene'])} / {pct(dl['col_scene'])} | "
                 f"{pct(raw.get('floating'))} / {pct(dl.get('floating'))} | "
+                f"{pct(raw.get('at_wall'))} / {pct(dl.get('at_wall'))} | "
                 f"{pct(raw['size_plausible'])} / {pct(dl['size_plausible'])} | "
                 f"{num(raw['size_distance'])} / {num(dl['size_distance'])} | "
                 f"{by_size(raw['accuracy_by_size'])} | {by_size(dl['accuracy_by_size'])} | "

@@ -20,6 +20,8 @@ and the **delivered** layout (after the post-processing of
 * ``col_obj`` / ``col_scene``: share of objects in a colliding pair / of layouts with any
   (:func:`pipeline.eval.metrics.objects_in_collision`; pairs the ground truth or the graph stacks,
   and rugs, are exempt);
+* ``at_wall``: share of wall furniture whose back is within 5 cm of the wall behind it
+  (:func:`pipeline.eval.metrics.backs_to_wall`).
 * ``floating``: share of objects resting on nothing (bottom above the floor and over no other
   object's top) or, for hanging lamps, hanging from nothing (top below the ceiling;
   :func:`pipeline.eval.metrics.unsupported_objects`);
@@ -131,7 +133,8 @@ class _Tally:
             t[1] += len(sat)
             self.physical.add_accuracy(graph.num_objects, sat)
         self.physical.add(boxes, bins, classes, exempt, ranges,
-                          metrics.MetricSettings.collision_fraction, ceiling=room[2])
+                          metrics.MetricSettings.collision_fraction, ceiling=room[2],
+                          room_size=room)
         inside = metrics.objects_in_room(boxes, bins, room, tolerance)
         self.outside += int((~inside).sum())
 
@@ -149,6 +152,7 @@ class _Tally:
             "col_scene": _nan(phys["col_scene"]),
             "collision_free": 1 - _nan(phys["col_scene"]),
             "floating": _nan(phys["floating"]),
+            "at_wall": _nan(phys["at_wall"]),
             "size_plausible": _nan(phys["size_plausible"]),
             "out_of_room": frac(self.outside, objects),
             "num_relations": self.total,
@@ -234,6 +238,7 @@ def format_quality(name: str, q: dict) -> str:
         return (f"| {name} | {kind} | {100 * r['accuracy']:.1f} | {100 * r['touching']:.1f} | "
                 f"{100 * r['on']:.1f} | {sizes} | {100 * r['col_obj']:.1f} | "
                 f"{100 * r['collision_free']:.1f} | {100 * r['floating']:.1f} | "
+                f"{100 * r.get('at_wall', float('nan')):.1f} | "
                 f"{100 * r['size_plausible']:.1f} | "
                 f"{r.get('size_distance', float('nan')):.3f} | {100 * r['out_of_room']:.1f} |")
     return "\n".join([row("raw"), row("delivered")])
@@ -241,7 +246,7 @@ def format_quality(name: str, q: dict) -> str:
 
 QUALITY_HEADER = (
     "| generator | output | acc. | touching | on | acc. by size 2-4 / 5-8 / 9-14 / 15-20 | "
-    "Col_obj % | collision-free % | floating % | size plausible % | size dist. | "
+    "Col_obj % | collision-free % | floating % | at wall % | size plausible % | size dist. | "
     "out of room % |\n"
-    "|---|---|---|---|---|---|---|---|---|---|---|---|"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 )

@@ -18,14 +18,17 @@ class PlausibilityTally:
         self.buckets = tuple(buckets)
         self.objects = self.colliding = self.scenes = self.colliding_scenes = 0
         self.plausible = self.floating = 0
+        self.wall_objects = self.at_wall = 0
         self.sizes: dict[str, list] = {}
         self.by_size: dict[str, list[int]] = {}
 
     def add(self, boxes, bins, classes, exempt, ranges, min_fraction,
-            ceiling: float | None = None) -> None:
+            ceiling: float | None = None, room_size=None) -> None:
         """One layout: ``boxes (O, 6)``, ``bins (O,)``, ``classes`` (O names), ``exempt (O, O)``
-        pairs allowed to overlap, the size ``ranges`` (or None), the collision threshold and
-        the room's ``ceiling`` height (hanging lamps must reach it; None: not judged)."""
+        pairs allowed to overlap, the size ``ranges`` (or None), the collision threshold, the
+        room's ``ceiling`` height (hanging lamps must reach it; None: not judged) and its
+        ``room_size`` ``(X, Y, Z)`` (wall furniture must stand against a wall; None: not
+        judged)."""
         hit = metrics.objects_in_collision(boxes, bins, exempt=exempt, min_fraction=min_fraction)
         self.objects += len(hit)
         self.colliding += int(hit.sum())
@@ -35,6 +38,10 @@ class PlausibilityTally:
                                                          ceiling=ceiling).sum())
         if ranges is not None:
             self.plausible += int(metrics.sizes_plausible(classes, boxes, ranges).sum())
+        if room_size is not None:
+            judged, against = metrics.backs_to_wall(classes, boxes, bins, room_size)
+            self.wall_objects += int(judged.sum())
+            self.at_wall += int(against.sum())
         for cls, size in zip(classes, boxes[:, 3:] - boxes[:, :3]):
             self.sizes.setdefault(cls, []).append(size)
 
@@ -55,6 +62,7 @@ class PlausibilityTally:
             "col_obj": frac(self.colliding, self.objects),
             "col_scene": frac(self.colliding_scenes, self.scenes),
             "floating": frac(self.floating, self.objects),
+            "at_wall": frac(self.at_wall, self.wall_objects),
             "size_plausible": frac(self.plausible, self.objects) if with_sizes else None,
             "size_distance": None if not np.isfinite(distance) else distance,
             "accuracy_by_size": {k: frac(*v) for k, v in sorted(self.by_size.items())},
