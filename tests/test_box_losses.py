@@ -319,3 +319,29 @@ def test_relative_gap_error_hand_computed():
     d = decoded.clone().requires_grad_(True)
     box_losses.relative_gap_error(d, bins, truth, bins, triples).sum().backward()
     assert d.grad[1, 0] > 0  # its near (left) side: the x gap is lo_stand - hi_bed
+
+
+def test_wall_gap_hand_computed_with_gradients_against_finite_differences():
+    # A 4 x 3 m room. Box 0 (1.6 x 2.0 m, back towards y = 3): back edge at y = 2.9, 0.1 off.
+    # Box 1 (1.2 x 0.6 m) a quarter turned, back towards x = 0: plan extent in x is its depth,
+    # 0.6, centre x 0.5, so its back is at x = 0.2. Box 2 (back towards y = 0) 0.05 into it.
+    # Box 3, back towards x = 4, is not judged.
+    b = _boxes([1.0, 0.9, 0, 2.6, 2.9, 0.6], [-0.1, 1.0, 0, 1.1, 1.6, 2.0],
+               [2.0, -0.05, 0, 3.2, 0.55, 0.75], [2.0, 1.5, 0, 3.2, 2.1, 0.75])
+    room = torch.tensor([[4.0, 3.0, 2.6]] * 4, dtype=torch.float64)
+    sides = torch.tensor([0, 1, 2, 3])
+    gaps = box_losses.back_gaps(b, room, sides)
+    assert gaps.tolist() == pytest.approx([0.1, 0.2, -0.05, 1.1])  # box 3: x 2.9 when turned
+    objects = torch.ones(4, dtype=torch.bool)
+    backed = torch.tensor([True, True, True, False])
+    gap = box_losses.wall_gap(b, room, sides, backed, objects)
+    assert float(gap) == pytest.approx((0.1 + 0.2 + 0.05) / 4)
+    b.requires_grad_(True)
+    torch.autograd.gradcheck(lambda x: box_losses.wall_gap(x, room, sides, backed, objects),
+                             (b,))
+    box_losses.wall_gap(b, room, sides, backed, objects).backward()
+    # box 0 is pulled towards +y, box 1 towards -x, box 2 out of the wall (+y); box 3 free
+    assert float(b.grad[0, 1] + b.grad[0, 4]) < 0 and float(b.grad[1, 0] + b.grad[1, 3]) > 0
+    assert float(b.grad[2, 1] + b.grad[2, 4]) < 0 and float(b.grad[3].abs().sum()) == 0.0
+    with pytest.raises(ValueError, match="sides"):
+        box_losses.wall_gap(b, room, sides[:2], backed, objects)

@@ -423,6 +423,46 @@ def test_diversity_term_adds_a_second_prior_decode_and_trains():
     assert none.diversity is None
 
 
+def test_wall_term_holds_wall_furniture_whose_back_is_at_a_wall(monkeypatch):
+    from pipeline.generator import box_losses
+    from pipeline.generator.model import GeometryWeights
+
+    rng = np.random.default_rng(5)
+    lays = [bedroom_layout(rng) for _ in range(4)]
+    model = _metric_model()
+    batch = collate([_graph_of(lay) for lay in lays], [lay.room_size for lay in lays], lays)
+    seen = []
+    real = box_losses.wall_gap
+
+    def spy(boxes, room, sides, backed, objects):
+        seen.append((sides.clone(), backed.clone(), real(boxes, room, sides, backed, objects)))
+        return seen[-1][2]
+
+    monkeypatch.setattr(box_losses, "wall_gap", spy)
+    g = lambda: torch.Generator().manual_seed(0)  # noqa: E731
+    off = model.loss(batch, 0.1, generator=g(), geometry=GeometryWeights())
+    assert off.wall is None and "wall" not in off.as_floats() and not seen
+    on = model.loss(batch, 0.1, generator=g(), geometry=GeometryWeights(wall=2.0))
+    # the posterior decode towards the ground truth's walls, the prior decode towards its own;
+    # both over exactly the wall furniture whose ground-truth back is at a wall
+    room = model._node_rooms(batch)
+    gt_m = batch.boxes * torch.cat([room, room], 1)
+    gt_sides = torch.round(batch.angles.float() / 6).long() % 4
+    wall_class = torch.tensor([vocab.OBJECT_CLASSES[c] in vocab.WALL_CLASSES
+                               for c in batch.classes.tolist()])
+    want = (batch.object_mask & wall_class
+            & (box_losses.back_gaps(gt_m, room, gt_sides).abs() < 0.03))
+    assert len(seen) == 2 and want.any() and all(torch.equal(b, want) for _, b, _ in seen)
+    assert torch.equal(seen[0][0], gt_sides)
+    assert float(on.wall.detach()) == pytest.approx(float((seen[0][2] + seen[1][2]).detach()))
+    assert float(on.wall.detach()) > 0  # an untrained decoder leaves them off the walls
+    extra = float((on.total - off.total).detach())
+    assert extra == pytest.approx(2.0 * float(on.wall.detach()), rel=1e-5)
+    on.total.backward()
+    assert all(torch.isfinite(p.grad).all() for p in model.decoder.parameters()
+               if p.grad is not None)
+
+
 def test_ceiling_term_holds_the_ground_truths_hanging_lamps_up(monkeypatch):
     from pipeline.generator import box_losses
     from pipeline.generator.model import GeometryWeights
@@ -536,6 +576,10 @@ def test_collision_factor_scales_the_collision_hinge_in_training():
         TrainSettings(ceiling_weight=float("nan"))
     with pytest.raises(InputError, match="--ceiling-weight: needs"):
         TrainSettings(ceiling_weight=1.0, geometry_weight=0.0)
+    assert geometry_weights(TrainSettings(wall_weight=2.0)).wall == 2.0
+    assert geometry_weights(TrainSettings()).wall == 0.0
+    with pytest.raises(InputError, match="--wall-weight: needs"):
+        TrainSettings(wall_weight=1.0, geometry_weight=0.0)
 
 
 def test_relative_term_is_added_on_the_posterior_decode_and_moves_boxes_only():

@@ -85,6 +85,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "its objects (what the fitted prior of sampling approximates)")
     parser.add_argument("--no-prior-geometry", action="store_true",
                         help="apply the hinges to posterior decodes only, not to prior samples")
+    parser.add_argument("--wall-weight", type=float, default=0.0,
+                        help="weight of the term holding wall furniture's back at the wall on "
+                             "posterior and prior decodes (0: off)")
     parser.add_argument("--variety-rooms", type=int, default=0,
                         help="extra training rooms with the generator's variety arrangements "
                              "(rug under the whole bed or at its foot, plant beside furniture); "
@@ -128,6 +131,7 @@ def run(args: argparse.Namespace) -> int:
                              diversity_margin=args.diversity_margin,
                              relative_weight=args.relative_weight,
                              ceiling_weight=args.ceiling_weight,
+                             wall_weight=args.wall_weight,
                              variety_rooms=args.variety_rooms,
                              model_kwargs=(None if args.pair_layers is None
                                            else {"pair_layers": args.pair_layers}))

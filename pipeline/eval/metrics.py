@@ -566,11 +566,7 @@ def sizes_plausible(classes: Sequence[str], boxes: np.ndarray, ranges: dict) -> 
     return out
 
 
-# Classes every training room stands with their back to a wall, facing into the room
-# (pipeline.data.procedural: beds by the headboard, wall furniture by its back).
-WALL_CLASSES = frozenset({"double_bed", "single_bed", "kids_bed", "nightstand", "wardrobe",
-                          "cabinet", "children_cabinet", "bookshelf", "shelf", "dressing_table",
-                          "desk", "tv_stand", "sofa"})
+WALL_CLASSES = vocab.WALL_CLASSES
 
 
 def backs_to_wall(classes: Sequence[str], boxes: np.ndarray, angle_bins: np.ndarray,

@@ -255,6 +255,11 @@ class GeometryWeights:
             decodes. A hanging lamp's top is the sum of two regressed numbers (bottom and
             height), and without this term nothing holds it up: the raw lamps of the shipped
             checkpoint ended 5-30 cm under the ceiling, held by nothing.
+        wall: weight of the wall term (0: off), for objects of ``vocab.WALL_CLASSES`` whose
+            back is at a wall in the ground truth (all of them in the training rooms):
+            :func:`wall_gap`, on the posterior decode towards the ground truth's wall and on the
+            prior decode towards the wall its own yaw turns its back to. Without it only 8-10 %
+            of sampled beds stood with the headboard against a wall.
     """
 
     relation: float = 1.0
@@ -272,6 +277,7 @@ class GeometryWeights:
     unrelated_clearance: float = 0.0
     relative: float = 0.0
     ceiling: float = 0.0
+    wall: float = 0.0
 
     def __post_init__(self):
         if self.prior_latents not in PRIOR_LATENTS:
@@ -380,6 +386,42 @@ def ceiling_gap(boxes: torch.Tensor, room_size: torch.Tensor, hanging: torch.Ten
     num_objects = max(1, int(objects.sum()))
     rows = hanging & objects
     return (boxes[rows, 5] - room_size[rows, 2]).abs().sum() / num_objects
+
+
+def back_gaps(boxes: torch.Tensor, room_size: torch.Tensor, sides: torch.Tensor) -> torch.Tensor:
+    """(N,) signed metres from each box's back to the wall it faces away from (negative: into
+    the wall). ``boxes (N, 6)`` metric canonical boxes, ``room_size (N, 3)``, ``sides (N,)``
+    long: the quarter turn of each box's yaw (``round(bin / 6) % 4``; 0: back towards
+    ``y = Y``, 1: ``x = 0``, 2: ``y = 0``, 3: ``x = X``), which also swaps its plan extents."""
+    centre = (boxes[:, :2] + boxes[:, 3:5]) / 2  # (N, 2)
+    half = (boxes[:, 3:5] - boxes[:, :2]) / 2  # (N, 2) canonical width / 2, depth / 2
+    turned = sides % 2 == 1
+    ext_x = torch.where(turned, half[:, 1], half[:, 0])
+    ext_y = torch.where(turned, half[:, 0], half[:, 1])
+    gaps = torch.stack([room_size[:, 1] - (centre[:, 1] + ext_y), centre[:, 0] - ext_x,
+                        centre[:, 1] - ext_y, room_size[:, 0] - (centre[:, 0] + ext_x)], 1)
+    return gaps.gather(1, sides.long().reshape(-1, 1)).squeeze(1)
+
+
+def wall_gap(boxes: torch.Tensor, room_size: torch.Tensor, sides: torch.Tensor,
+             backed: torch.Tensor, objects: torch.Tensor) -> torch.Tensor:
+    """How far the backs of the ``backed`` boxes are from the wall behind them
+    (:func:`back_gaps`, either way), metres, summed and divided by the number of objects (as the
+    floor and ceiling terms).
+
+    Args:
+        boxes: (N, 6) metric boxes; room_size: (N, 3); sides: (N,) quarter turns of the yaws.
+        backed: (N,) bool, the boxes whose back must be at a wall. objects: (N,) bool, object
+            nodes (the divisor).
+    """
+    if not (boxes.shape[0] == room_size.shape[0] and sides.shape == backed.shape
+            == boxes.shape[:1]):
+        raise ValueError(f"wall_gap: boxes (N, 6), room_size (N, 3), sides (N,) and backed "
+                         f"(N,), got {tuple(boxes.shape)}, {tuple(room_size.shape)}, "
+                         f"{tuple(sides.shape)}, {tuple(backed.shape)}")
+    num_objects = max(1, int(objects.sum()))
+    rows = backed & objects
+    return back_gaps(boxes[rows], room_size[rows], sides[rows]).abs().sum() / num_objects
 
 
 def diversity_hinge(centres_a: torch.Tensor, centres_b: torch.Tensor, margin: float) -> torch.Tensor:

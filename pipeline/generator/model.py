@@ -762,6 +762,15 @@ class Decoder(nn.Module):
             return torch.cat([centre / room[:, :2], params[:, 2:]], 1)
 
 
+_WALL_CLASS_MASK = torch.tensor([c in vocab.WALL_CLASSES for c in vocab.OBJECT_CLASSES])
+
+
+def _quarter_turns(bins: torch.Tensor) -> torch.Tensor:
+    """(N,) long: each yaw bin rounded to a quarter turn, 0..3 (:func:`box_losses.back_gaps`)."""
+    quarter = vocab.NUM_ANGLE_BINS // 4
+    return torch.round(bins.float() / quarter).long() % 4
+
+
 @dataclass(frozen=True)
 class LossTerms:
     """Training losses (scalars): ``total = box + angle + kl_weight * KL' + geometry``.
@@ -769,7 +778,7 @@ class LossTerms:
     ``kl`` is the plain KL (summed over latent dimensions, averaged over objects); the total
     uses its free-bits form when free bits are on. ``relation``, ``collision``, ``room``,
     ``size`` and ``floor`` are the (unweighted) plausibility terms (0 when off), summed over
-    the posterior and prior decodes, ``ceiling`` too (None when off); ``diversity`` and
+    the posterior and prior decodes, ``ceiling`` and ``wall`` too (None when off); ``diversity`` and
     ``relative`` (posterior decode only) are None when off.
     """
 
@@ -785,10 +794,11 @@ class LossTerms:
     floor: torch.Tensor | None = None
     relative: torch.Tensor | None = None
     ceiling: torch.Tensor | None = None
+    wall: torch.Tensor | None = None
 
     def as_floats(self) -> dict[str, float]:
         names = ("total", "box", "angle", "kl", "relation", "collision", "room", "size",
-                 "diversity", "floor", "relative", "ceiling")
+                 "diversity", "floor", "relative", "ceiling", "wall")
         return {k: float(getattr(self, k).detach()) for k in names if getattr(self, k) is not None}
 
 
@@ -961,8 +971,15 @@ class LayoutModel(nn.Module):
             # off the floor: the training rooms' ceiling and pendant lamps) stay there.
             hanging = (obj & (gt_m[:, 2] >= 0.01) & (gt_m[:, 5] > room[:, 2] - 0.01)
                        if geometry.ceiling > 0 else None)
+            # Wall furniture with its back at a wall in the ground truth stays there.
+            backed = gt_sides = None
+            if geometry.wall > 0:
+                gt_sides = _quarter_turns(batch.angles)
+                backed = (obj & _WALL_CLASS_MASK.to(obj.device)[batch.classes]
+                          & (box_losses.back_gaps(gt_m, room, gt_sides).abs() < 0.03))
         terms = list(self._geometry(batch, params, angle_logp, pairs, allowed, on_floor, geometry))
         ceiling = self._ceiling(batch, params, hanging) if hanging is not None else None
+        wall = self._wall(batch, params, gt_sides, backed) if backed is not None else None
         if geometry.prior_samples:
             z_prior = self._prior_latents(z, obj, generator, geometry.prior_latents)
             p_params, p_logp = self._decoder(batch, z_prior)
@@ -970,11 +987,16 @@ class LayoutModel(nn.Module):
                                                                  allowed, on_floor, geometry))]
             if ceiling is not None:
                 ceiling = ceiling + self._ceiling(batch, p_params, hanging)
+            if wall is not None:  # towards the wall the sample's own yaw backs onto
+                wall = wall + self._wall(batch, p_params,
+                                         _quarter_turns(p_logp.detach().argmax(-1)), backed)
         relation, collision, room_t, size, floor = terms
         total = (total + geometry.relation * relation + geometry.collision * collision
                  + geometry.room * room_t + geometry.size * size + geometry.floor * floor)
         if ceiling is not None:
             total = total + geometry.ceiling * ceiling
+        if wall is not None:
+            total = total + geometry.wall * wall
         relative = None
         if geometry.relative > 0:
             relative = self._relative_gaps(batch, params, angle_logp, gt_m)
@@ -992,7 +1014,7 @@ class LayoutModel(nn.Module):
                                                    geometry.diversity_margin)
             total = total + geometry.diversity * diversity
         return LossTerms(total, box, angle, kl, relation, collision, room_t, size, diversity,
-                         floor, relative, ceiling)
+                         floor, relative, ceiling, wall)
 
     def _ceiling(self, batch: GraphBatch, params: torch.Tensor, hanging: torch.Tensor
                  ) -> torch.Tensor:
@@ -1001,6 +1023,15 @@ class LayoutModel(nn.Module):
         boxes_m = self._moving_boxes_m(batch, params.float())
         return box_losses.ceiling_gap(boxes_m, self._node_rooms(batch), hanging,
                                       batch.object_mask)
+
+    def _wall(self, batch: GraphBatch, params: torch.Tensor, sides: torch.Tensor,
+              backed: torch.Tensor) -> torch.Tensor:
+        """:func:`box_losses.wall_gap` of decoded ``params`` (N, 6) with the quarter turns
+        ``sides`` (N,); sizes detached as in the hinges: the term moves furniture to the wall,
+        it does not stretch it there."""
+        boxes_m = self._moving_boxes_m(batch, params.float())
+        return box_losses.wall_gap(boxes_m, self._node_rooms(batch), sides, backed,
+                                   batch.object_mask)
 
     def _relative_gaps(self, batch: GraphBatch, params: torch.Tensor, angle_logp: torch.Tensor,
                        gt_m: torch.Tensor) -> torch.Tensor:

@@ -129,6 +129,9 @@ class TrainSettings:
         ceiling_weight: weight of the term holding hanging lamps' tops at the ceiling
             (:attr:`pipeline.generator.box_losses.GeometryWeights.ceiling`; 0: off; needs
             ``geometry_weight`` > 0).
+        wall_weight: weight of the term holding wall furniture's back at the wall
+            (:attr:`pipeline.generator.box_losses.GeometryWeights.wall`; 0: off; needs
+            ``geometry_weight`` > 0).
         variety_rooms: extra training rooms drawn with the generator's ``variety`` on (a rug
             under the whole bed or at its foot, a plant flush beside furniture:
             :func:`pipeline.data.dataset.load_variety_rooms`), added to the training rooms so
@@ -173,6 +176,7 @@ class TrainSettings:
     diversity_margin: float = 0.15
     relative_weight: float = 0.0
     ceiling_weight: float = 0.0
+    wall_weight: float = 0.0
     variety_rooms: int = 0
 
     def __post_init__(self):
@@ -186,7 +190,7 @@ class TrainSettings:
             raise InputError(f"--free-bits: must be a number >= 0, got {self.free_bits!r}")
         for name in ("contact_weight", "collision_factor", "unrelated_collision_factor",
                      "unrelated_clearance", "diversity_weight", "diversity_margin",
-                     "relative_weight", "ceiling_weight"):
+                     "relative_weight", "ceiling_weight", "wall_weight"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
                     or v < 0:
@@ -206,6 +210,9 @@ class TrainSettings:
         if self.ceiling_weight > 0 and self.geometry_weight == 0:
             raise InputError("--ceiling-weight: needs the plausibility terms on; pass "
                              "--geometry-weight > 0 or --ceiling-weight 0")
+        if self.wall_weight > 0 and self.geometry_weight == 0:
+            raise InputError("--wall-weight: needs the plausibility terms on; pass "
+                             "--geometry-weight > 0 or --wall-weight 0")
         if self.model not in ("sln", "gcn"):
             raise InputError(f"--model: unknown model {self.model!r}; use 'sln' or 'gcn'")
         pair_layers = (self.model_kwargs or {}).get("pair_layers", 0)
@@ -450,7 +457,8 @@ def geometry_weights(settings: TrainSettings) -> GeometryWeights:
                            diversity_margin=settings.diversity_margin,
                            unrelated=settings.unrelated_collision_factor,
                            unrelated_clearance=settings.unrelated_clearance,
-                           relative=settings.relative_weight, ceiling=settings.ceiling_weight)
+                           relative=settings.relative_weight, ceiling=settings.ceiling_weight,
+                           wall=settings.wall_weight)
 
 
 def learning_rate(settings: TrainSettings, iteration: int, elapsed_s: float) -> float:

@@ -17,6 +17,11 @@ IN_ROOM = "__in_room__"
 # Classes that hang from the ceiling: their top is where they are fixed; every other class
 # stands on the floor or on a support.
 HANGING_CLASSES = frozenset({"ceiling_lamp", "pendant_lamp"})
+# Classes every training room stands with their back to a wall, facing into the room (beds by
+# the headboard; pipeline.data.procedural).
+WALL_CLASSES = frozenset({"double_bed", "single_bed", "kids_bed", "nightstand", "wardrobe",
+                          "cabinet", "children_cabinet", "bookshelf", "shelf", "dressing_table",
+                          "desk", "tv_stand", "sofa"})
 # Classes round in plan and seen from the side: their width is their depth (every one of them
 # in the training rooms), and a camera at eye height sees their full width in the silhouette
 # but their depth only up to the front surface; the fit of a target's pixels completes it.
