@@ -288,6 +288,20 @@ def test_sample_command_on_shipped_checkpoint(tmp_path, capsys, shipped_checkpoi
     assert lay.classes == [o.cls for o in graph.objects]
 
 
+def test_sample_command_notes_layouts_that_still_collide(tmp_path, capsys, shipped_checkpoint):
+    """Ten pieces of furniture in a 2.6 x 3.0 m room do not come apart: the command says so on
+    stderr (it still writes the layouts); in a roomy room it says nothing."""
+    lounge = REPO / "scenes" / "graphs" / "handwritten" / "dev2" / "lounge.json"
+    assert main(["sample", str(lounge), "-n", "2", "--seed", "3", "--room-size", "2.6", "3.0",
+                 "2.5", "--out", str(tmp_path / "small")]) == 0
+    err = capsys.readouterr().err
+    assert "note: 2 of 2 layouts still have objects inside one another" in err
+    assert "2.6 x 3.0 m room for 10 objects" in err
+    assert main(["sample", str(BEDROOM), "-n", "2", "--seed", "0", "--room-size", "5.0", "4.5",
+                 "2.7", "--out", str(tmp_path / "roomy")]) == 0
+    assert "note:" not in capsys.readouterr().err
+
+
 def test_sample_command_errors_leave_nothing(tmp_path, capsys, tiny_run):
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"objects": ["double_bed", "spaceship"]}))

@@ -37,4 +37,30 @@ def run(args: argparse.Namespace) -> int:
                              room_size=args.room_size, device=args.device,
                              overwrite=args.overwrite, raw=args.raw)
     print(f"wrote {len(paths) - 1} layouts and {paths[-1].name} to {args.out}")
+    if not args.raw:
+        _note_collisions(args.graph, paths[:-1])
     return 0
+
+
+def _note_collisions(graph_path, layout_paths) -> None:
+    """A line on stderr when delivered layouts still interpenetrate (a room too small for the
+    graph's furniture, most often), so a user does not learn it from the picture alone."""
+    import sys
+
+    from ..data.layout import load_layout
+    from ..eval import metrics
+    from ..graph.scene_graph import load_scene_graph
+
+    graph = load_scene_graph(graph_path)
+    exempt = metrics.graph_overlap_exempt(graph)
+    colliding = []
+    for path in layout_paths:
+        lay = load_layout(path)
+        if len(metrics.collisions(lay.boxes, lay.angle_bins, exempt=exempt).pairs):
+            colliding.append(lay)
+    if colliding:
+        x, y = colliding[0].room_size[:2]
+        print(f"note: {len(colliding)} of {len(layout_paths)} layouts still have objects "
+              f"inside one another (first: a {x:.1f} x {y:.1f} m room for "
+              f"{graph.num_objects} objects); a larger --room-size, or another --seed, "
+              "gives them room", file=sys.stderr)
