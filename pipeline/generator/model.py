@@ -55,7 +55,6 @@ Shapes: N nodes in a batch (objects plus one room node per graph), T triples, G 
 """
 from __future__ import annotations
 
-import weakref
 from dataclasses import asdict, dataclass, fields
 from typing import Sequence
 
@@ -70,7 +69,7 @@ from ..data.layout import Layout
 from ..graph.scene_graph import SceneGraph
 from .box_coding import (MAX_LOG_SIZE_RATIO, boxes_to_params, fit_boxes_to_room,  # noqa: F401
                          params_to_boxes, sanitize_boxes)
-from . import box_losses
+from . import box_losses, inference_ops
 from .box_losses import GeometryWeights
 
 MODEL_KINDS = ("sln", "gcn")
@@ -296,36 +295,14 @@ def mlp(dims: Sequence[int]) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
-def _folded(linear: nn.Linear, norm: nn.BatchNorm1d) -> tuple[torch.Tensor, torch.Tensor]:
-    """An eval-mode ``Linear -> BatchNorm1d`` pair as one affine map: weight (out, in), bias."""
-    scale = norm.weight * torch.rsqrt(norm.running_var + norm.eps)  # (out,)
-    return linear.weight * scale[:, None], (linear.bias - norm.running_mean) * scale + norm.bias
-
-
-# Folded (weight, bias) of eval-mode Linear -> BatchNorm pairs, per Linear module and dtype,
-# with a stamp of the six tensors they came from. Outside the modules, so that pickling (worker
-# processes) and deep copies (refinement's decoder copies) never carry it.
-_FOLDED_CACHE: "weakref.WeakKeyDictionary[nn.Linear, dict]" = weakref.WeakKeyDictionary()
-
-
 def _folded_cached(linear: nn.Linear, norm: nn.BatchNorm1d, dtype: torch.dtype):
-    """:func:`_folded` in ``dtype``, computed once while the layer's tensors are unchanged.
-
-    A cached pair is reused only if each of the six source tensors is the same object at the
-    same version (an optimizer step or ``load_state_dict`` bumps it; ``functional_call``
-    swaps in other objects), so a stale fold is never used. Not for tensors batched by vmap.
-    """
-    sources = (linear.weight, linear.bias, norm.weight, norm.bias, norm.running_mean,
-               norm.running_var)
-    per_dtype = _FOLDED_CACHE.setdefault(linear, {})
-    hit = per_dtype.get(dtype)
-    if hit is not None and all(ref() is t and version == t._version
-                               for (ref, version), t in zip(hit[0], sources)):
-        return hit[1], hit[2]
-    weight, bias = _folded(linear, norm)
-    weight, bias = weight.to(dtype), bias.to(dtype)
-    per_dtype[dtype] = (tuple((weakref.ref(t), t._version) for t in sources), weight, bias)
-    return weight, bias
+    """:func:`inference_ops.folded` in ``dtype``, computed once while the layer's tensors are
+    unchanged (:func:`inference_ops.cached`)."""
+    def build():
+        weight, bias = inference_ops.folded(linear, norm)
+        return weight.to(dtype).contiguous(), bias.to(dtype)
+    return inference_ops.cached(linear, ("folded", dtype), inference_ops.norm_sources(linear, norm),
+                                build)
 
 
 def _inference_dtype(x: torch.Tensor) -> torch.dtype:
@@ -385,11 +362,12 @@ class TripleGraphConv(nn.Module):
         docs/model.md, "Speed"):
 
         * the batch norms folded into their linears, once while the weights are unchanged
-          (:func:`_folded_cached`), in the pass's dtype (no per-call autocast copies);
+          (:meth:`_inference_weights`), in the pass's dtype (no per-call autocast copies);
         * the first linear's subject and object thirds applied once per node (N rows) instead
-          of once per triple (T, about 2N), a triple's two rows gathered and summed by one
-          ``embedding_bag``;
+          of once per triple (T, about 2N), in one product, a triple's two rows gathered and
+          summed by one ``embedding_bag``;
         * with ``need_preds=False`` the predicate columns of the second linear skipped;
+        * bias and ReLU fused into the product (:func:`inference_ops.linear`);
         * the messages averaged into their nodes by an ``embedding_bag`` in mean mode over
           each node's message rows (a gather: index_add's scatter is several times slower on
           the strided bfloat16 message columns).
@@ -398,40 +376,62 @@ class TripleGraphConv(nn.Module):
         dtype = _inference_dtype(nodes)
         with torch.autocast(device_type=nodes.device.type, enabled=False):
             nodes, preds = nodes.to(dtype), preds.to(dtype)
-            (w1, b1), (w2, b2) = (_folded_cached(self.net1[0], self.net1[1], dtype),
-                                  _folded_cached(self.net1[3], self.net1[4], dtype))
-            s, o = triples[:, 0], triples[:, 2]
+            w = self._inference_weights(dtype)
             n = nodes.shape[0]
-            # Rows 0..N-1: each node's subject product (bias included), rows N..2N-1: its
-            # object product; triple t sums rows s_t and N + o_t.
-            table = torch.cat([torch.addmm(b1, nodes, w1[:, :d].T), nodes @ w1[:, d + p:].T])
-            h = F.embedding_bag(torch.stack([s, o + n], 1), table, mode="sum")  # (T, hidden)
-            h = torch.addmm(h, preds, w1[:, d:d + p].T).relu_()
+            # (N, 2 hidden) viewed as (2N, hidden): row 2n is node n's subject product (bias
+            # included), row 2n + 1 its object product; triple t sums rows 2 s_t and 2 o_t + 1.
+            table = inference_ops.linear(nodes, w["ends"], w["ends_bias"], relu=False)
+            if "ends" not in shared:
+                shared["ends"] = torch.stack([2 * triples[:, 0], 2 * triples[:, 2] + 1], 1)
+            h = F.embedding_bag(shared["ends"], table.view(2 * n, -1), mode="sum")  # (T, hidden)
+            h.addmm_(preds, w["pred"].T).relu_()
             if need_preds:
-                out = torch.addmm(b2, h, w2.T).relu_()  # (T, D + P + D)
+                out = inference_ops.linear(h, w["out"], w["out_bias"], relu=True)  # (T, 2D + P)
                 new_p = out[:, d:d + p]
                 rows, stride = ((out.view(-1, d), 3) if p == d else
                                 (torch.cat([out[:, :d], out[:, d + p:]], 1).view(-1, d), 2))
             else:
-                w_so, b_so = _without_predicate_rows(w2, b2, d, p)
-                rows, stride, new_p = torch.addmm(b_so, h, w_so.T).relu_().view(-1, d), 2, None
+                rows = inference_ops.linear(h, w["so"], w["so_bias"], relu=True).view(-1, d)
+                stride, new_p = 2, None
             # rows: (stride T, D), triple t's subject message at stride t, its object message
             # at stride t + stride - 1.
             if stride not in shared:
                 shared[stride] = _pool_index(n, triples, stride)
             index, offsets = shared[stride]
             pooled = F.embedding_bag(index, rows, offsets, mode="mean")  # (N, D)
+            x = inference_ops.linear(pooled, w["node_hidden"], w["node_hidden_bias"], relu=True)
+            return inference_ops.linear(x, w["node_out"], w["node_out_bias"], relu=True), new_p
+
+    def _inference_weights(self, dtype: torch.dtype) -> dict:
+        """The four folded linears of this layer in ``dtype``, split and contiguous as
+        :meth:`_forward_inference` multiplies them, cached per weight version."""
+        d, p = self.node_dim, self.pred_dim
+        sources = sum((inference_ops.norm_sources(self.net1[k], self.net1[k + 1])
+                       + inference_ops.norm_sources(self.net2[k], self.net2[k + 1])
+                       for k in (0, 3)), ())
+
+        def build():
+            (w1, b1), (w2, b2) = (_folded_cached(self.net1[0], self.net1[1], dtype),
+                                  _folded_cached(self.net1[3], self.net1[4], dtype))
             (w3, b3), (w4, b4) = (_folded_cached(self.net2[0], self.net2[1], dtype),
                                   _folded_cached(self.net2[3], self.net2[4], dtype))
-            x = torch.addmm(b3, pooled, w3.T).relu_()
-            return torch.addmm(b4, x, w4.T).relu_(), new_p
+            w_so, b_so = _without_predicate_rows(w2, b2, d, p)
+            return {"ends": torch.cat([w1[:, :d], w1[:, d + p:]], 0).contiguous(),
+                    "ends_bias": torch.cat([b1, torch.zeros_like(b1)]),
+                    "pred": w1[:, d:d + p].contiguous(),
+                    "out": w2, "out_bias": b2,
+                    "so": w_so.contiguous(), "so_bias": b_so,
+                    "node_hidden": w3, "node_hidden_bias": b3,
+                    "node_out": w4, "node_out_bias": b4}
+        return inference_ops.cached(self, ("weights", dtype), sources, build)
 
     def _forward_inference_gathered(self, nodes, preds, triples, need_preds: bool):
         """:meth:`_forward_inference` under ``torch.func.vmap`` (refinement's attempts), where
         ``embedding_bag`` has no batching rule: the per-node products gathered by
         ``index_select`` and summed."""
         d, p = self.node_dim, self.pred_dim
-        (w1, b1), (w2, b2) = _folded(self.net1[0], self.net1[1]), _folded(self.net1[3], self.net1[4])
+        (w1, b1), (w2, b2) = (inference_ops.folded(self.net1[0], self.net1[1]),
+                              inference_ops.folded(self.net1[3], self.net1[4]))
         s, o = triples[:, 0], triples[:, 2]
         # The first sum is out of place: under vmap over the nodes alone the predicate term is
         # not batched, and an in-place add of a batched tensor into it would fail.
@@ -444,7 +444,8 @@ class TripleGraphConv(nn.Module):
             w_so, b_so = _without_predicate_rows(w2, b2, d, p)
             new_s, new_o = torch.addmm(b_so, h, w_so.T).relu_().split([d, d], 1)
             new_p = None
-        (w3, b3), (w4, b4) = _folded(self.net2[0], self.net2[1]), _folded(self.net2[3], self.net2[4])
+        (w3, b3), (w4, b4) = (inference_ops.folded(self.net2[0], self.net2[1]),
+                              inference_ops.folded(self.net2[3], self.net2[4]))
         x = torch.addmm(b3, self._pool(nodes.shape[0], triples, new_s, new_o), w3.T).relu_()
         return torch.addmm(b4, x, w4.T).relu_(), new_p
 
@@ -510,7 +511,12 @@ class Head(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         with torch.autocast(device_type=x.device.type, enabled=False):
-            return self.net(x.float())
+            x = x.float()
+            if self.training or torch.is_grad_enabled() or _vmapped(x):
+                return self.net(x)
+            first, second = self.net[0], self.net[2]
+            hidden = inference_ops.linear(x, first.weight, first.bias, relu=True)
+            return inference_ops.linear(hidden, second.weight, second.bias, relu=False)
 
 
 def head(d_in: int, d_hidden: int, d_out: int) -> Head:
@@ -668,29 +674,62 @@ class PairPlacement(nn.Module):
         two gaps, the height overlap); one weighted ``embedding_bag`` sums each pair's six
         rows: subject, other, relation with weight 1, the three columns' rows weighted by the
         pair's values (tests/test_pair_placement.py checks it against the plain path)."""
-        n, w_geo = nodes.shape[0], self.geometry.weight  # (H, 9)
+        n = nodes.shape[0]
+        w = self._inference_weights()
         if not shared:
             rows = 2 * n + self.relation.weight.shape[0]  # first row of the non-linear columns
             column_rows = torch.arange(rows, rows + 3, device=i.device).expand(len(i), 3)
-            shared["index"] = torch.cat([torch.stack([i, j + n, relation + 2 * n], 1),
+            shared["index"] = torch.cat([torch.stack([2 * i, 2 * j + 1, relation + 2 * n], 1),
                                          column_rows], 1)  # (P, 6)
             shared["half_sum"] = half_m[i] + half_m[j]  # (P, 2)
             shared["z_overlap"] = _height_overlap(z_range, i, j)  # (P,)
             shared["ones"] = torch.ones(len(i), 3, dtype=nodes.dtype, device=nodes.device)
-        offset = centre_m @ w_geo[:, 0:2].T  # (N, H): d = centre_i - centre_j is linear
-        per_subject = torch.addmm(self.subject.bias, nodes, self.subject.weight.T) + offset \
-            + half_m @ w_geo[:, 2:4].T
-        per_other = nodes @ self.other.weight.T - offset + half_m @ w_geo[:, 4:6].T
-        table = torch.cat([per_subject, per_other, self.relation.weight, w_geo[:, 6:9].T])
-        gap = (centre_m[i] - centre_m[j]).abs_().sub_(shared["half_sum"])  # (P, 2)
+            shared["pair"] = torch.stack([i, j], 1)  # (P, 2)
+            shared["plus_minus"] = torch.tensor([1.0, -1.0], dtype=centre_m.dtype,
+                                                device=i.device).expand(len(i), 2).contiguous()
+            # The pairs of graph_object_pairs come sorted by i: each node's messages are one
+            # run of rows, summed by a gather (embedding_bag) rather than index_add's scatter.
+            if len(i) and bool((i[1:] >= i[:-1]).all()):
+                counts = torch.bincount(i, minlength=n)
+                shared["runs"] = (torch.arange(len(i), device=i.device),
+                                  torch.cumsum(counts, 0) - counts)
+        # (N, 2H) viewed as (2N, H): row 2n is node n's subject row (bias included), row 2n + 1
+        # its other row; both hold the geometry columns linear in one box (the centre offset
+        # d = centre_i - centre_j and the half extents).
+        per_node = inference_ops.linear(torch.cat([nodes, centre_m, half_m], 1), w["ends"],
+                                        w["ends_bias"], relu=False).view(2 * n, -1)
+        table = torch.cat([per_node, self.relation.weight, w["columns"]])
+        # centre_i - centre_j as one weighted gather (indexing twice is slower)
+        gap = F.embedding_bag(shared["pair"], centre_m, mode="sum",
+                              per_sample_weights=shared["plus_minus"]).abs_().sub_(
+                                  shared["half_sum"])  # (P, 2)
         weights = torch.cat([shared["ones"], gap, shared["z_overlap"][:, None]], 1)  # (P, 6)
         hidden = F.embedding_bag(shared["index"], table, mode="sum",
                                  per_sample_weights=weights.to(table.dtype)).relu_()  # (P, H)
-        linear = self.message[1]
-        message = torch.addmm(linear.bias, hidden, linear.weight.T).relu_()
-        summed = torch.zeros(n, message.shape[1], dtype=message.dtype,
-                             device=message.device).index_add_(0, i, message)
+        message = inference_ops.linear(hidden, w["message"], self.message[1].bias, relu=True)
+        if "runs" in shared:
+            summed = F.embedding_bag(shared["runs"][0], message, shared["runs"][1], mode="sum")
+        else:
+            summed = torch.zeros(n, message.shape[1], dtype=message.dtype,
+                                 device=message.device).index_add_(0, i, message)
         return self.move(summed)
+
+    def _inference_weights(self) -> dict:
+        """The layer's linears as :meth:`_moves_inference` multiplies them (float32), cached
+        per weight version: the subject and other rows of the input ``[node, centre, half
+        extents]`` side by side, the non-linear geometry columns' rows, the message weight."""
+        w_geo = self.geometry.weight  # (H, 9)
+        sources = (self.subject.weight, self.subject.bias, self.other.weight, w_geo,
+                   self.message[1].weight)
+
+        def build():
+            subject = torch.cat([self.subject.weight, w_geo[:, 0:2], w_geo[:, 2:4]], 1)
+            other = torch.cat([self.other.weight, -w_geo[:, 0:2], w_geo[:, 4:6]], 1)
+            return {"ends": torch.cat([subject, other], 0).contiguous(),
+                    "ends_bias": torch.cat([self.subject.bias, torch.zeros_like(self.subject.bias)]),
+                    "columns": w_geo[:, 6:9].T.contiguous(),
+                    "message": self.message[1].weight.contiguous()}
+        return inference_ops.cached(self, "weights", sources, build)
 
     def _moves_inference_gathered(self, nodes, geo, i, j, relation):
         """:meth:`_moves_inference` under ``torch.func.vmap`` (refinement's attempts), where

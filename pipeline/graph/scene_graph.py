@@ -58,6 +58,23 @@ class SceneGraph:
         )
         self.validate()
 
+    def __hash__(self) -> int:
+        # Graphs key per-graph caches (the repair's plan); hashing every object and triple on
+        # each lookup was a tenth of the post-processing time of a sampled batch. The hash is
+        # computed once and never pickled (string hashes differ between processes).
+        cached = self.__dict__.get("_hash")
+        if cached is None:
+            cached = hash((self.objects, self.relations))
+            object.__setattr__(self, "_hash", cached)
+        return cached
+
+    def __getstate__(self) -> dict:
+        return {k: v for k, v in self.__dict__.items() if k != "_hash"}
+
+    def __setstate__(self, state: dict) -> None:
+        for k, v in state.items():
+            object.__setattr__(self, k, v)
+
     # ----------------------------------------------------------------------------- validation
     def validate(self) -> None:
         if not self.objects:
