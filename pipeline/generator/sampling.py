@@ -40,6 +40,7 @@ from ..graph import vocab
 from ..graph.scene_graph import SceneGraph
 from ..post.repair import post_process_batch, post_process_turning
 from ..post.settle import align_carried_yaws_batch, make_room_on_supports_batch
+from ..post.walls import backs_to_walls_batch
 from .checkpoint import DEFAULT_CHECKPOINT, load_checkpoint_file, model_from_checkpoint
 from .model import GraphBatch, LayoutModel, collate, fit_boxes_to_room, sanitize_boxes
 from .prior import autocast, covariance_factor, sample_prior
@@ -97,13 +98,17 @@ class LayoutGenerator:
             :meth:`plan_size_floor` (inside the class's plausible range; metric box coding
             only); with ``repair_relations`` only
             (:func:`~pipeline.post.repair.post_process_turning`).
+        backs_to_walls: last, slide wall furniture (beds, wardrobes, desks...) that stops short
+            of the wall behind it back to that wall, with what stands on it and what touches
+            it, where the move keeps every relation that held, collides nothing new and stays
+            in the room (:mod:`pipeline.post.walls`); with ``repair_relations`` only.
     """
 
     def __init__(self, model: LayoutModel, *, prior_mean: torch.Tensor, prior_cov: torch.Tensor,
                  room_sizes: torch.Tensor, meta: dict | None = None, precision: str = "float32",
                  settle_supports: bool = True, repair_relations: bool = True,
                  max_floor_occupancy: float | None = DEFAULT_MAX_FLOOR_OCCUPANCY,
-                 refit_crowded: bool = True):
+                 refit_crowded: bool = True, backs_to_walls: bool = True):
         if precision not in ("float32", "bfloat16"):
             raise InputError(f"precision: use 'float32' or 'bfloat16', got {precision!r}")
         self.model = model.eval()
@@ -123,6 +128,7 @@ class LayoutGenerator:
                              f"{max_floor_occupancy!r}")
         self.max_floor_occupancy = max_floor_occupancy
         self.refit_crowded = bool(refit_crowded)
+        self.backs_to_walls = bool(backs_to_walls)
 
     # -------------------------------------------------------------------------- loading
     @classmethod
@@ -130,7 +136,7 @@ class LayoutGenerator:
              precision: str = "float32", settle_supports: bool = True,
              repair_relations: bool = True,
              max_floor_occupancy: float | None = DEFAULT_MAX_FLOOR_OCCUPANCY,
-             refit_crowded: bool = True) -> "LayoutGenerator":
+             refit_crowded: bool = True, backs_to_walls: bool = True) -> "LayoutGenerator":
         """Load a checkpoint; InputError when it is missing, foreign or of another vocabulary."""
         ckpt = load_checkpoint_file(path)
         model = model_from_checkpoint(ckpt, source=str(path)).to(device)
@@ -140,7 +146,8 @@ class LayoutGenerator:
         return cls(model, prior_mean=prior["mean"], prior_cov=prior["cov"],
                    room_sizes=ckpt["room_sizes"], meta=meta, precision=precision,
                    settle_supports=settle_supports, repair_relations=repair_relations,
-                   max_floor_occupancy=max_floor_occupancy, refit_crowded=refit_crowded)
+                   max_floor_occupancy=max_floor_occupancy, refit_crowded=refit_crowded,
+                   backs_to_walls=backs_to_walls)
 
     @property
     def kind(self) -> str:
@@ -307,8 +314,10 @@ class LayoutGenerator:
             b = post_process_batch(b, bins, graphs, sizes, repair=self.repair_relations,
                                    settle=self.settle_supports)
         # Layout.from_arrays(clip_to_room=True) clips first: done here for all rows at once.
-        return layouts_from_arrays(sizes, [[o.cls for o in g.objects] for g in graphs],
-                                   clip_boxes_to_room(b, bins, room), bins,
+        b = clip_boxes_to_room(b, bins, room)
+        if self.repair_relations and self.backs_to_walls:
+            b = backs_to_walls_batch(b, bins, graphs, sizes)
+        return layouts_from_arrays(sizes, [[o.cls for o in g.objects] for g in graphs], b, bins,
                                    [[o.attribute for o in g.objects] for g in graphs])
 
     def to_raw_layout(self, graph: SceneGraph, boxes_norm, angle_logits, room_size) -> Layout:

@@ -452,6 +452,21 @@ class _Job:
         return self.near[(overlap > 0.005).all(1)]
 
 
+def colliding_pairs(boxes: np.ndarray, angle_bins: np.ndarray, near: np.ndarray) -> np.ndarray:
+    """The pairs of ``near (P, 2)`` (pairs that must not interpenetrate, ``_GraphPlan.near``)
+    whose boxes ``(O, 6)`` overlap by more than 5 mm in height and on both plan axes of their
+    footprints: (P', 2), the test the repair resolves (``_Job.colliding``)."""
+    if not len(near):
+        return np.zeros((0, 2), dtype=np.int64)
+    boxes = np.asarray(boxes, dtype=np.float64)
+    i, j = near[:, 0], near[:, 1]
+    z_overlap = np.minimum(boxes[i, 5], boxes[j, 5]) - np.maximum(boxes[i, 2], boxes[j, 2])
+    lo, hi = footprint_bounds(boxes, angle_bins)
+    centre, half = (lo + hi) / 2, (hi - lo) / 2  # (O, 2) each
+    overlap = half[i] + half[j] - np.abs(centre[i] - centre[j])  # (P, 2)
+    return near[(z_overlap > 0.005) & (overlap > 0.005).all(1)]
+
+
 def _judge(jobs: Sequence[_Job], boxes: Sequence[np.ndarray]) -> list[np.ndarray]:
     """Predicates ``(T_k,)`` of every job's relations in its ``boxes[k] (O_k, 6)``: one
     :func:`pair_predicates` call on all of them (it works pair by pair)."""
