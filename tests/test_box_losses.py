@@ -345,3 +345,25 @@ def test_wall_gap_hand_computed_with_gradients_against_finite_differences():
     assert float(b.grad[2, 1] + b.grad[2, 4]) < 0 and float(b.grad[3].abs().sum()) == 0.0
     with pytest.raises(ValueError, match="sides"):
         box_losses.wall_gap(b, room, sides[:2], backed, objects)
+
+
+def test_wall_gap_within_reach_counts_only_the_near_ones():
+    """With ``reach`` 0.15 m, of the three backed boxes above (gaps 0.1, 0.2 and 0.05 into the
+    wall) the one 0.2 m out adds nothing and gets no gradient; the divisor stays the object
+    count."""
+    b = _boxes([1.0, 0.9, 0, 2.6, 2.9, 0.6], [-0.1, 1.0, 0, 1.1, 1.6, 2.0],
+               [2.0, -0.05, 0, 3.2, 0.55, 0.75], [2.0, 1.5, 0, 3.2, 2.1, 0.75])
+    room = torch.tensor([[4.0, 3.0, 2.6]] * 4, dtype=torch.float64)
+    sides = torch.tensor([0, 1, 2, 3])
+    objects = torch.ones(4, dtype=torch.bool)
+    backed = torch.tensor([True, True, True, False])
+    b.requires_grad_(True)
+    gap = box_losses.wall_gap(b, room, sides, backed, objects, reach=0.15)
+    assert float(gap) == pytest.approx((0.1 + 0.05) / 4)
+    gap.backward()
+    assert float(b.grad[1].abs().sum()) == 0.0 and float(b.grad[0].abs().sum()) > 0
+    torch.autograd.gradcheck(lambda x: box_losses.wall_gap(x, room, sides, backed, objects,
+                                                           reach=0.15), (b.detach().clone()
+                                                                         .requires_grad_(True),))
+    assert float(box_losses.wall_gap(b, room, sides, backed, objects, reach=0.0)) == \
+        pytest.approx((0.1 + 0.2 + 0.05) / 4)

@@ -434,8 +434,12 @@ def test_wall_term_holds_wall_furniture_whose_back_is_at_a_wall(monkeypatch):
     seen = []
     real = box_losses.wall_gap
 
-    def spy(boxes, room, sides, backed, objects):
-        seen.append((sides.clone(), backed.clone(), real(boxes, room, sides, backed, objects)))
+    reaches = []
+
+    def spy(boxes, room, sides, backed, objects, reach=0.0):
+        reaches.append(reach)
+        seen.append((sides.clone(), backed.clone(),
+                     real(boxes, room, sides, backed, objects, reach=reach)))
         return seen[-1][2]
 
     monkeypatch.setattr(box_losses, "wall_gap", spy)
@@ -461,6 +465,11 @@ def test_wall_term_holds_wall_furniture_whose_back_is_at_a_wall(monkeypatch):
     on.total.backward()
     assert all(torch.isfinite(p.grad).all() for p in model.decoder.parameters()
                if p.grad is not None)
+    # with a reach, only the prior decode's pull is limited to furniture near its wall
+    reaches.clear()
+    near = model.loss(batch, 0.1, generator=g(), geometry=GeometryWeights(wall=2.0,
+                                                                          wall_reach=0.3))
+    assert reaches == [0.0, 0.3] and float(near.wall.detach()) <= float(on.wall.detach())
 
 
 def test_ceiling_term_holds_the_ground_truths_hanging_lamps_up(monkeypatch):
@@ -580,6 +589,9 @@ def test_collision_factor_scales_the_collision_hinge_in_training():
     assert geometry_weights(TrainSettings()).wall == 0.0
     with pytest.raises(InputError, match="--wall-weight: needs"):
         TrainSettings(wall_weight=1.0, geometry_weight=0.0)
+    assert geometry_weights(TrainSettings(wall_weight=1.0, wall_reach=0.4)).wall_reach == 0.4
+    with pytest.raises(InputError, match="--wall-reach"):
+        TrainSettings(wall_weight=1.0, wall_reach=-0.1)
 
 
 def test_relative_term_is_added_on_the_posterior_decode_and_moves_boxes_only():

@@ -88,6 +88,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--wall-weight", type=float, default=0.0,
                         help="weight of the term holding wall furniture's back at the wall on "
                              "posterior and prior decodes (0: off)")
+    parser.add_argument("--wall-reach", type=float, default=0.0,
+                        help="with --wall-weight: on prior decodes pull only furniture whose "
+                             "back is within this many metres of its wall (0: all of it)")
     parser.add_argument("--variety-rooms", type=int, default=0,
                         help="extra training rooms with the generator's variety arrangements "
                              "(rug under the whole bed or at its foot, plant beside furniture); "
@@ -131,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
                              diversity_margin=args.diversity_margin,
                              relative_weight=args.relative_weight,
                              ceiling_weight=args.ceiling_weight,
-                             wall_weight=args.wall_weight,
+                             wall_weight=args.wall_weight, wall_reach=args.wall_reach,
                              variety_rooms=args.variety_rooms,
                              model_kwargs=(None if args.pair_layers is None
                                            else {"pair_layers": args.pair_layers}))

@@ -260,6 +260,9 @@ class GeometryWeights:
             :func:`wall_gap`, on the posterior decode towards the ground truth's wall and on the
             prior decode towards the wall its own yaw turns its back to. Without it only 8-10 %
             of sampled beds stood with the headboard against a wall.
+        wall_reach: metres; on the prior decode the wall term pulls only furniture whose back
+            is already within this distance of its wall (0: all of it). At 0 the term pulls
+            a bed sampled 2 m out through whatever stands between it and the wall.
     """
 
     relation: float = 1.0
@@ -278,6 +281,7 @@ class GeometryWeights:
     relative: float = 0.0
     ceiling: float = 0.0
     wall: float = 0.0
+    wall_reach: float = 0.0
 
     def __post_init__(self):
         if self.prior_latents not in PRIOR_LATENTS:
@@ -404,7 +408,7 @@ def back_gaps(boxes: torch.Tensor, room_size: torch.Tensor, sides: torch.Tensor)
 
 
 def wall_gap(boxes: torch.Tensor, room_size: torch.Tensor, sides: torch.Tensor,
-             backed: torch.Tensor, objects: torch.Tensor) -> torch.Tensor:
+             backed: torch.Tensor, objects: torch.Tensor, reach: float = 0.0) -> torch.Tensor:
     """How far the backs of the ``backed`` boxes are from the wall behind them
     (:func:`back_gaps`, either way), metres, summed and divided by the number of objects (as the
     floor and ceiling terms).
@@ -413,6 +417,8 @@ def wall_gap(boxes: torch.Tensor, room_size: torch.Tensor, sides: torch.Tensor,
         boxes: (N, 6) metric boxes; room_size: (N, 3); sides: (N,) quarter turns of the yaws.
         backed: (N,) bool, the boxes whose back must be at a wall. objects: (N,) bool, object
             nodes (the divisor).
+        reach: > 0: only boxes whose gap is under ``reach`` metres count (the others add
+            nothing, and no gradient); 0: every backed box.
     """
     if not (boxes.shape[0] == room_size.shape[0] and sides.shape == backed.shape
             == boxes.shape[:1]):
@@ -421,7 +427,10 @@ def wall_gap(boxes: torch.Tensor, room_size: torch.Tensor, sides: torch.Tensor,
                          f"{tuple(sides.shape)}, {tuple(backed.shape)}")
     num_objects = max(1, int(objects.sum()))
     rows = backed & objects
-    return back_gaps(boxes[rows], room_size[rows], sides[rows]).abs().sum() / num_objects
+    gaps = back_gaps(boxes[rows], room_size[rows], sides[rows]).abs()
+    if reach > 0:
+        gaps = gaps[gaps.detach() < reach]
+    return gaps.sum() / num_objects
 
 
 def diversity_hinge(centres_a: torch.Tensor, centres_b: torch.Tensor, margin: float) -> torch.Tensor:

@@ -1028,7 +1028,8 @@ class LayoutModel(nn.Module):
                 ceiling = ceiling + self._ceiling(batch, p_params, hanging)
             if wall is not None:  # towards the wall the sample's own yaw backs onto
                 wall = wall + self._wall(batch, p_params,
-                                         _quarter_turns(p_logp.detach().argmax(-1)), backed)
+                                         _quarter_turns(p_logp.detach().argmax(-1)), backed,
+                                         reach=geometry.wall_reach)
         relation, collision, room_t, size, floor = terms
         total = (total + geometry.relation * relation + geometry.collision * collision
                  + geometry.room * room_t + geometry.size * size + geometry.floor * floor)
@@ -1064,13 +1065,13 @@ class LayoutModel(nn.Module):
                                       batch.object_mask)
 
     def _wall(self, batch: GraphBatch, params: torch.Tensor, sides: torch.Tensor,
-              backed: torch.Tensor) -> torch.Tensor:
+              backed: torch.Tensor, reach: float = 0.0) -> torch.Tensor:
         """:func:`box_losses.wall_gap` of decoded ``params`` (N, 6) with the quarter turns
         ``sides`` (N,); sizes detached as in the hinges: the term moves furniture to the wall,
         it does not stretch it there."""
         boxes_m = self._moving_boxes_m(batch, params.float())
         return box_losses.wall_gap(boxes_m, self._node_rooms(batch), sides, backed,
-                                   batch.object_mask)
+                                   batch.object_mask, reach=reach)
 
     def _relative_gaps(self, batch: GraphBatch, params: torch.Tensor, angle_logp: torch.Tensor,
                        gt_m: torch.Tensor) -> torch.Tensor:

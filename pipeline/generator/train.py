@@ -132,6 +132,9 @@ class TrainSettings:
         wall_weight: weight of the term holding wall furniture's back at the wall
             (:attr:`pipeline.generator.box_losses.GeometryWeights.wall`; 0: off; needs
             ``geometry_weight`` > 0).
+        wall_reach: metres; on prior decodes the wall term pulls only furniture already
+            this close to its wall (:attr:`pipeline.generator.box_losses.GeometryWeights.wall_reach`;
+            0: all of it).
         variety_rooms: extra training rooms drawn with the generator's ``variety`` on (a rug
             under the whole bed or at its foot, a plant flush beside furniture:
             :func:`pipeline.data.dataset.load_variety_rooms`), added to the training rooms so
@@ -177,6 +180,7 @@ class TrainSettings:
     relative_weight: float = 0.0
     ceiling_weight: float = 0.0
     wall_weight: float = 0.0
+    wall_reach: float = 0.0
     variety_rooms: int = 0
 
     def __post_init__(self):
@@ -190,7 +194,7 @@ class TrainSettings:
             raise InputError(f"--free-bits: must be a number >= 0, got {self.free_bits!r}")
         for name in ("contact_weight", "collision_factor", "unrelated_collision_factor",
                      "unrelated_clearance", "diversity_weight", "diversity_margin",
-                     "relative_weight", "ceiling_weight", "wall_weight"):
+                     "relative_weight", "ceiling_weight", "wall_weight", "wall_reach"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
                     or v < 0:
@@ -458,7 +462,7 @@ def geometry_weights(settings: TrainSettings) -> GeometryWeights:
                            unrelated=settings.unrelated_collision_factor,
                            unrelated_clearance=settings.unrelated_clearance,
                            relative=settings.relative_weight, ceiling=settings.ceiling_weight,
-                           wall=settings.wall_weight)
+                           wall=settings.wall_weight, wall_reach=settings.wall_reach)
 
 
 def learning_rate(settings: TrainSettings, iteration: int, elapsed_s: float) -> float:
