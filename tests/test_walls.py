@@ -147,3 +147,21 @@ def test_shipped_generator_delivers_more_at_the_wall_and_loses_nothing():
         at_plain += metrics.backs_to_wall(a.classes, a.boxes, a.angle_bins, a.room_size)[1].sum()
         at_walls += metrics.backs_to_wall(b.classes, b.boxes, b.angle_bins, b.room_size)[1].sum()
     assert at_walls > at_plain
+
+
+def test_a_bed_takes_its_night_stand_along_rather_than_leave_it_at_its_foot():
+    """Sliding the bed alone 1.4 m back would keep its night stand "right touching", at the
+    corner of the bed's foot. The bed goes with the stand instead (1.4 m, until the bed's head
+    meets the wall), and then the stand alone the last 0.1 m along the bed's side."""
+    graph = SceneGraph.from_words(["double_bed", "nightstand"],
+                                  [("nightstand", "right touching", "double_bed")])
+    boxes = np.array([_box(1.0, 1.6, 2.6, 3.6), _box(0.5, 3.0, 1.0, 3.5, z1=0.55)])
+    names = ["double_bed", "nightstand"]
+    assert relation_satisfied(Layout.unchecked(ROOM, names, boxes, [0, 0]), graph).all()
+    alone = boxes.copy()
+    alone[0, [1, 4]] += 1.4  # the bed alone at the wall: its stand at the foot, still touching
+    assert relation_satisfied(Layout.unchecked(ROOM, names, alone, [0, 0]), graph).all()
+    out = backs_to_walls(boxes, np.array([0, 0]), graph, ROOM)
+    np.testing.assert_allclose(out[:, [1, 4]], boxes[:, [1, 4]] + [[1.4, 1.4], [1.5, 1.5]])
+    np.testing.assert_allclose(out[:, [0, 2, 3, 5]], boxes[:, [0, 2, 3, 5]])
+    assert relation_satisfied(Layout.unchecked(ROOM, names, out, [0, 0]), graph).all()

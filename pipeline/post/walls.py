@@ -4,10 +4,12 @@ In every training room a bed, wardrobe, desk or sofa stands with its back at a w
 classes of :data:`pipeline.graph.vocab.WALL_CLASSES`); a sampled one often stops short of it,
 half a metre out in the room, which reads as furniture left where the movers put it down. This
 pass, the last of the delivered post-processing, slides such an object straight back (along
-the direction its back faces, the yaw rounded to a wall) until its back is at the wall, with
-what stands on it (a lamp on the night stand); where that alone breaks something it tries
-again taking along everything the graph joins to it by contact (the night stands touching a
-bed), closed transitively, until the first of them meets a wall.
+the direction its back faces, the yaw rounded to a wall), rigidly with everything the graph
+joins to it by contact or support, transitively (a bed with the night stands touching it and
+the lamps on them), until its back or the first of them meets a wall. Where that breaks
+something, an object joined to something larger slides with only what stands on it (a night
+stand along its bed, back to the wall); a bed never slides away from its night stands, which
+would leave them touching its foot.
 
 A move is kept only if it breaks nothing: every object stays inside the room, every relation
 of the graph that held still holds, and the slide passes through nothing it must not
@@ -108,7 +110,7 @@ def backs_to_walls(boxes: np.ndarray, angle_bins: np.ndarray, graph: SceneGraph,
                    tolerance_m: float = AT_WALL_TOLERANCE_M) -> np.ndarray:
     """``boxes (O, 6)`` (metres, inside the room) with wall furniture slid back to its wall
     where the move breaks nothing (module docstring): a new array. Objects are tried largest
-    footprint first, so a bed goes to its wall before its night stands are tried alone."""
+    footprint first, so a bed goes to its wall (with its night stands) before they are tried."""
     return backs_to_walls_batch(boxes, angle_bins, [graph], [room_size], tolerance_m)
 
 
@@ -143,7 +145,7 @@ def backs_to_walls_batch(boxes: np.ndarray, angle_bins: np.ndarray, graphs: Sequ
     state = _BatchState(out, bins, lo, hi, row_rooms, plans, starts)
     for r in range(max(len(q) for q in queue)):
         todo = [k for k, q in enumerate(queue) if len(q) > r]
-        for attempt in ("alone", "joined"):
+        for attempt in ("joined", "alone"):
             proposals = []
             gap_now = _back_gaps(state.lo, state.hi, bins, row_rooms)[0].tolist()
             # per back direction (+Y, -X, -Y, +X), how far each object is from the wall ahead
@@ -156,8 +158,13 @@ def backs_to_walls_batch(boxes: np.ndarray, angle_bins: np.ndarray, graphs: Sequ
                     continue
                 local = i - int(starts[k])
                 group = getattr(plans[k], attempt)[local]
-                if attempt == "joined" and np.array_equal(group, plans[k].alone[local]):
-                    continue
+                if attempt == "alone":
+                    # Alone only when joined to something larger: a night stand slides along
+                    # its bed, but a bed never slides away from its night stands (which would
+                    # leave them at its foot, still touching).
+                    others = np.setdiff1d(plans[k].joined[local], group)
+                    if not len(others) or area[int(starts[k]) + others].max() <= area[i]:
+                        continue
                 rows = int(starts[k]) + group
                 # The group slides until the back reaches the wall or another member meets its
                 # own wall first (a bed whose head is nearer the wall than its stands' backs).
