@@ -1,14 +1,14 @@
 """The decoder's no-autograd building blocks: the fused linear against addmm (and its fallback
-without oneDNN), the weight cache's staleness rules, and a float32 decode on the fused path
-against the autograd path."""
+without oneDNN), the weight cache's staleness rules, and the float32 graph convolution on the
+fused path against the loop reference (a whole float32 decode on it against the autograd path:
+tests/test_pair_placement.py)."""
 import pytest
 import torch
 
 from pipeline.generator import inference_ops
-from pipeline.generator.model import LayoutModel, SLNConfig, TripleGraphConv, collate
-from pipeline.graph.scene_graph import SceneGraph
+from pipeline.generator.model import TripleGraphConv
 
-from tests.test_model import reference_graph_conv
+from tests.test_model import randomize_batch_norms, reference_graph_conv
 
 
 @pytest.mark.parametrize("dtype,atol", [(torch.float32, 1e-5), (torch.bfloat16, 5e-2),
@@ -83,12 +83,7 @@ def test_graph_conv_fused_float32_path_matches_the_reference():
     torch.manual_seed(3)
     for node_dim, pred_dim in ((8, 8), (8, 6)):
         conv = TripleGraphConv(node_dim=node_dim, pred_dim=pred_dim, hidden_dim=16)
-        with torch.no_grad():
-            for m in conv.modules():
-                if isinstance(m, torch.nn.BatchNorm1d):
-                    m.running_mean.uniform_(-1, 1)
-                    m.running_var.uniform_(0.5, 2.0)
-        conv.eval()
+        randomize_batch_norms(conv)
         triples = torch.tensor([[0, 1, 1], [1, 2, 0], [2, 0, 3], [3, 4, 4], [4, 1, 0],
                                 [0, 2, 1]])
         nodes = torch.randn(6, node_dim)  # node 5 receives no message
@@ -102,25 +97,3 @@ def test_graph_conv_fused_float32_path_matches_the_reference():
         for got, want in ((out_n, ref_n), (out_p, ref_p), (last_n, ref_n)):
             assert got.dtype == torch.float32
             assert torch.allclose(got.double(), want, atol=1e-5)
-
-
-def test_float32_decode_fast_path_matches_autograd_path():
-    """A whole float32 decode (graph convolutions, heads, pair layers) in eval mode without
-    autograd gives the autograd path's boxes and angles."""
-    torch.manual_seed(5)
-    model = LayoutModel(SLNConfig(hidden_dim=32, head_hidden_dim=32, num_layers=2,
-                                  box_coding="metric", pair_layers=2)).eval()
-    gen = torch.Generator().manual_seed(2)
-    for layer in model.decoder.pairs:
-        torch.nn.init.normal_(layer.move.weight, std=0.1, generator=gen)
-    graphs = [SceneGraph.from_words(["double_bed", "nightstand:1", "nightstand:2", "wardrobe"],
-                                    [("nightstand:1", "left of", "double_bed")]),
-              SceneGraph.from_words(["desk", "chair"], [("chair", "in front of", "desk")])]
-    batch = collate(graphs, [(4, 4, 3), (3, 3, 3)])
-    z = torch.randn(batch.classes.shape[0], 64, generator=gen)
-    with torch.enable_grad():
-        slow, slow_logp = model.decode_params(batch, z)
-    with torch.no_grad():
-        quick, quick_logp = model.decode_params(batch, z)
-    assert torch.allclose(slow, quick, atol=1e-5, rtol=0)
-    assert torch.allclose(slow_logp, quick_logp, atol=1e-5, rtol=0)

@@ -12,6 +12,20 @@ from pipeline.generator.model import (LayoutModel, SLNConfig, TripleGraphConv, c
 from pipeline.graph.scene_graph import GraphObject, SceneGraph
 
 
+def randomize_batch_norms(module: torch.nn.Module, affine: bool = False) -> None:
+    """Non-trivial batch-norm statistics (and affine parameters), then eval mode: what the
+    inference paths fold into their linears."""
+    with torch.no_grad():
+        for m in module.modules():
+            if isinstance(m, torch.nn.BatchNorm1d):
+                m.running_mean.uniform_(-1, 1)
+                m.running_var.uniform_(0.5, 2.0)
+                if affine:
+                    m.weight.uniform_(0.5, 1.5)
+                    m.bias.uniform_(-0.5, 0.5)
+    module.eval()
+
+
 def reference_graph_conv(conv: TripleGraphConv, nodes, preds, triples):
     """Slow, obvious version of ``conv(nodes, preds, triples)`` for tests (pure Python loops).
 
@@ -150,14 +164,7 @@ def test_graph_conv_inference_path_is_the_same_function():
     (in float64 to rounding), with or without the new predicates."""
     torch.manual_seed(4)
     conv = TripleGraphConv(node_dim=8, pred_dim=6, hidden_dim=16).double()
-    with torch.no_grad():
-        for m in conv.modules():  # non-trivial batch-norm statistics and affine parameters
-            if isinstance(m, torch.nn.BatchNorm1d):
-                m.running_mean.uniform_(-1, 1)
-                m.running_var.uniform_(0.5, 2.0)
-                m.weight.uniform_(0.5, 1.5)
-                m.bias.uniform_(-0.5, 0.5)
-    conv.eval()
+    randomize_batch_norms(conv, affine=True)
     triples = torch.tensor([[0, 1, 1], [1, 2, 0], [2, 0, 3], [3, 4, 4], [4, 1, 0], [5, 3, 0],
                             [0, 2, 1], [2, 1, 5]])
     nodes = torch.randn(7, 8, dtype=torch.double)
@@ -191,12 +198,7 @@ def test_graph_conv_inference_path_sees_every_weight_change():
 
     torch.manual_seed(7)
     conv = TripleGraphConv(node_dim=6, pred_dim=6, hidden_dim=10).double()
-    with torch.no_grad():
-        for m in conv.modules():
-            if isinstance(m, torch.nn.BatchNorm1d):
-                m.running_mean.uniform_(-1, 1)
-                m.running_var.uniform_(0.5, 2.0)
-    conv.eval()
+    randomize_batch_norms(conv)
     triples = torch.tensor([[0, 1, 1], [1, 2, 0], [2, 0, 3], [3, 4, 2], [0, 2, 3]])
     nodes = torch.randn(5, 6, dtype=torch.double)  # node 4 receives no message
     preds = torch.randn(len(triples), 6, dtype=torch.double)

@@ -187,7 +187,8 @@ def test_pair_layer_inference_path_is_the_same_function():
     batch = collate(_graphs(), [(4, 4, 3), (3, 3, 3)])
     z = torch.randn(batch.classes.shape[0], 64, generator=gen)
     with torch.enable_grad():
-        slow, _ = model.decode_params(batch, z)
-    with torch.no_grad():
-        quick, _ = model.decode_params(batch, z)
+        slow, slow_logp = model.decode_params(batch, z)
+    with torch.no_grad():  # float32: the fused oneDNN linears (pipeline.generator.inference_ops)
+        quick, quick_logp = model.decode_params(batch, z)
     assert torch.allclose(slow, quick, atol=1e-5, rtol=0)
+    assert torch.allclose(slow_logp, quick_logp, atol=1e-5, rtol=0)
