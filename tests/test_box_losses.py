@@ -359,11 +359,11 @@ def test_wall_gap_within_reach_counts_only_the_near_ones():
     backed = torch.tensor([True, True, True, False])
     b.requires_grad_(True)
     gap = box_losses.wall_gap(b, room, sides, backed, objects, reach=0.15)
-    assert float(gap) == pytest.approx((0.1 + 0.05) / 4)
+    assert float(gap.detach()) == pytest.approx((0.1 + 0.05) / 4)
     gap.backward()
     assert float(b.grad[1].abs().sum()) == 0.0 and float(b.grad[0].abs().sum()) > 0
     torch.autograd.gradcheck(lambda x: box_losses.wall_gap(x, room, sides, backed, objects,
                                                            reach=0.15), (b.detach().clone()
                                                                          .requires_grad_(True),))
-    assert float(box_losses.wall_gap(b, room, sides, backed, objects, reach=0.0)) == \
-        pytest.approx((0.1 + 0.2 + 0.05) / 4)
+    everything = box_losses.wall_gap(b.detach(), room, sides, backed, objects, reach=0.0)
+    assert float(everything) == pytest.approx((0.1 + 0.2 + 0.05) / 4)
