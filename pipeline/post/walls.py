@@ -96,11 +96,16 @@ def _wall_plan(graph: SceneGraph) -> _WallPlan:
                      plan.near)
 
 
+def _sides(bins: np.ndarray) -> np.ndarray:
+    """(O,) each yaw rounded to a quarter turn, 0..3: the row of ``_BACK`` its back faces."""
+    return np.rint(np.asarray(bins) / _QUARTER).astype(np.int64) % 4
+
+
 def _back_gaps(lo: np.ndarray, hi: np.ndarray, bins: np.ndarray, rooms: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray]:
     """Each object's gap (O,) from the back of its footprint (``lo, hi (O, 2)``) to the wall
     behind it in its room (``rooms (O, 3)``), and the unit direction (O, 2) its back faces."""
-    side = np.rint(np.asarray(bins) / _QUARTER).astype(np.int64) % 4
+    side = _sides(bins)
     gap = np.select([side == 0, side == 1, side == 2],
                     [rooms[:, 1] - hi[:, 1], lo[:, 0], lo[:, 1]], rooms[:, 0] - hi[:, 0])
     return gap, _BACK[side]
@@ -132,7 +137,7 @@ def backs_to_walls_batch(boxes: np.ndarray, angle_bins: np.ndarray, graphs: Sequ
     plans = [_wall_plan(g) for g in graphs]
     lo, hi = footprint_bounds(out, bins)  # (M, 2) each; yaws never change, so only shifts
     gap, direction = _back_gaps(lo, hi, bins, row_rooms)
-    sides = (np.rint(bins / _QUARTER).astype(np.int64) % 4).tolist()  # _BACK's row of each
+    sides = _sides(bins).tolist()
     area = (hi - lo).prod(1)
     # Per layout, the global rows to try, largest footprint first.
     queue = []
@@ -183,6 +188,7 @@ class _BatchState:
 
     def __init__(self, boxes, bins, lo, hi, row_rooms, plans, starts):
         self.boxes, self.bins, self.lo, self.hi, self.row_rooms = boxes, bins, lo, hi, row_rooms
+        self.num_layouts = len(plans)
         g = np.arange(len(plans))
         self.subjects = np.concatenate([p.subjects + s for p, s in zip(plans, starts)])
         self.objects = np.concatenate([p.objects + s for p, s in zip(plans, starts)])
@@ -215,9 +221,7 @@ class _BatchState:
         (module docstring); returns the layouts moved."""
         if not proposals:
             return set()
-        num_layouts = int(self.relation_layout.max(initial=-1)) + 1
-        num_layouts = max(num_layouts, max(k for k, _, _ in proposals) + 1,
-                          int(self.near_layout.max(initial=-1)) + 1)
+        num_layouts = self.num_layouts
         proposal_of_layout = np.full(num_layouts, -1)
         row_shift = np.zeros((len(self.boxes), 2))
         moving = np.zeros(len(self.boxes), dtype=bool)
